@@ -1,0 +1,69 @@
+cmake_minimum_required(VERSION 3.25)
+project(debunch VERSION 0.1.0 LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+option(DEBUNCH_BUILD_TESTS "Build the test suite" ON)
+option(DEBUNCH_BUILD_BENCH "Build the benchmarks" ON)
+
+# Every dependency is a Debian 12 package (scripts/setup.sh installs them).
+find_package(tomlplusplus REQUIRED)
+find_package(nlohmann_json REQUIRED)
+find_package(CLI11 REQUIRED)
+find_package(fmt REQUIRED)
+find_package(Eigen3 REQUIRED NO_MODULE)
+find_package(Threads REQUIRED)
+
+add_compile_options(-Wall -Wextra)
+
+# Built-in scenarios: the TOML files in scenarios/ embedded into the library.
+file(GLOB DEBUNCH_SCENARIO_FILES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/scenarios/*.toml)
+set(DEBUNCH_EMBEDDED ${CMAKE_BINARY_DIR}/generated/builtin_scenarios.cpp)
+add_custom_command(
+  OUTPUT ${DEBUNCH_EMBEDDED}
+  COMMAND ${CMAKE_COMMAND} -DOUT=${DEBUNCH_EMBEDDED} -DDIR=${CMAKE_SOURCE_DIR}/scenarios
+          -P ${CMAKE_SOURCE_DIR}/cmake/embed_scenarios.cmake
+  DEPENDS ${DEBUNCH_SCENARIO_FILES} ${CMAKE_SOURCE_DIR}/cmake/embed_scenarios.cmake
+  COMMENT "Embedding built-in scenarios")
+
+file(GLOB DEBUNCH_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/src/*.cpp)
+add_library(debunch_core STATIC ${DEBUNCH_SOURCES} ${DEBUNCH_EMBEDDED})
+target_include_directories(debunch_core PUBLIC ${CMAKE_SOURCE_DIR}/include)
+target_link_libraries(debunch_core
+  PUBLIC Eigen3::Eigen Threads::Threads
+  PRIVATE tomlplusplus::tomlplusplus nlohmann_json::nlohmann_json fmt::fmt)
+set_target_properties(debunch_core PROPERTIES POSITION_INDEPENDENT_CODE ON)
+
+file(GLOB DEBUNCH_APP_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/apps/*.cpp)
+add_executable(debunch ${DEBUNCH_APP_SOURCES})
+target_link_libraries(debunch PRIVATE debunch_core CLI11::CLI11 fmt::fmt nlohmann_json::nlohmann_json)
+
+if(DEBUNCH_BUILD_TESTS)
+  enable_testing()
+  find_package(GTest REQUIRED)
+  include(GoogleTest)
+  file(GLOB DEBUNCH_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/tests/*_test.cpp)
+  add_executable(debunch_tests ${DEBUNCH_TEST_SOURCES})
+  target_link_libraries(debunch_tests PRIVATE debunch_core GTest::gtest_main
+                        nlohmann_json::nlohmann_json fmt::fmt)
+  target_compile_definitions(debunch_tests PRIVATE
+    DEBUNCH_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
+    DEBUNCH_CLI="$<TARGET_FILE:debunch>")
+  add_dependencies(debunch_tests debunch)
+  gtest_discover_tests(debunch_tests DISCOVERY_TIMEOUT 60)
+endif()
+
+if(DEBUNCH_BUILD_BENCH)
+  find_package(benchmark REQUIRED)
+  file(GLOB DEBUNCH_BENCH_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/bench/*.cpp)
+  if(DEBUNCH_BENCH_SOURCES)
+    add_executable(debunch_bench ${DEBUNCH_BENCH_SOURCES})
+    target_link_libraries(debunch_bench PRIVATE debunch_core benchmark::benchmark)
+  endif()
+endif()

@@ -1,0 +1,62 @@
+// Disturbances (SPEC 2.3, 2.7): the delay w on each move and the demand noise delta-beta
+// at each visit. A random disturbance is sampled into a Trace by (seed, bus, visit) only,
+// so a replayed trace and a sampled one go through the same simulator code.
+#pragma once
+
+#include <cstdint>
+#include <vector>
+
+#include "debunch/schedule.hpp"
+
+namespace debunch {
+
+// w and delta-beta for every (bus, visit < L*N): the move after each visit.
+struct Trace {
+  int buses = 0;
+  int moves = 0;  // per bus: L*N
+  std::vector<double> delay;         // w_p^i at [bus * moves + visit]
+  std::vector<double> demand_noise;  // delta-beta_p^i at [bus * moves + visit]
+
+  Trace() = default;
+  Trace(int buses_, int moves_)
+      : buses(buses_), moves(moves_),
+        delay(static_cast<size_t>(buses_) * static_cast<size_t>(moves_), 0.0),
+        demand_noise(delay.size(), 0.0) {}
+  size_t index(int bus, int visit) const {
+    return static_cast<size_t>(bus) * static_cast<size_t>(moves) + static_cast<size_t>(visit);
+  }
+};
+
+// Truncated normal by inversion: mu + sigma * Phi^-1(Phi(a) + u (Phi(b) - Phi(a))),
+// a = (lo - mu) / sigma, b = (hi - mu) / sigma, u in (0, 1).
+double truncated_normal(double mu, double sigma, double lo, double hi, double u);
+// Closed-form mean and standard deviation of that truncated normal.
+double truncated_normal_mean(double mu, double sigma, double lo, double hi);
+double truncated_normal_std(double mu, double sigma, double lo, double hi);
+
+// The scenario's delay and demand distributions with per-segment constants computed once.
+class DisturbanceModel {
+ public:
+  explicit DisturbanceModel(const Schedule& schedule);
+
+  // Fills `trace` (resized as needed) with the draws of `seed`. Draw order is irrelevant:
+  // w_p^i uses counter (seed, Delay, i, p), delta-beta_p^i uses (seed, Demand, i, p).
+  void sample(uint64_t seed, Trace& trace) const;
+  Trace sample(uint64_t seed) const;
+
+  // Delay draw for segment j from a uniform u in (0, 1) (SPEC 2.3).
+  double delay(int segment, double u) const;
+  double demand_noise(double u) const;
+  // mu_j = mu_0 + kappa * rho_j: the mean of the normal before truncation.
+  double delay_location(int segment) const { return mu_[static_cast<size_t>(segment)]; }
+  // Standard deviation of the delay on segment j (closed form, or sample std for
+  // empirical data): the noise floor of a causal controller.
+  double delay_std(int segment) const;
+  double delay_mean(int segment) const;
+
+ private:
+  const Schedule* schedule_;
+  std::vector<double> mu_, cdf_lo_, cdf_span_;
+};
+
+}  // namespace debunch

@@ -1,0 +1,19 @@
+// Small file helpers shared by every writer: atomic writes and exact number formatting.
+#pragma once
+
+#include <filesystem>
+#include <string>
+
+namespace debunch {
+
+// Writes `content` to `path` through a temporary file in the same directory and a rename,
+// so a reader never sees a half-written file. Creates the parent directories.
+void write_file_atomic(const std::filesystem::path& path, const std::string& content);
+
+// Reads a whole file; throws debunch::Error naming it when it cannot be read.
+std::string read_file(const std::filesystem::path& path);
+
+// Shortest text that reads back to the same double ("%.17g" trimmed: std::to_chars).
+std::string format_double(double x);
+
+}  // namespace debunch

@@ -1,0 +1,44 @@
+// Performance measures of one run, computed from visit records (SPEC 7), never inside the
+// simulator's loop; and their summary over seeds (mean, 95% confidence interval).
+#pragma once
+
+#include <array>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "debunch/simulation.hpp"
+
+namespace debunch {
+
+// The machine-readable names of SPEC 7, in its order.
+inline constexpr std::array<std::string_view, 14> kMeasureNames = {
+    "max_abs_schedule_deviation", "max_abs_headway_deviation", "rms_schedule_deviation",
+    "rms_headway_deviation",      "headway_cv",                "excess_wait_time",
+    "bunching_share",             "long_gap_share",            "mean_hold",
+    "mean_abs_signal",            "mean_abs_cruise",           "mean_reward",
+    "total_cost",                 "mean_trip_time"};
+
+// Values in the order of kMeasureNames.
+using Measures = std::array<double, kMeasureNames.size()>;
+
+// Deviations and headways over all arrivals p >= 1; control effort, reward and cost over
+// all moves; trip time from a terminal departure to the next terminal arrival.
+Measures measure(const Schedule& schedule, const std::vector<VisitRecord>& records);
+
+// Mean and two-sided 95% confidence interval of the mean (Student t, n - 1 degrees of
+// freedom); with one value the interval is that value.
+struct Interval {
+  double mean = 0.0;
+  double low = 0.0;
+  double high = 0.0;
+};
+Interval mean_interval(const std::vector<double>& values);
+
+// Quantile of Student's t distribution with `df` degrees of freedom.
+double student_t_quantile(double p, int df);
+
+// Median and the 2.5% / 97.5% quantiles (linear interpolation between order statistics).
+Interval median_interval(std::vector<double> values);
+
+}  // namespace debunch

@@ -1,0 +1,90 @@
+// The corridor scenario: everything a run needs to know about the line, as read from a
+// scenario file (SPEC 5) and validated once. Immutable after validation.
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+namespace debunch {
+
+// One station j and the segment j -> (j+1) mod N that leaves it (SPEC 2.1).
+struct Station {
+  double run_time = 0.0;     // r_j, s: mean running time of segment j
+  double demand_rate = 0.0;  // beta_j: seconds of dwell per second of headway
+  double slack = 10.0;       // s_j, s
+  double volume_cost = 1.0;  // q_j >= 0 (Eq. 15-16)
+  double length = 0.0;       // l_j, m (default 4.0 * run_time)
+  double speed_min = 3.88;   // v_min,j, m/s
+  double speed_max = 4.14;   // v_max,j, m/s
+  int signals = 1;           // n_j, signalized intersections on segment j
+};
+
+enum class TerminalRule { Schedule, Layover };  // SPEC 2.4
+
+enum class DelayDistribution { TruncatedNormal, Uniform, None, Empirical };
+enum class DemandDistribution { Uniform, None };
+
+// Delay w on a move (SPEC 2.3).
+struct DelayModel {
+  DelayDistribution distribution = DelayDistribution::TruncatedNormal;
+  double mean = 0.0;           // mu_0: mean of the normal before truncation
+  double std = 10.0;           // sigma
+  double min = -5.0;           // w_min (also the uniform's lower bound)
+  double max = 30.0;           // w_max
+  double volume_shift = 10.0;  // kappa
+  std::string file;            // empirical: CSV with columns segment,delay
+  // empirical: observed delays per segment (index = segment j), filled by the loader.
+  std::vector<std::vector<double>> samples;
+};
+
+// Demand noise delta-beta per visit (SPEC 2.3).
+struct DemandModel {
+  DemandDistribution distribution = DemandDistribution::Uniform;
+  double min = -0.02;
+  double max = 0.02;
+};
+
+struct ControlLimits {  // SPEC 2.5
+  double hold_max = 20.0;            // b_max, s
+  double signal_max = 20.0;          // g_max, s per signal
+  double volume_saturation = 100.0;  // q_sat
+};
+
+struct RewardWeights {  // SPEC 2.6, alpha_1, alpha_2, alpha_b, alpha_k, alpha_c
+  double schedule = 0.01;
+  double headway = 0.01;
+  double hold = 0.01;
+  double signal = 0.01;
+  double cruise = 0.01;
+};
+
+struct Scenario {
+  std::string name;
+  std::string description;
+  int buses = 0;          // M
+  double headway = 0.0;   // H, s
+  int loops = 1;          // L
+  TerminalRule terminal = TerminalRule::Schedule;
+  std::vector<Station> stations;  // N, in route order; station 0 is the terminal
+  DelayModel delay;
+  DemandModel demand;
+  ControlLimits control;
+  RewardWeights reward;
+
+  int station_count() const { return static_cast<int>(stations.size()); }
+  // Visits per bus: p = 0 ... L*N (SPEC 2.1).
+  int visits_per_bus() const { return loops * station_count() + 1; }
+};
+
+// A stable 64-bit fingerprint of every field that changes the model (not name or
+// description), written as 16 hex digits. Two files that parse to the same scenario
+// have the same hash.
+std::string scenario_hash(const Scenario& s);
+
+// Checks the cross-field rules of SPEC 2 and 5 that a parsed scenario must satisfy
+// (positive times, ordered bounds, moves of positive length, enough buses for the loop).
+// Throws debunch::Error naming `source` and the offending key.
+void validate(const Scenario& s, const std::string& source);
+
+}  // namespace debunch

@@ -1,0 +1,125 @@
+// The discrete-event corridor simulator (SPEC 2.4): arrivals in time order (ties by bus
+// index), headways against the previous arrivals at the station, dwell, control, move.
+// Driven one decision at a time (the step API); run() is built on the same API, so
+// evaluation and training can never disagree.
+#pragma once
+
+#include <cstdint>
+#include <vector>
+
+#include "debunch/disturbance.hpp"
+#include "debunch/schedule.hpp"
+
+namespace debunch {
+
+// What is recorded at visit p of a bus. Row p of visits.csv (SPEC 6): the arrival at p,
+// the decision taken at p and the reward of the move p -> p+1.
+struct VisitRecord {
+  double scheduled_arrival = 0.0;           // t_p^i
+  double arrival = 0.0;                     // a_p^i
+  double departure = 0.0;                   // dep_p (terminal rule included)
+  double headway = 0.0;                     // h_p^i
+  double schedule_deviation = 0.0;          // e_p^i (Eq. 5)
+  double headway_deviation = 0.0;           // d_p^i (Eq. 6)
+  double weighted_headway_deviation = 0.0;  // d-tilde_p^i (Eq. 9-10)
+  double dwell = 0.0;                       // D_p^i
+  Forces u;                                 // clipped forces decided at p
+  double delay = 0.0;                       // w_p^i
+  double demand_noise = 0.0;                // delta-beta_p^i
+  double cost = 0.0;                        // c of the move p -> p+1 (Eq. 13)
+  double reward = 0.0;                      // exp(-c) (Eq. 11)
+  bool has_move = false;                    // false at the last visit L*N
+};
+
+class Simulation;
+
+// Everything a controller may see at a decision (SPEC 3): this bus's arrival, the
+// deviations, the feasible ranges, and what is known of the other buses so far.
+struct DecisionContext {
+  int bus = 0;
+  int visit = 0;
+  int station = 0;
+  int trip = 0;
+  bool terminal = false;              // a terminal visit followed by a move
+  double time = 0.0;                  // a_p^i
+  double ready = 0.0;                 // y_p: a + D (+ R at a layover terminal)
+  double scheduled_arrival = 0.0;     // t_p^i
+  double scheduled_departure = 0.0;   // t_p + beta_j H + s_j + R [j = 0]
+  double schedule_deviation = 0.0;    // e
+  double headway = 0.0;               // h
+  double headway_deviation = 0.0;     // d
+  double weighted_headway_deviation = 0.0;  // d-tilde for the run's k
+  double dwell = 0.0;                 // D
+  const SegmentRanges* ranges = nullptr;
+  const Schedule* schedule = nullptr;
+  const Simulation* simulation = nullptr;  // for the history accessors below only
+};
+
+// A move whose reward became known (the bus arrived at visit + 1).
+struct LandedMove {
+  int bus = 0;
+  int visit = 0;       // the move visit -> visit + 1
+  double reward = 0.0;
+  double cost = 0.0;
+  bool last = false;   // visit + 1 is the bus's final visit: its trajectory ends
+};
+
+struct SimulationOptions {
+  int downstream = 5;   // k of Eq. 7-10
+  StrategyMask mask;    // forces switched off are forced to 0
+};
+
+class Simulation {
+ public:
+  Simulation(const Schedule& schedule, SimulationOptions options = {});
+
+  // Starts a run on these draws (kept by reference: the trace must outlive the run).
+  void reset(const Trace& trace);
+
+  // Processes arrivals until a bus must decide and returns its context, or nullptr when
+  // every bus has made its last arrival. Must be followed by act() before calling again.
+  const DecisionContext* next();
+  // Applies the decision for the context last returned by next() (forces are clipped).
+  void act(const Forces& u);
+  // Moves whose rewards landed during the last next().
+  const std::vector<LandedMove>& landed() const { return landed_; }
+
+  bool finished() const { return finished_; }
+  const Schedule& schedule() const { return *schedule_; }
+  const SimulationOptions& options() const { return options_; }
+  const VisitRecord& record(int bus, int visit) const {
+    return records_[static_cast<size_t>(bus) * static_cast<size_t>(visits_) + static_cast<size_t>(visit)];
+  }
+  const std::vector<VisitRecord>& records() const { return records_; }
+
+  // History, causal: only arrivals processed so far.
+  // The last visit bus `bus` has arrived at (-1 before its first arrival).
+  int last_visit(int bus) const { return last_visit_[static_cast<size_t>(bus)]; }
+  // Arrival times at the station of `visit` (kept apart at the terminal for visit 0 and
+  // returns, SPEC 2.4), oldest first.
+  const std::vector<double>& arrivals_at(int visit) const;
+
+ private:
+  struct Event {
+    double time;
+    int bus;
+  };
+  void push(Event e);
+  Event pop();
+  int group(int visit) const;
+
+  const Schedule* schedule_;
+  SimulationOptions options_;
+  const Trace* trace_ = nullptr;
+  int n_ = 0, visits_ = 0;
+  std::vector<VisitRecord> records_;
+  std::vector<int> next_visit_, last_visit_;
+  std::vector<std::vector<double>> arrivals_;  // by group: N + 1 lists
+  std::vector<Event> heap_;
+  std::vector<LandedMove> landed_;
+  DecisionContext ctx_;
+  bool pending_ = false;
+  bool finished_ = false;
+};
+
+}  // namespace debunch

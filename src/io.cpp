@@ -1,0 +1,74 @@
+// File helpers shared by every writer (SPEC 6: times printed so they read back exactly).
+#include "debunch/io.hpp"
+
+#include <unistd.h>
+
+#include <cerrno>
+#include <charconv>
+#include <cmath>
+#include <cstring>
+#include <fstream>
+#include <sstream>
+#include <system_error>
+
+#include "debunch/error.hpp"
+
+namespace debunch {
+
+namespace fs = std::filesystem;
+
+void write_file_atomic(const fs::path& path, const std::string& content) {
+  std::error_code ec;
+  const fs::path parent = path.parent_path();
+  if (!parent.empty()) {
+    fs::create_directories(parent, ec);
+    if (ec) throw Error(parent.string() + ": cannot create directory: " + ec.message());
+  }
+  // The temporary file sits in the same directory so that the rename stays atomic.
+  fs::path tmp = path;
+  tmp += ".tmp." + std::to_string(::getpid());
+  {
+    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
+    if (!out) throw Error(tmp.string() + ": cannot open for writing: " + std::strerror(errno));
+    out.write(content.data(), static_cast<std::streamsize>(content.size()));
+    out.flush();
+    if (!out) {
+      out.close();
+      fs::remove(tmp, ec);
+      throw Error(path.string() + ": write failed");
+    }
+    out.close();
+    if (out.fail()) {
+      fs::remove(tmp, ec);
+      throw Error(path.string() + ": write failed on close");
+    }
+  }
+  fs::rename(tmp, path, ec);
+  if (ec) {
+    std::error_code ignored;
+    fs::remove(tmp, ignored);
+    throw Error(path.string() + ": cannot replace file: " + ec.message());
+  }
+}
+
+std::string read_file(const fs::path& path) {
+  std::error_code ec;
+  if (fs::is_directory(path, ec)) throw Error(path.string() + ": cannot read file: is a directory");
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw Error(path.string() + ": cannot open file: " + std::strerror(errno));
+  std::ostringstream text;
+  text << in.rdbuf();
+  if (in.bad()) throw Error(path.string() + ": read failed");
+  return text.str();
+}
+
+std::string format_double(double x) {
+  if (std::isnan(x)) return "nan";  // one spelling whatever the sign bit
+  char buf[64];
+  // Shortest representation that round-trips; integral values print without a point.
+  auto [end, ec] = std::to_chars(buf, buf + sizeof buf, x);
+  if (ec != std::errc{}) return "nan";  // cannot happen with 64 bytes
+  return std::string(buf, end);
+}
+
+}  // namespace debunch

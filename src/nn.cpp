@@ -1,0 +1,214 @@
+// Dense networks, orthogonal initialization and Adam (see nn.hpp).
+#include "debunch/nn.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <stdexcept>
+
+#include <Eigen/QR>
+
+#include "debunch/error.hpp"
+
+namespace debunch {
+
+Mlp::Mlp(std::vector<int> sizes) : sizes_(std::move(sizes)) {
+  if (sizes_.size() < 2) throw Error("a network needs at least an input and an output size");
+  Eigen::Index total = 0;
+  for (size_t l = 0; l + 1 < sizes_.size(); ++l) {
+    if (sizes_[l] < 1 || sizes_[l + 1] < 1) throw Error("network layer sizes must be positive");
+    offsets_.push_back(total);
+    total += static_cast<Eigen::Index>(sizes_[l + 1]) * (sizes_[l] + 1);
+  }
+  params_ = Eigen::VectorXd::Zero(total);
+}
+
+Mlp::Mlp(int inputs, const std::vector<int>& hidden, int outputs)
+    : Mlp([&] {
+        std::vector<int> s{inputs};
+        s.insert(s.end(), hidden.begin(), hidden.end());
+        s.push_back(outputs);
+        return s;
+      }()) {}
+
+void Mlp::set_parameters(const Eigen::VectorXd& flat) {
+  if (flat.size() != params_.size()) {
+    throw Error("network expects " + std::to_string(params_.size()) + " parameters, got " +
+                std::to_string(flat.size()));
+  }
+  params_ = flat;
+}
+
+Eigen::Index Mlp::bias_offset(int layer) const {
+  const size_t l = static_cast<size_t>(layer);
+  return offsets_[l] + static_cast<Eigen::Index>(sizes_[l + 1]) * sizes_[l];
+}
+
+Eigen::Map<const Eigen::MatrixXd> Mlp::weight(int layer) const {
+  const size_t l = static_cast<size_t>(layer);
+  return {params_.data() + offsets_[l], sizes_[l + 1], sizes_[l]};
+}
+Eigen::Map<Eigen::MatrixXd> Mlp::weight(int layer) {
+  const size_t l = static_cast<size_t>(layer);
+  return {params_.data() + offsets_[l], sizes_[l + 1], sizes_[l]};
+}
+Eigen::Map<const Eigen::VectorXd> Mlp::bias(int layer) const {
+  return {params_.data() + bias_offset(layer), sizes_[static_cast<size_t>(layer) + 1]};
+}
+Eigen::Map<Eigen::VectorXd> Mlp::bias(int layer) {
+  return {params_.data() + bias_offset(layer), sizes_[static_cast<size_t>(layer) + 1]};
+}
+
+void Mlp::initialize_orthogonal(Rng& rng, double hidden_gain, double output_gain) {
+  for (int l = 0; l < layers(); ++l) {
+    const Eigen::Index rows = sizes_[static_cast<size_t>(l) + 1];
+    const Eigen::Index cols = sizes_[static_cast<size_t>(l)];
+    // A tall Gaussian matrix (max x min); its thin Q has orthonormal columns.
+    const Eigen::Index tall = std::max(rows, cols), wide = std::min(rows, cols);
+    Eigen::MatrixXd a(tall, wide);
+    for (Eigen::Index i = 0; i < tall; ++i)
+      for (Eigen::Index j = 0; j < wide; ++j) a(i, j) = rng.normal();
+    Eigen::HouseholderQR<Eigen::MatrixXd> qr(a);
+    Eigen::MatrixXd q = qr.householderQ() * Eigen::MatrixXd::Identity(tall, wide);
+    const Eigen::VectorXd r_diag = qr.matrixQR().diagonal();
+    for (Eigen::Index j = 0; j < wide; ++j)
+      if (r_diag(j) < 0.0) q.col(j) = -q.col(j);  // Q diag(sign R): Haar-uniform
+    const double gain = l + 1 == layers() ? output_gain : hidden_gain;
+    if (rows >= cols) {
+      weight(l) = gain * q;
+    } else {
+      weight(l) = gain * q.transpose();
+    }
+    bias(l).setZero();
+  }
+}
+
+const Eigen::MatrixXd& Mlp::forward(const Eigen::MatrixXd& x, Cache& cache) const {
+  if (x.rows() != inputs()) {
+    throw std::invalid_argument("Mlp::forward: input has " + std::to_string(x.rows()) +
+                                " rows, the network takes " + std::to_string(inputs()));
+  }
+  const size_t n_layers = static_cast<size_t>(layers());
+  cache.a.resize(n_layers + 1);
+  cache.a[0] = x;
+  for (int l = 0; l < layers(); ++l) {
+    const size_t i = static_cast<size_t>(l);
+    Eigen::MatrixXd& out = cache.a[i + 1];
+    out.noalias() = weight(l) * cache.a[i];
+    out.colwise() += bias(l);
+    if (l + 1 < layers()) out = out.array().tanh().matrix();
+  }
+  return cache.a.back();
+}
+
+Eigen::MatrixXd Mlp::forward(const Eigen::MatrixXd& x) const {
+  Cache cache;
+  return forward(x, cache);
+}
+
+void Mlp::backward(const Cache& cache, const Eigen::MatrixXd& dy, Eigen::VectorXd& grad,
+                   Eigen::MatrixXd* dx) const {
+  if (cache.a.size() != static_cast<size_t>(layers()) + 1 || dy.rows() != outputs() ||
+      dy.cols() != cache.a[0].cols()) {
+    throw std::invalid_argument("Mlp::backward: cache or gradient does not match the network");
+  }
+  grad.resize(params_.size());
+  Eigen::MatrixXd delta = dy;  // dL/dz of the current layer (linear output: dz = dy)
+  for (int l = layers() - 1; l >= 0; --l) {
+    const size_t i = static_cast<size_t>(l);
+    const Eigen::MatrixXd& a_in = cache.a[i];
+    Eigen::Map<Eigen::MatrixXd> gw(grad.data() + offsets_[i], sizes_[i + 1], sizes_[i]);
+    Eigen::Map<Eigen::VectorXd> gb(grad.data() + bias_offset(l), sizes_[i + 1]);
+    gw.noalias() = delta * a_in.transpose();
+    gb = delta.rowwise().sum();
+    if (l > 0 || dx != nullptr) {
+      Eigen::MatrixXd back = weight(l).transpose() * delta;
+      if (l == 0) {
+        *dx = std::move(back);
+      } else {
+        // a_in = tanh(z_prev): dL/dz_prev = dL/da_in .* (1 - a_in^2)
+        delta = (back.array() * (1.0 - a_in.array().square())).matrix();
+      }
+    }
+  }
+}
+
+Mlp::Workspace::Workspace(const Mlp& net) {
+  a_.resize(net.sizes().size());
+  for (size_t l = 0; l < a_.size(); ++l) a_[l] = Eigen::VectorXd::Zero(net.sizes()[l]);
+}
+
+void Mlp::forward_one(const double* x, double* y, Workspace& ws) const {
+  if (ws.a_.size() != sizes_.size()) ws = Workspace(*this);
+  ws.a_[0] = Eigen::Map<const Eigen::VectorXd>(x, inputs());
+  for (int l = 0; l < layers(); ++l) {
+    const size_t i = static_cast<size_t>(l);
+    Eigen::VectorXd& out = ws.a_[i + 1];
+    out.noalias() = weight(l) * ws.a_[i];
+    out += bias(l);
+    if (l + 1 < layers()) out = out.array().tanh().matrix();
+  }
+  Eigen::Map<Eigen::VectorXd>(y, outputs()) = ws.a_.back();
+}
+
+// ---------------------------------------------------------------------------------------
+
+Adam::Adam(Eigen::Index parameters, AdamConfig config)
+    : config_(config), m_(Eigen::VectorXd::Zero(parameters)), v_(Eigen::VectorXd::Zero(parameters)) {}
+
+double Adam::step(Eigen::Ref<Eigen::VectorXd> params, const Eigen::Ref<const Eigen::VectorXd>& grad) {
+  if (params.size() != m_.size() || grad.size() != m_.size()) {
+    throw std::invalid_argument("Adam::step: parameter count does not match the optimizer");
+  }
+  const double norm = grad.norm();
+  double scale = 1.0;
+  if (config_.max_grad_norm > 0.0 && norm > config_.max_grad_norm) scale = config_.max_grad_norm / norm;
+  const double b1 = config_.beta1, b2 = config_.beta2;
+  ++t_;
+  const double c1 = 1.0 - integer_power(b1, t_);  // bias corrections
+  const double c2 = 1.0 - integer_power(b2, t_);
+  for (Eigen::Index i = 0; i < m_.size(); ++i) {
+    const double g = grad(i) * scale;
+    m_(i) = b1 * m_(i) + (1.0 - b1) * g;
+    v_(i) = b2 * v_(i) + (1.0 - b2) * g * g;
+    const double m_hat = m_(i) / c1;
+    const double v_hat = v_(i) / c2;
+    params(i) -= config_.learning_rate * m_hat / (std::sqrt(v_hat) + config_.epsilon);
+  }
+  return norm;
+}
+
+void Adam::set_state(const Eigen::VectorXd& m, const Eigen::VectorXd& v, int64_t steps) {
+  if (m.size() != m_.size() || v.size() != v_.size() || steps < 0) {
+    throw Error("optimizer state has the wrong size");
+  }
+  m_ = m;
+  v_ = v;
+  t_ = steps;
+}
+
+double integer_power(double x, int64_t n) {
+  double result = 1.0;
+  while (n > 0) {
+    if (n & 1) result *= x;
+    x *= x;
+    n >>= 1;
+  }
+  return result;
+}
+
+std::string fingerprint(const Eigen::VectorXd& values) {
+  uint64_t h = mix64(static_cast<uint64_t>(values.size()));
+  for (Eigen::Index i = 0; i < values.size(); ++i) {
+    uint64_t bits = 0;
+    const double x = values(i);
+    std::memcpy(&bits, &x, sizeof bits);
+    h = mix64(h ^ bits);
+  }
+  char buf[17];
+  std::snprintf(buf, sizeof buf, "%016llx", static_cast<unsigned long long>(h));
+  return buf;
+}
+
+}  // namespace debunch

@@ -1,0 +1,279 @@
+// Scenario fingerprint and the cross-field validation rules of SPEC 2 and 5.
+#include "debunch/scenario.hpp"
+
+#include <algorithm>
+#include <climits>
+#include <cmath>
+#include <cstdio>
+#include <string>
+
+#include "debunch/error.hpp"
+#include "debunch/io.hpp"
+
+namespace debunch {
+
+namespace {
+
+// --- scenario_hash ---------------------------------------------------------------------
+
+// A canonical "key=value" line per model field; numbers with %.17g so that every double
+// is represented exactly (SPEC 5: `1` and `1.0` are the same scenario).
+class Canon {
+ public:
+  void num(const char* key, double v) {
+    char buf[40];
+    std::snprintf(buf, sizeof buf, "%.17g", v);
+    line(key, buf);
+  }
+  void str(const char* key, const std::string& v) { line(key, v); }
+  void line(const char* key, const std::string& v) {
+    text_ += key;
+    text_ += '=';
+    text_ += v;
+    text_ += '\n';
+  }
+  const std::string& text() const { return text_; }
+
+ private:
+  std::string text_;
+};
+
+const char* terminal_name(TerminalRule t) {
+  return t == TerminalRule::Schedule ? "schedule" : "layover";
+}
+const char* delay_name(DelayDistribution d) {
+  switch (d) {
+    case DelayDistribution::TruncatedNormal: return "truncated_normal";
+    case DelayDistribution::Uniform: return "uniform";
+    case DelayDistribution::None: return "none";
+    case DelayDistribution::Empirical: return "empirical";
+  }
+  return "?";
+}
+
+uint64_t fnv1a64(const std::string& text) {
+  uint64_t h = 0xcbf29ce484222325ULL;
+  for (unsigned char c : text) {
+    h ^= c;
+    h *= 0x100000001b3ULL;
+  }
+  return h;
+}
+
+// --- validate --------------------------------------------------------------------------
+
+// Numbers in messages: exact for the offending value, rounded for derived ones.
+std::string num(double x) { return format_double(x); }
+std::string approx(double x) {
+  char buf[40];
+  std::snprintf(buf, sizeof buf, "%.10g", x);
+  return buf;
+}
+
+class Checker {
+ public:
+  explicit Checker(const std::string& source) : source_(source) {}
+
+  [[noreturn]] void fail(const std::string& key, const std::string& reason) const {
+    throw Error(source_ + ": " + key + ": " + reason);
+  }
+  void finite(const std::string& key, double v) const {
+    if (!std::isfinite(v)) fail(key, "must be a finite number, got " + num(v));
+  }
+  void positive(const std::string& key, double v) const {
+    finite(key, v);
+    if (!(v > 0)) fail(key, "must be > 0, got " + num(v));
+  }
+  void non_negative(const std::string& key, double v) const {
+    finite(key, v);
+    if (!(v >= 0)) fail(key, "must be >= 0, got " + num(v));
+  }
+
+ private:
+  std::string source_;
+};
+
+std::string station_key(const char* field, size_t j) {
+  return std::string("[stations].") + field + "[" + std::to_string(j) + "]";
+}
+
+}  // namespace
+
+std::string scenario_hash(const Scenario& s) {
+  Canon c;
+  c.line("format", "debunch-scenario-1");
+  c.num("service.buses", s.buses);
+  c.num("service.headway", s.headway);
+  c.num("service.loops", s.loops);
+  c.str("service.terminal", terminal_name(s.terminal));
+  c.num("stations.count", static_cast<double>(s.stations.size()));
+  for (const Station& st : s.stations) {
+    c.num("run_time", st.run_time);
+    c.num("demand_rate", st.demand_rate);
+    c.num("slack", st.slack);
+    c.num("volume_cost", st.volume_cost);
+    c.num("length", st.length);
+    c.num("speed_min", st.speed_min);
+    c.num("speed_max", st.speed_max);
+    c.num("signals", st.signals);
+  }
+  const DelayModel& d = s.delay;
+  c.str("delay.distribution", delay_name(d.distribution));
+  c.num("delay.mean", d.mean);
+  c.num("delay.std", d.std);
+  c.num("delay.min", d.min);
+  c.num("delay.max", d.max);
+  c.num("delay.volume_shift", d.volume_shift);
+  // The empirical data enter by value, not by file name: moving the file keeps the hash.
+  c.num("delay.segments", static_cast<double>(d.samples.size()));
+  for (const auto& seg : d.samples) {
+    c.num("delay.samples", static_cast<double>(seg.size()));
+    for (double w : seg) c.num("w", w);
+  }
+  c.str("demand.distribution", s.demand.distribution == DemandDistribution::Uniform ? "uniform" : "none");
+  c.num("demand.min", s.demand.min);
+  c.num("demand.max", s.demand.max);
+  c.num("control.hold_max", s.control.hold_max);
+  c.num("control.signal_max", s.control.signal_max);
+  c.num("control.volume_saturation", s.control.volume_saturation);
+  c.num("reward.schedule", s.reward.schedule);
+  c.num("reward.headway", s.reward.headway);
+  c.num("reward.hold", s.reward.hold);
+  c.num("reward.signal", s.reward.signal);
+  c.num("reward.cruise", s.reward.cruise);
+  char hex[17];
+  std::snprintf(hex, sizeof hex, "%016llx", static_cast<unsigned long long>(fnv1a64(c.text())));
+  return hex;
+}
+
+void validate(const Scenario& s, const std::string& source) {
+  const Checker chk(source);
+
+  // [service] (SPEC 2.1, 5)
+  if (s.buses < 1) chk.fail("[service].buses", "must be >= 1, got " + std::to_string(s.buses));
+  chk.positive("[service].headway", s.headway);
+  if (s.loops < 1) chk.fail("[service].loops", "must be >= 1, got " + std::to_string(s.loops));
+
+  // [stations] (SPEC 2.1)
+  const size_t n = s.stations.size();
+  if (n < 2) chk.fail("[stations]", "a loop needs at least 2 stations, got " + std::to_string(n));
+  const long long visits = static_cast<long long>(s.buses) * (static_cast<long long>(s.loops) * static_cast<long long>(n) + 1);
+  if (visits > INT_MAX)
+    chk.fail("[service]", "buses x (loops x stations + 1) = " + std::to_string(visits) + " visits is too many");
+  for (size_t j = 0; j < n; ++j) {
+    const Station& st = s.stations[j];
+    chk.positive(station_key("run_time", j), st.run_time);
+    chk.non_negative(station_key("demand_rate", j), st.demand_rate);
+    if (st.demand_rate >= 1)
+      chk.fail(station_key("demand_rate", j), "must be < 1 (dwell would exceed the headway), got " + num(st.demand_rate));
+    chk.non_negative(station_key("slack", j), st.slack);
+    chk.non_negative(station_key("volume_cost", j), st.volume_cost);
+    chk.positive(station_key("length", j), st.length);
+    chk.positive(station_key("speed_min", j), st.speed_min);
+    chk.positive(station_key("speed_max", j), st.speed_max);
+    if (st.signals < 0) chk.fail(station_key("signals", j), "must be >= 0, got " + std::to_string(st.signals));
+    if (st.speed_min > st.speed_max)
+      chk.fail(station_key("speed_min", j),
+               "must be <= speed_max (" + num(st.speed_max) + "), got " + num(st.speed_min));
+    // SPEC 2.1: v_min <= l / r <= v_max.
+    const double mean_speed = st.length / st.run_time;
+    if (mean_speed < st.speed_min)
+      chk.fail(station_key("speed_min", j), "must be <= the mean speed length/run_time = " +
+                                                approx(mean_speed) + " m/s, got " + num(st.speed_min));
+    if (mean_speed > st.speed_max)
+      chk.fail(station_key("speed_max", j), "must be >= the mean speed length/run_time = " +
+                                                approx(mean_speed) + " m/s, got " + num(st.speed_max));
+  }
+
+  // [control] (SPEC 2.5)
+  chk.non_negative("[control].hold_max", s.control.hold_max);
+  chk.non_negative("[control].signal_max", s.control.signal_max);
+  chk.positive("[control].volume_saturation", s.control.volume_saturation);
+
+  // [reward] (SPEC 2.6)
+  chk.non_negative("[reward].schedule", s.reward.schedule);
+  chk.non_negative("[reward].headway", s.reward.headway);
+  chk.non_negative("[reward].hold", s.reward.hold);
+  chk.non_negative("[reward].signal", s.reward.signal);
+  chk.non_negative("[reward].cruise", s.reward.cruise);
+
+  // [disturbance.delay] (SPEC 2.3); w_min is the lowest delay the source can produce.
+  const DelayModel& d = s.delay;
+  const std::string dk = "[disturbance.delay].";
+  chk.finite(dk + "mean", d.mean);
+  chk.finite(dk + "std", d.std);
+  chk.finite(dk + "min", d.min);
+  chk.finite(dk + "max", d.max);
+  chk.finite(dk + "volume_shift", d.volume_shift);
+  std::vector<double> w_min(n, 0.0);
+  switch (d.distribution) {
+    case DelayDistribution::TruncatedNormal:
+      chk.positive(dk + "std", d.std);
+      if (!(d.min < d.max)) chk.fail(dk + "min", "must be < max (" + num(d.max) + "), got " + num(d.min));
+      for (size_t j = 0; j < n; ++j) {
+        // Keep the truncation window within reach of the normal, or inversion underflows.
+        const double rho = std::min(1.0, s.stations[j].volume_cost / s.control.volume_saturation);
+        const double mu = d.mean + d.volume_shift * rho;
+        const double z = std::max((d.min - mu) / d.std, (mu - d.max) / d.std);
+        if (z > 30)
+          chk.fail(dk + "mean", "the window [min, max] lies " + approx(z) + " std from the mean " +
+                                    approx(mu) + " s on segment " + std::to_string(j) + " (at most 30)");
+      }
+      std::fill(w_min.begin(), w_min.end(), d.min);
+      break;
+    case DelayDistribution::Uniform:
+      if (!(d.min <= d.max)) chk.fail(dk + "min", "must be <= max (" + num(d.max) + "), got " + num(d.min));
+      std::fill(w_min.begin(), w_min.end(), d.min);
+      break;
+    case DelayDistribution::None:
+      break;
+    case DelayDistribution::Empirical:
+      if (d.samples.size() != n)
+        chk.fail(dk + "file", "has delays for " + std::to_string(d.samples.size()) + " segments, the line has " +
+                                  std::to_string(n));
+      for (size_t j = 0; j < n; ++j) {
+        if (d.samples[j].empty()) chk.fail(dk + "file", "no delays for segment " + std::to_string(j));
+        for (double w : d.samples[j]) chk.finite(dk + "file", w);
+        w_min[j] = *std::min_element(d.samples[j].begin(), d.samples[j].end());
+      }
+      break;
+  }
+
+  // [disturbance.demand] (SPEC 2.3)
+  const std::string mk = "[disturbance.demand].";
+  chk.finite(mk + "min", s.demand.min);
+  chk.finite(mk + "max", s.demand.max);
+  if (s.demand.distribution == DemandDistribution::Uniform) {
+    if (!(s.demand.min <= s.demand.max))
+      chk.fail(mk + "min", "must be <= max (" + num(s.demand.max) + "), got " + num(s.demand.min));
+    if (!(s.demand.min > -1)) chk.fail(mk + "min", "must be > -1, got " + num(s.demand.min));
+    if (!(s.demand.max < 1)) chk.fail(mk + "max", "must be < 1, got " + num(s.demand.max));
+  }
+
+  // SPEC 2.2: with two loops or more the cycle must fit in M*H.
+  double cycle = 0.0;
+  for (const Station& st : s.stations) cycle += st.demand_rate * s.headway + st.slack + st.run_time;
+  const double fleet_time = s.buses * s.headway;
+  if (s.loops >= 2 && fleet_time < cycle * (1 - 1e-12)) {
+    const double needed = std::ceil(cycle / s.headway * (1 - 1e-12));
+    chk.fail("[service].buses", "the loop needs at least " + approx(needed) + " buses at headway " +
+                                    approx(s.headway) + " s (cycle " + approx(cycle) + " s), got " +
+                                    std::to_string(s.buses));
+  }
+
+  // SPEC 2.4: the shortest move r_j - n_j g_max - c_save_j + w_min must be > 0.
+  for (size_t j = 0; j < n; ++j) {
+    const Station& st = s.stations[j];
+    const double rho = std::min(1.0, st.volume_cost / s.control.volume_saturation);
+    const double c_save = (st.run_time - st.length / st.speed_max) * (1 - rho);
+    const double shortest = st.run_time - st.signals * s.control.signal_max - c_save + w_min[j];
+    if (!(shortest > 0))
+      chk.fail("segment " + std::to_string(j),
+               "the bounds allow a move of " + approx(shortest) + " s (run_time " + approx(st.run_time) +
+                   " - signals " + std::to_string(st.signals) + " x [control].signal_max " +
+                   approx(s.control.signal_max) + " - cruise saving " + approx(c_save) +
+                   " + lowest delay " + approx(w_min[j]) + "); a move must take > 0 s");
+  }
+}
+
+}  // namespace debunch

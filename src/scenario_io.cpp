@@ -1,0 +1,383 @@
+// Scenario files (SPEC 5): TOML text -> Scenario, with errors that name the file, the key
+// and the reason. Cross-field rules live in validate() (scenario.cpp).
+#include "debunch/scenario_io.hpp"
+
+#include <algorithm>
+#include <climits>
+#include <cmath>
+#include <initializer_list>
+
+#include <toml++/toml.h>
+
+#include "debunch/builtin_scenarios.hpp"
+#include "debunch/error.hpp"
+#include "debunch/io.hpp"
+
+namespace debunch {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+const char* type_name(toml::node_type t) {
+  switch (t) {
+    case toml::node_type::table: return "table";
+    case toml::node_type::array: return "array";
+    case toml::node_type::string: return "string";
+    case toml::node_type::integer: return "integer";
+    case toml::node_type::floating_point: return "float";
+    case toml::node_type::boolean: return "boolean";
+    case toml::node_type::date: return "date";
+    case toml::node_type::time: return "time";
+    case toml::node_type::date_time: return "date-time";
+    default: return "nothing";
+  }
+}
+
+std::string join(std::initializer_list<std::string_view> names) {
+  std::string out;
+  for (std::string_view n : names) out += (out.empty() ? "" : ", ") + std::string(n);
+  return out;
+}
+
+// Reads typed values; every failure names the key (with its table) and the line.
+class Reader {
+ public:
+  explicit Reader(const std::string& source) : source_(source) {}
+
+  [[noreturn]] void fail(const std::string& key, const std::string& reason,
+                         const toml::source_region* at = nullptr) const {
+    std::string where;
+    if (at && at->begin.line > 0) where = " (line " + std::to_string(at->begin.line) + ")";
+    throw Error(source_ + ": " + key + ": " + reason + where);
+  }
+  [[noreturn]] void wrong_type(const std::string& key, const char* expected, const toml::node& n) const {
+    fail(key, std::string("expected ") + expected + ", got " + type_name(n.type()), &n.source());
+  }
+
+  // Unknown keys and tables are errors (SPEC 5). `label` is "" for the root, else "[t]".
+  void check_keys(const toml::table& t, const std::string& label, const std::string& prefix,
+                  std::initializer_list<std::string_view> keys,
+                  std::initializer_list<std::string_view> tables = {}) const {
+    for (auto&& [k, v] : t) {
+      const std::string_view name = k.str();
+      const bool is_key = std::find(keys.begin(), keys.end(), name) != keys.end();
+      const bool is_table = std::find(tables.begin(), tables.end(), name) != tables.end();
+      if (is_key || is_table) continue;
+      if (v.is_table()) {
+        std::string expect = tables.size() ? "; tables here: " + join(tables) : "; no tables here";
+        fail("[" + prefix + std::string(name) + "]", "unknown table" + expect, &k.source());
+      }
+      const std::string key = label.empty() ? std::string(name) : label + "." + std::string(name);
+      fail(key, "unknown key; keys here: " + join(keys), &k.source());
+    }
+  }
+
+  // An optional subtable; present but not a table is a type error.
+  const toml::table* table(const toml::table& parent, std::string_view name, const std::string& label) const {
+    const toml::node* n = parent.get(name);
+    if (!n) return nullptr;
+    if (!n->is_table()) wrong_type(label, "a table", *n);
+    return n->as_table();
+  }
+
+  // Real numbers: integers and floats alike (SPEC 5). Range checks happen in validate().
+  double real(const toml::node& n, const std::string& key) const {
+    if (auto i = n.as_integer()) return static_cast<double>(i->get());
+    if (auto f = n.as_floating_point()) return f->get();
+    wrong_type(key, "a number", n);
+  }
+  // Counts: whole numbers, written as `2` or `2.0` but never `2.5` (SPEC 5).
+  int count(const toml::node& n, const std::string& key) const {
+    double v = 0;
+    if (auto i = n.as_integer()) {
+      const int64_t x = i->get();
+      if (x < INT_MIN || x > INT_MAX) fail(key, "out of range, got " + std::to_string(x), &n.source());
+      return static_cast<int>(x);
+    }
+    if (auto f = n.as_floating_point()) v = f->get();
+    else wrong_type(key, "a whole number", n);
+    if (!std::isfinite(v) || v != std::trunc(v))
+      fail(key, "must be a whole number, got " + format_double(v), &n.source());
+    if (v < INT_MIN || v > INT_MAX) fail(key, "out of range, got " + format_double(v), &n.source());
+    return static_cast<int>(v);
+  }
+  std::string string(const toml::node& n, const std::string& key) const {
+    if (auto s = n.as_string()) return s->get();
+    wrong_type(key, "a string", n);
+  }
+
+  void opt_real(const toml::table& t, std::string_view name, const std::string& label, double& out) const {
+    if (const toml::node* n = t.get(name)) out = real(*n, label + "." + std::string(name));
+  }
+  void opt_count(const toml::table& t, std::string_view name, const std::string& label, int& out) const {
+    if (const toml::node* n = t.get(name)) out = count(*n, label + "." + std::string(name));
+  }
+  const toml::node& required(const toml::table& t, std::string_view name, const std::string& label) const {
+    const toml::node* n = t.get(name);
+    if (!n) fail(label + "." + std::string(name), "missing (required)");
+    return *n;
+  }
+
+  const std::string& source() const { return source_; }
+
+ private:
+  std::string source_;
+};
+
+// [stations]: each field is an array of N values or one scalar for every station (SPEC 5).
+class StationFields {
+ public:
+  StationFields(const Reader& rd, const toml::table& t) : rd_(rd), t_(t) {}
+
+  // The number of stations, from the arrays, which must agree.
+  size_t count(std::initializer_list<std::string_view> fields) const {
+    const toml::array* ref = nullptr;
+    std::string_view ref_name;
+    for (std::string_view f : fields) {
+      const toml::node* n = t_.get(f);
+      if (!n || !n->is_array()) continue;
+      const toml::array* a = n->as_array();
+      if (!ref) {
+        ref = a;
+        ref_name = f;
+      } else if (a->size() != ref->size()) {
+        rd_.fail(key(f), "has " + std::to_string(a->size()) + " entries but " + std::string(ref_name) +
+                             " has " + std::to_string(ref->size()) + " (one per station)",
+                 &n->source());
+      }
+    }
+    if (!ref)
+      rd_.fail("[stations]", "give at least one field (e.g. run_time) as an array; its length is the "
+                             "number of stations");
+    return ref->size();
+  }
+
+  // Element j of a field (or the scalar), or nullptr when the field is absent.
+  const toml::node* at(std::string_view f, size_t j, std::string& k) const {
+    const toml::node* n = t_.get(f);
+    if (!n) return nullptr;
+    if (const toml::array* a = n->as_array()) {
+      k = key(f) + "[" + std::to_string(j) + "]";
+      return a->get(j);
+    }
+    k = key(f);
+    return n;
+  }
+  void real(std::string_view f, size_t j, double& out) const {
+    std::string k;
+    if (const toml::node* n = at(f, j, k)) {
+      if (!n->is_number()) rd_.wrong_type(k, t_.get(f)->is_array() ? "a number" : "a number or an array of numbers", *n);
+      out = rd_.real(*n, k);
+    }
+  }
+  void whole(std::string_view f, size_t j, int& out) const {
+    std::string k;
+    if (const toml::node* n = at(f, j, k)) out = rd_.count(*n, k);
+  }
+  static std::string key(std::string_view f) { return "[stations]." + std::string(f); }
+
+ private:
+  const Reader& rd_;
+  const toml::table& t_;
+};
+
+// Eq. 15-16: q_j = sum_k c_{j,k}, c_{j,k} = sum_n (V/C)_n / (V/C)_major (the first phase).
+double volume_from_vc(const Reader& rd, const toml::node& station, const std::string& key) {
+  const toml::array* list = station.as_array();
+  if (!list) rd.wrong_type(key, "an array of intersections (arrays of V/C ratios)", station);
+  // A flat list of numbers is one intersection.
+  const bool single = !list->empty() && list->get(0)->is_number();
+  double q = 0.0;
+  for (size_t k = 0; k < (single ? 1 : list->size()); ++k) {
+    const std::string ik = single ? key : key + "[" + std::to_string(k) + "]";
+    const toml::array* phases = single ? list : list->get(k)->as_array();
+    if (!phases) rd.wrong_type(ik, "an array of V/C ratios", *list->get(k));
+    if (phases->empty()) rd.fail(ik, "an intersection needs at least its major-street V/C ratio");
+    double sum = 0.0, major = 0.0;
+    for (size_t p = 0; p < phases->size(); ++p) {
+      const std::string pk = ik + "[" + std::to_string(p) + "]";
+      const double vc = rd.real(*phases->get(p), pk);
+      if (!std::isfinite(vc) || vc < 0)
+        rd.fail(pk, "a V/C ratio must be finite and >= 0, got " + format_double(vc));
+      if (p == 0) major = vc;
+      sum += vc;
+    }
+    if (!(major > 0)) rd.fail(ik + "[0]", "the major-street V/C ratio must be > 0, got " + format_double(major));
+    q += sum / major;
+  }
+  return q;
+}
+
+void read_service(const Reader& rd, const toml::table& root, Scenario& s) {
+  const toml::table* t = rd.table(root, "service", "[service]");
+  if (!t) rd.fail("[service]", "missing table (required: buses, headway)");
+  const std::string L = "[service]";
+  rd.check_keys(*t, L, "service.", {"buses", "headway", "loops", "terminal"});
+  s.buses = rd.count(rd.required(*t, "buses", L), L + ".buses");
+  s.headway = rd.real(rd.required(*t, "headway", L), L + ".headway");
+  s.loops = 2;  // SPEC 5 default
+  rd.opt_count(*t, "loops", L, s.loops);
+  if (const toml::node* n = t->get("terminal")) {
+    const std::string v = rd.string(*n, L + ".terminal");
+    if (v == "schedule") s.terminal = TerminalRule::Schedule;
+    else if (v == "layover") s.terminal = TerminalRule::Layover;
+    else rd.fail(L + ".terminal", "must be \"schedule\" or \"layover\", got \"" + v + "\"", &n->source());
+  }
+}
+
+void read_stations(const Reader& rd, const toml::table& root, Scenario& s) {
+  const toml::table* t = rd.table(root, "stations", "[stations]");
+  if (!t) rd.fail("[stations]", "missing table (required: run_time, demand_rate)");
+  rd.check_keys(*t, "[stations]", "stations.",
+                {"run_time", "demand_rate", "slack", "volume_cost", "volume_vc", "length", "speed_min",
+                 "speed_max", "signals"});
+  rd.required(*t, "run_time", "[stations]");
+  rd.required(*t, "demand_rate", "[stations]");
+  const toml::node* vc = t->get("volume_vc");
+  if (vc && t->get("volume_cost"))
+    rd.fail("[stations].volume_vc", "give either volume_cost or volume_vc, not both", &vc->source());
+  if (vc && !vc->is_array()) rd.wrong_type("[stations].volume_vc", "an array (one entry per station)", *vc);
+
+  const StationFields f(rd, *t);
+  const size_t n = f.count({"run_time", "demand_rate", "slack", "volume_cost", "volume_vc", "length",
+                            "speed_min", "speed_max", "signals"});
+  s.stations.assign(n, Station{});
+  for (size_t j = 0; j < n; ++j) {
+    Station& st = s.stations[j];
+    f.real("run_time", j, st.run_time);
+    f.real("demand_rate", j, st.demand_rate);
+    f.real("slack", j, st.slack);
+    f.real("volume_cost", j, st.volume_cost);
+    if (vc) st.volume_cost = volume_from_vc(rd, *vc->as_array()->get(j), "[stations].volume_vc[" + std::to_string(j) + "]");
+    st.length = 4.0 * st.run_time;  // SPEC 2.5 default
+    f.real("length", j, st.length);
+    f.real("speed_min", j, st.speed_min);
+    f.real("speed_max", j, st.speed_max);
+    f.whole("signals", j, st.signals);
+  }
+}
+
+void read_disturbance(const Reader& rd, const toml::table& root, Scenario& s, const fs::path& base_dir) {
+  const toml::table* t = rd.table(root, "disturbance", "[disturbance]");
+  if (!t) return;
+  rd.check_keys(*t, "[disturbance]", "disturbance.", {}, {"delay", "demand"});
+
+  if (const toml::table* d = rd.table(*t, "delay", "[disturbance.delay]")) {
+    const std::string L = "[disturbance.delay]";
+    rd.check_keys(*d, L, "disturbance.delay.", {"distribution", "mean", "std", "min", "max", "volume_shift", "file"});
+    DelayModel& m = s.delay;
+    if (const toml::node* n = d->get("distribution")) {
+      const std::string v = rd.string(*n, L + ".distribution");
+      if (v == "truncated_normal") m.distribution = DelayDistribution::TruncatedNormal;
+      else if (v == "uniform") m.distribution = DelayDistribution::Uniform;
+      else if (v == "none") m.distribution = DelayDistribution::None;
+      else if (v == "empirical") m.distribution = DelayDistribution::Empirical;
+      else
+        rd.fail(L + ".distribution",
+                "must be \"truncated_normal\", \"uniform\", \"none\" or \"empirical\", got \"" + v + "\"", &n->source());
+    }
+    rd.opt_real(*d, "mean", L, m.mean);
+    rd.opt_real(*d, "std", L, m.std);
+    rd.opt_real(*d, "min", L, m.min);
+    rd.opt_real(*d, "max", L, m.max);
+    rd.opt_real(*d, "volume_shift", L, m.volume_shift);
+    const toml::node* file = d->get("file");
+    if (file) m.file = rd.string(*file, L + ".file");
+    if (m.distribution == DelayDistribution::Empirical) {
+      if (!file) rd.fail(L + ".file", "required when distribution = \"empirical\"");
+      const fs::path path = fs::path(m.file).is_absolute() ? fs::path(m.file) : base_dir / m.file;
+      try {
+        m.samples = load_empirical_delays(path, s.station_count());
+      } catch (const Error& e) {
+        rd.fail(L + ".file", e.what());
+      }
+    } else if (file) {
+      rd.fail(L + ".file", "only used with distribution = \"empirical\"", &file->source());
+    }
+  }
+
+  if (const toml::table* d = rd.table(*t, "demand", "[disturbance.demand]")) {
+    const std::string L = "[disturbance.demand]";
+    rd.check_keys(*d, L, "disturbance.demand.", {"distribution", "min", "max"});
+    if (const toml::node* n = d->get("distribution")) {
+      const std::string v = rd.string(*n, L + ".distribution");
+      if (v == "uniform") s.demand.distribution = DemandDistribution::Uniform;
+      else if (v == "none") s.demand.distribution = DemandDistribution::None;
+      else rd.fail(L + ".distribution", "must be \"uniform\" or \"none\", got \"" + v + "\"", &n->source());
+    }
+    rd.opt_real(*d, "min", L, s.demand.min);
+    rd.opt_real(*d, "max", L, s.demand.max);
+  }
+}
+
+void read_control_and_reward(const Reader& rd, const toml::table& root, Scenario& s) {
+  if (const toml::table* c = rd.table(root, "control", "[control]")) {
+    const std::string L = "[control]";
+    rd.check_keys(*c, L, "control.", {"hold_max", "signal_max", "volume_saturation"});
+    rd.opt_real(*c, "hold_max", L, s.control.hold_max);
+    rd.opt_real(*c, "signal_max", L, s.control.signal_max);
+    rd.opt_real(*c, "volume_saturation", L, s.control.volume_saturation);
+  }
+  if (const toml::table* r = rd.table(root, "reward", "[reward]")) {
+    const std::string L = "[reward]";
+    rd.check_keys(*r, L, "reward.", {"schedule", "headway", "hold", "signal", "cruise"});
+    rd.opt_real(*r, "schedule", L, s.reward.schedule);
+    rd.opt_real(*r, "headway", L, s.reward.headway);
+    rd.opt_real(*r, "hold", L, s.reward.hold);
+    rd.opt_real(*r, "signal", L, s.reward.signal);
+    rd.opt_real(*r, "cruise", L, s.reward.cruise);
+  }
+}
+
+}  // namespace
+
+Scenario parse_scenario(std::string_view toml_text, const std::string& source, const fs::path& base_dir) {
+  toml::table root;
+  try {
+    root = toml::parse(toml_text, source);
+  } catch (const toml::parse_error& e) {
+    const auto& at = e.source().begin;
+    throw Error(source + ":" + std::to_string(at.line) + ":" + std::to_string(at.column) + ": " +
+                std::string(e.description()));
+  }
+  const Reader rd(source);
+  rd.check_keys(root, "", "", {"name", "description"}, {"service", "stations", "disturbance", "control", "reward"});
+
+  Scenario s;
+  // Decision: without `name`, the scenario is named after its file (or built-in) stem.
+  const std::string builtin = "builtin:";
+  s.name = source.rfind(builtin, 0) == 0 ? source.substr(builtin.size()) : fs::path(source).stem().string();
+  if (const toml::node* n = root.get("name")) s.name = rd.string(*n, "name");
+  if (const toml::node* n = root.get("description")) s.description = rd.string(*n, "description");
+
+  read_service(rd, root, s);
+  read_stations(rd, root, s);
+  read_disturbance(rd, root, s, base_dir);
+  read_control_and_reward(rd, root, s);
+  validate(s, source);
+  return s;
+}
+
+std::vector<std::string> builtin_scenario_names() {
+  std::vector<std::string> names;
+  for (const BuiltinScenario& b : builtin_scenarios()) names.emplace_back(b.name);
+  std::sort(names.begin(), names.end());
+  return names;
+}
+
+Scenario load_scenario(const std::string& name_or_path) {
+  for (const BuiltinScenario& b : builtin_scenarios())
+    if (name_or_path == b.name) return parse_scenario(b.toml, "builtin:" + name_or_path, {});
+  const fs::path path(name_or_path);
+  std::error_code ec;
+  if (!name_or_path.empty() && fs::exists(path, ec)) {
+    const std::string text = read_file(path);
+    return parse_scenario(text, name_or_path, path.parent_path());
+  }
+  std::string names;
+  for (const std::string& n : builtin_scenario_names()) names += (names.empty() ? "" : ", ") + n;
+  throw Error("no built-in scenario and no file named \"" + name_or_path + "\"; built-in scenarios: " + names);
+}
+
+}  // namespace debunch

@@ -1,0 +1,191 @@
+#include "debunch/simulation.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+
+#include "debunch/error.hpp"
+
+namespace debunch {
+
+namespace {
+// Min-heap order: earlier time first, ties by lower bus index (SPEC 2.4).
+bool later(const auto& x, const auto& y) {
+  return x.time > y.time || (x.time == y.time && x.bus > y.bus);
+}
+}  // namespace
+
+Simulation::Simulation(const Schedule& schedule, SimulationOptions options)
+    : schedule_(&schedule), options_(options) {
+  if (options_.downstream < 1) throw Error("downstream buses k must be at least 1");
+  const Scenario& s = schedule.scenario();
+  n_ = schedule.stations();
+  visits_ = schedule.visits_per_bus();
+  records_.resize(static_cast<size_t>(s.buses) * static_cast<size_t>(visits_));
+  next_visit_.resize(static_cast<size_t>(s.buses));
+  last_visit_.resize(static_cast<size_t>(s.buses));
+  arrivals_.resize(static_cast<size_t>(n_) + 1);
+  for (auto& list : arrivals_) list.reserve(static_cast<size_t>(s.buses * s.loops + 1));
+  heap_.reserve(static_cast<size_t>(s.buses));
+  landed_.reserve(static_cast<size_t>(s.buses));
+}
+
+// Arrival lists: station j > 0 is list j; at the terminal, first-trip arrivals (visit 0)
+// are list 0 and returns (visits N, 2N, ...) are list N (SPEC 2.4).
+int Simulation::group(int visit) const {
+  const int j = visit % n_;
+  if (j != 0) return j;
+  return visit == 0 ? 0 : n_;
+}
+
+const std::vector<double>& Simulation::arrivals_at(int visit) const {
+  return arrivals_[static_cast<size_t>(group(visit))];
+}
+
+void Simulation::push(Event e) {
+  heap_.push_back(e);
+  std::push_heap(heap_.begin(), heap_.end(), later<Event, Event>);
+}
+
+Simulation::Event Simulation::pop() {
+  std::pop_heap(heap_.begin(), heap_.end(), later<Event, Event>);
+  Event e = heap_.back();
+  heap_.pop_back();
+  return e;
+}
+
+void Simulation::reset(const Trace& trace) {
+  const Scenario& s = schedule_->scenario();
+  if (trace.buses != s.buses || trace.moves != visits_ - 1) {
+    throw Error("trace has " + std::to_string(trace.buses) + " buses x " +
+                std::to_string(trace.moves) + " moves, the scenario needs " +
+                std::to_string(s.buses) + " x " + std::to_string(visits_ - 1));
+  }
+  trace_ = &trace;
+  std::fill(records_.begin(), records_.end(), VisitRecord{});
+  for (auto& list : arrivals_) list.clear();
+  heap_.clear();
+  landed_.clear();
+  for (int i = 0; i < s.buses; ++i) {
+    next_visit_[static_cast<size_t>(i)] = 0;
+    last_visit_[static_cast<size_t>(i)] = -1;
+    push({schedule_->arrival(i, 0), i});  // a_0^i = i H, on schedule (SPEC 2.1)
+  }
+  pending_ = false;
+  finished_ = false;
+}
+
+const DecisionContext* Simulation::next() {
+  if (pending_) throw std::logic_error("Simulation::next() called before act()");
+  landed_.clear();
+  const Scenario& s = schedule_->scenario();
+  const double H = s.headway;
+  const RewardWeights& alpha = s.reward;
+  while (!heap_.empty()) {
+    const Event ev = pop();
+    const int i = ev.bus;
+    const int p = next_visit_[static_cast<size_t>(i)];
+    const int j = p % n_;
+    const double a = ev.time;
+    VisitRecord& r = records_[static_cast<size_t>(i) * static_cast<size_t>(visits_) +
+                              static_cast<size_t>(p)];
+
+    // Headways against the previous arrivals A(1), A(2), ... (SPEC 2.4, Eq. 5-10).
+    const double t = schedule_->arrival(i, p);
+    const double e = a - t;                                         // Eq. 5
+    std::vector<double>& prev = arrivals_[static_cast<size_t>(group(p))];
+    const int count = static_cast<int>(prev.size());
+    const double h = count > 0 ? a - prev.back() : H + e;          // dummy bus on schedule
+    const int kk = std::min(options_.downstream, count);           // k'
+    double d_tilde = e;                                             // k' = 0: the dummy
+    if (kk > 0) {
+      d_tilde = 0.0;
+      for (int m = 1; m <= kk; ++m) {
+        const double d_m = a - prev[static_cast<size_t>(count - m)] - m * H;  // Eq. 7-8
+        const double w_m = std::ldexp(1.0, m < kk ? -m : -(kk - 1));          // Eq. 10
+        d_tilde += w_m * d_m;                                                 // Eq. 9
+      }
+    }
+    prev.push_back(a);
+    last_visit_[static_cast<size_t>(i)] = p;
+    r.scheduled_arrival = t;
+    r.arrival = a;
+    r.headway = h;
+    r.schedule_deviation = e;
+    r.headway_deviation = h - H;  // Eq. 6
+    r.weighted_headway_deviation = d_tilde;
+
+    // The reward of the move p-1 -> p lands now (SPEC 2.6, Eq. 11-13).
+    if (p > 0) {
+      VisitRecord& from = records_[static_cast<size_t>(i) * static_cast<size_t>(visits_) +
+                                   static_cast<size_t>(p - 1)];
+      const double q = s.stations[static_cast<size_t>((p - 1) % n_)].volume_cost;
+      const Forces& u = from.u;
+      const double c = alpha.schedule * e * e + alpha.headway * d_tilde * d_tilde +
+                       alpha.hold * u.hold * u.hold + alpha.signal * q * u.signal * u.signal +
+                       alpha.cruise * u.cruise * u.cruise;
+      from.cost = c;
+      from.reward = std::exp(-c);
+      landed_.push_back({i, p - 1, from.reward, c, p == visits_ - 1});
+    }
+    if (p == visits_ - 1) continue;  // the bus's run ends here
+
+    // Dwell and ready time; the controller decides next (SPEC 2.4).
+    const Station& st = s.stations[static_cast<size_t>(j)];
+    const size_t k = trace_->index(i, p);
+    const double demand_noise = trace_->demand_noise[k];
+    const double dwell = std::max(0.0, (st.demand_rate + demand_noise) * h);  // beta~ h
+    const bool terminal = j == 0;
+    const double layover =
+        terminal && s.terminal == TerminalRule::Layover ? schedule_->recovery() : 0.0;
+    r.dwell = dwell;
+    r.delay = trace_->delay[k];
+    r.demand_noise = demand_noise;
+    r.has_move = true;
+
+    ctx_.bus = i;
+    ctx_.visit = p;
+    ctx_.station = j;
+    ctx_.trip = p / n_;
+    ctx_.terminal = terminal;
+    ctx_.time = a;
+    ctx_.ready = a + dwell + layover;
+    ctx_.scheduled_arrival = t;
+    ctx_.scheduled_departure = schedule_->departure(i, p);
+    ctx_.schedule_deviation = e;
+    ctx_.headway = h;
+    ctx_.headway_deviation = h - H;
+    ctx_.weighted_headway_deviation = d_tilde;
+    ctx_.dwell = dwell;
+    ctx_.ranges = &schedule_->ranges(j);
+    ctx_.schedule = schedule_;
+    ctx_.simulation = this;
+    pending_ = true;
+    return &ctx_;
+  }
+  finished_ = true;
+  return nullptr;
+}
+
+void Simulation::act(const Forces& u) {
+  if (!pending_) throw std::logic_error("Simulation::act() without a pending decision");
+  pending_ = false;
+  const Scenario& s = schedule_->scenario();
+  const int i = ctx_.bus, p = ctx_.visit, j = ctx_.station;
+  VisitRecord& r = records_[static_cast<size_t>(i) * static_cast<size_t>(visits_) +
+                            static_cast<size_t>(p)];
+  const Forces c = clip_forces(u, *ctx_.ranges, options_.mask);  // SPEC 2.5
+  r.u = c;
+  double dep = ctx_.ready + c.hold;
+  if (ctx_.terminal && s.terminal == TerminalRule::Schedule) {
+    dep = std::max(dep, ctx_.scheduled_departure);  // the terminal rule, whatever the controller
+  }
+  r.departure = dep;
+  // Eq. 3-4: a_{p+1} = dep + r_j + u_k + u_c + w.
+  const double next =
+      dep + s.stations[static_cast<size_t>(j)].run_time + c.signal + c.cruise + r.delay;
+  next_visit_[static_cast<size_t>(i)] = p + 1;
+  push({next, i});
+}
+
+}  // namespace debunch
