@@ -1,0 +1,151 @@
+// `debunch simulate` and `debunch evaluate` (SPEC 6).
+#include <fmt/format.h>
+
+#include <filesystem>
+#include <memory>
+
+#include "commands.hpp"
+#include "debunch/controllers.hpp"
+#include "debunch/error.hpp"
+#include "debunch/io.hpp"
+#include "debunch/output.hpp"
+#include "debunch/scenario_io.hpp"
+
+namespace fs = std::filesystem;
+
+namespace debunch::cli {
+
+namespace {
+
+struct Common {
+  std::string scenario = "beijing-line-16";
+  uint64_t seed = 0;
+  std::string out;
+  int downstream = 5;
+  double gain = 0.5;
+  std::vector<std::string> models;
+};
+
+void add_common(CLI::App* cmd, Common& c) {
+  std::string names;
+  for (const auto& n : builtin_scenario_names()) names += (names.empty() ? "" : ", ") + n;
+  cmd->add_option("--scenario", c.scenario, "Built-in scenario name or TOML file (built in: " + names + ")")
+      ->capture_default_str();
+  cmd->add_option("--seed", c.seed, "Random seed (draws depend on seed, bus and visit only)")
+      ->capture_default_str();
+  cmd->add_option("--out", c.out, "Output directory")->capture_default_str();
+  cmd->add_option("--downstream,-k", c.downstream,
+                  "Downstream buses k in the weighted headway deviation (Eq. 9-10); a drl "
+                  "model uses its own")
+      ->capture_default_str()
+      ->check(CLI::Range(1, 1000));
+  cmd->add_option("--gain", c.gain, "Gain g of the headway controller")->capture_default_str();
+  cmd->add_option("--model", c.models,
+                  "Model file of a learned controller: FILE, or NAME=FILE per controller "
+                  "(repeatable)");
+}
+
+ControllerOptions controller_options(const Common& c) {
+  ControllerOptions o;
+  o.headway_gain = c.gain;
+  for (const auto& m : c.models) {
+    const auto eq = m.find('=');
+    if (eq == std::string::npos) o.models[""] = m;
+    else o.models[m.substr(0, eq)] = m.substr(eq + 1);
+  }
+  return o;
+}
+
+std::vector<std::string> split(const std::string& s) {
+  std::vector<std::string> out;
+  size_t start = 0;
+  while (start <= s.size()) {
+    const size_t comma = s.find(',', start);
+    const std::string item = s.substr(start, comma == std::string::npos ? std::string::npos : comma - start);
+    if (!item.empty()) out.push_back(item);
+    if (comma == std::string::npos) break;
+    start = comma + 1;
+  }
+  return out;
+}
+
+}  // namespace
+
+void register_simulate(CLI::App& app) {
+  auto c = std::make_shared<Common>();
+  c->out = "out/simulate";
+  auto controller = std::make_shared<std::string>("none");
+  auto trace_file = std::make_shared<std::string>();
+  CLI::App* cmd = app.add_subcommand(
+      "simulate", "Simulate one run and write DIR/visits.csv and DIR/summary.json");
+  add_common(cmd, *c);
+  cmd->add_option("--controller,-c", *controller,
+                  "Controller: none, schedule, headway, drl, holding-only, cruise-only, signal-only")
+      ->capture_default_str();
+  cmd->add_option("--trace", *trace_file,
+                  "Replay this disturbance trace (CSV bus,visit,delay,demand_noise) instead of "
+                  "drawing from the seed");
+  cmd->callback([c, controller, trace_file] {
+    const Scenario scenario = load_scenario(c->scenario);
+    const Schedule schedule(scenario);
+    const NamedController named = make_controller(*controller, controller_options(*c));
+    const Trace trace = trace_file->empty() ? DisturbanceModel(schedule).sample(c->seed)
+                                            : load_trace(*trace_file, scenario);
+    auto ctl = named.make();
+    SimulationOptions base;
+    base.downstream = c->downstream;
+    const SimulationOptions opts = options_for(*ctl, base);
+    Simulation sim(schedule, opts);
+    run(sim, trace, *ctl);
+    const Measures m = measure(schedule, sim.records());
+    RunInfo info{scenario.name, scenario_hash(scenario), named.name, c->seed, opts.downstream};
+    const fs::path dir = c->out;
+    write_file_atomic(dir / "visits.csv", visits_csv(schedule, sim.records()));
+    write_file_atomic(dir / "summary.json", summary_json(info, m));
+    fmt::print("{} on {} (seed {}): max |e| {:.1f} s, max |d| {:.1f} s, RMS e {:.1f} s, "
+               "RMS d {:.1f} s, total cost {:.1f}\nwrote {} and {}\n",
+               named.name, scenario.name, c->seed, m[0], m[1], m[2], m[3], m[12],
+               (dir / "visits.csv").string(), (dir / "summary.json").string());
+  });
+}
+
+void register_evaluate(CLI::App& app) {
+  auto c = std::make_shared<Common>();
+  c->out = "out/evaluate";
+  auto list = std::make_shared<std::string>("none,schedule,headway");
+  auto seeds = std::make_shared<int>(100);
+  auto threads = std::make_shared<int>(0);
+  CLI::App* cmd = app.add_subcommand(
+      "evaluate",
+      "Evaluate controllers over many seeds on the same draws; print the table and write "
+      "DIR/evaluation.csv, DIR/evaluation_seeds.csv and DIR/evaluation.md");
+  add_common(cmd, *c);
+  cmd->add_option("--controllers,-c", *list, "Comma-separated controllers")->capture_default_str();
+  cmd->add_option("--seeds,-S", *seeds, "Number of seeds: SEED, SEED+1, ...")
+      ->capture_default_str()
+      ->check(CLI::Range(1, 1000000));
+  cmd->add_option("--threads", *threads, "Worker threads (0: all hardware threads)")
+      ->capture_default_str();
+  cmd->callback([c, list, seeds, threads] {
+    const Scenario scenario = load_scenario(c->scenario);
+    const Schedule schedule(scenario);
+    const ControllerOptions options = controller_options(*c);
+    std::vector<NamedController> controllers;
+    for (const auto& name : split(*list)) controllers.push_back(make_controller(name, options));
+    if (controllers.empty()) throw Error("--controllers: give at least one controller");
+    std::vector<uint64_t> seed_list;
+    for (int s = 0; s < *seeds; ++s) seed_list.push_back(c->seed + static_cast<uint64_t>(s));
+    SimulationOptions base;
+    base.downstream = c->downstream;
+    const Evaluation ev = evaluate(schedule, controllers, seed_list, base, *threads);
+    const std::string md = evaluation_markdown(ev, scenario.name);
+    const fs::path dir = c->out;
+    write_file_atomic(dir / "evaluation.csv", evaluation_csv(ev));
+    write_file_atomic(dir / "evaluation_seeds.csv", evaluation_seeds_csv(ev));
+    write_file_atomic(dir / "evaluation.md", md);
+    fmt::print("{}\nwrote {}/evaluation.csv, evaluation_seeds.csv, evaluation.md\n", md,
+               dir.string());
+  });
+}
+
+}  // namespace debunch::cli

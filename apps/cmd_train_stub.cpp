@@ -1,0 +1,2 @@
+#include <CLI/CLI.hpp>
+void register_train(CLI::App&) {}

@@ -1,0 +1,30 @@
+// The controllers selectable by name on the command line (SPEC 3).
+#pragma once
+
+#include <map>
+#include <string>
+#include <vector>
+
+#include "debunch/evaluation.hpp"
+
+namespace debunch {
+
+struct ControllerOptions {
+  double headway_gain = 0.5;  // g of `headway` (Daganzo 2009)
+  // Model files of learned controllers: by controller name, "" for any learned one.
+  std::map<std::string, std::string> models;
+};
+
+// Every name, in the order of SPEC 3.
+std::vector<std::string> controller_names();
+bool is_learned(const std::string& name);
+
+// A factory for `name`; throws debunch::Error listing the valid names for an unknown
+// one, or naming the missing --model of a learned controller. Model files are read and
+// checked once here, so a bad file fails before anything runs.
+NamedController make_controller(const std::string& name, const ControllerOptions& options);
+
+// The learned ones (drl and the single-strategy models), loading their model file.
+NamedController make_learned_controller(const std::string& name, const ControllerOptions& options);
+
+}  // namespace debunch

@@ -1,0 +1,50 @@
+// Evaluation over seeds (SPEC 6-7): every controller on the same draws for each seed
+// (common random numbers), measures per seed, and their mean with a 95% confidence
+// interval. Seeds run in parallel threads; results do not depend on the thread count.
+#pragma once
+
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "debunch/controller.hpp"
+#include "debunch/measures.hpp"
+
+namespace debunch {
+
+// Makes a fresh controller (one per thread: controllers may keep state).
+using ControllerFactory = std::function<std::unique_ptr<Controller>()>;
+
+struct NamedController {
+  std::string name;
+  ControllerFactory make;
+};
+
+struct Evaluation {
+  std::vector<std::string> controllers;
+  std::vector<uint64_t> seeds;
+  std::vector<std::vector<Measures>> measures;  // [controller][seed index]
+  // The noise floor of SPEC-issue 5(a): the RMS of the per-move delay std (s), the least
+  // RMS schedule deviation a causal controller can reach.
+  double noise_floor = 0.0;
+};
+
+// Runs every controller on seeds `seeds`; `threads` <= 0 means hardware threads.
+Evaluation evaluate(const Schedule& schedule, const std::vector<NamedController>& controllers,
+                    const std::vector<uint64_t>& seeds, SimulationOptions base = {},
+                    int threads = 0);
+
+// The least RMS schedule deviation a causal controller can reach: it cannot cancel the
+// delay drawn after its decision, so e_{p+1} has at least the std of w_p. RMS over moves.
+double noise_floor(const Schedule& schedule);
+
+// evaluation.csv: controller,measure,mean,ci_low,ci_high (SPEC 7).
+std::string evaluation_csv(const Evaluation& e);
+// evaluation_seeds.csv: controller,seed,measure,value.
+std::string evaluation_seeds_csv(const Evaluation& e);
+// A Markdown table: one row per measure, one column per controller, "mean [low, high]".
+std::string evaluation_markdown(const Evaluation& e, const std::string& scenario_name);
+
+}  // namespace debunch

@@ -1,0 +1,31 @@
+// The per-run files of SPEC 6: visits.csv and summary.json.
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "debunch/measures.hpp"
+
+namespace debunch {
+
+// The exact column list of visits.csv (SPEC 6).
+inline constexpr const char* kVisitsHeader =
+    "bus,visit,trip,station,scheduled_arrival,arrival,departure,headway,schedule_deviation,"
+    "headway_deviation,weighted_headway_deviation,dwell,hold,signal,cruise,delay,"
+    "demand_noise,reward";
+
+// One row per (bus, visit), sorted by bus then visit; numbers read back to the same
+// double; the last visit of a bus leaves departure ... reward empty.
+std::string visits_csv(const Schedule& schedule, const std::vector<VisitRecord>& records);
+
+struct RunInfo {
+  std::string scenario;
+  std::string scenario_hash;
+  std::string controller;
+  uint64_t seed = 0;
+  int downstream = 5;
+};
+std::string summary_json(const RunInfo& info, const Measures& measures);
+
+}  // namespace debunch

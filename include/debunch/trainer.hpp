@@ -1,0 +1,132 @@
+// Synchronous distributed PPO (DPPO, paper Section 3.3; SPEC 4).
+//
+// One global policy, shared by every bus (parameter sharing); each bus's moves in an
+// episode form its own trajectory, ending at its last visit. An iteration collects
+// `episodes_per_update` episodes with the current policy, spread over W worker threads
+// (each with its own Simulation on the one immutable Schedule), then makes one global PPO
+// update on all of them; the workers then continue with the new policy.
+//
+// Reproducibility: episode e's disturbances and action noise are drawn from streams keyed
+// by (run seed, e) only, and the batch is assembled in episode order (buses in index
+// order within an episode) whatever thread ran which episode. So the same seed gives the
+// same model bit for bit — for any W, not only the same W — and W only changes the speed.
+// (The streams are deliberately not keyed by worker index: that would tie the result to
+// W and to the assignment of episodes to threads.)
+//
+// Checkpoints hold everything needed to continue (networks, Adam moments and step
+// counts, log-std, the update stream's state, the episode counter and the reward log), so
+// a resumed run ends with exactly the model of an uninterrupted one.
+#pragma once
+
+#include <cstdint>
+#include <filesystem>
+#include <functional>
+#include <memory>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "debunch/disturbance.hpp"
+#include "debunch/policy.hpp"
+#include "debunch/ppo.hpp"
+#include "debunch/scenario.hpp"
+#include "debunch/schedule.hpp"
+
+namespace debunch {
+
+struct TrainOptions {
+  std::string scenario_source;  // how the scenario was named (--scenario), for resuming
+  int downstream = 5;           // k of Eq. 7-10 (models M1 ... M5)
+  int64_t episodes = 2000;      // total episodes of the run
+  int workers = 1;              // W threads; changes speed only
+  StrategyMask strategies;      // forces the policy may use (Section 4.4)
+  PpoConfig ppo = ppo_preset("default");
+  std::vector<int> hidden{64, 64};  // hidden layer sizes of actor and critic
+  StateScaling scaling;
+  uint64_t seed = 1;
+  int64_t checkpoint_every = 0;           // episodes between checkpoints; 0: none
+  std::filesystem::path checkpoint_file;  // where they go (empty: none)
+};
+
+// The reward log (paper Fig. 3): per episode, over all moves of all buses in it.
+// Episodes are numbered from 1.
+struct EpisodeReward {
+  int64_t episode = 0;
+  double mean_reward = 0.0;
+  double min_reward = 0.0;
+  double max_reward = 0.0;
+};
+
+struct TrainProgress {
+  int64_t episode = 0;            // episodes done
+  int64_t episodes = 0;           // of the run
+  double mean_reward = 0.0;       // mean over the moves of the last iteration's episodes
+  double steps_per_second = 0.0;  // environment steps (moves) per wall second, this session
+  double elapsed_seconds = 0.0;   // this session
+  double eta_seconds = 0.0;
+  UpdateStats update;             // of the last global update
+};
+using ProgressCallback = std::function<void(const TrainProgress&)>;
+
+class Trainer {
+ public:
+  // A fresh run: networks initialized from the seed.
+  Trainer(const Scenario& scenario, TrainOptions options);
+  // Continues from a checkpoint (text of checkpoint.json; `source` names it in errors).
+  // `scenario` must hash to the checkpoint's scenario. `workers` (> 0) replaces the
+  // stored W; `episodes` (> 0) replaces the run's total.
+  Trainer(const Scenario& scenario, std::string_view checkpoint_json, const std::string& source,
+          int workers = 0, int64_t episodes = 0);
+  ~Trainer();
+  Trainer(const Trainer&) = delete;
+  Trainer& operator=(const Trainer&) = delete;
+
+  // Trains until `until` episodes are done (default: the run's total), an update at a
+  // time; after each, `progress` is called and a checkpoint written when one is due.
+  void train(const ProgressCallback& progress = {}, int64_t until = -1);
+
+  int64_t episode() const { return episode_; }
+  int64_t env_steps() const { return env_steps_; }
+  const TrainOptions& options() const { return options_; }
+  const std::vector<EpisodeReward>& rewards() const { return rewards_; }
+  const GaussianPolicy& policy() const { return policy_; }
+  const Mlp& critic() const { return critic_; }
+
+  PolicyModel model() const;
+  std::string model_json() const { return format_model(model()); }
+  std::string rewards_csv() const;  // header episode,mean_reward,min_reward,max_reward
+  std::string checkpoint_json() const;
+  // model.json, rewards.csv and checkpoint.json in `dir`, each written atomically.
+  void write_outputs(const std::filesystem::path& dir) const;
+
+  // The seeds of episode e (1-based), derived from the run seed only.
+  static uint64_t disturbance_seed(uint64_t run_seed, int64_t episode);
+  static uint64_t action_seed(uint64_t run_seed, int64_t episode);
+
+ private:
+  struct Worker;
+  struct EpisodeResult;
+  void setup_workers();
+  void run_episode(Worker& w, int64_t episode, EpisodeResult& out) const;
+
+  Scenario scenario_;
+  std::string scenario_hash_;
+  TrainOptions options_;
+  std::unique_ptr<Schedule> schedule_;
+  std::unique_ptr<DisturbanceModel> disturbances_;
+  GaussianPolicy policy_;
+  Mlp critic_;
+  std::unique_ptr<PpoLearner> learner_;
+  Rng update_rng_{0};
+  int64_t episode_ = 0;
+  int64_t env_steps_ = 0;
+  int64_t updates_ = 0;
+  std::vector<EpisodeReward> rewards_;
+  std::vector<std::unique_ptr<Worker>> workers_;
+};
+
+// A checkpoint's run settings, read without building a trainer (the CLI uses it to find
+// the scenario to load on --resume). Throws debunch::Error naming `source`.
+TrainOptions checkpoint_options(std::string_view checkpoint_json, const std::string& source);
+
+}  // namespace debunch

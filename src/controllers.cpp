@@ -1,0 +1,37 @@
+#include "debunch/controllers.hpp"
+
+#include <algorithm>
+
+#include "debunch/error.hpp"
+
+namespace debunch {
+
+std::vector<std::string> controller_names() {
+  return {"none", "schedule", "headway", "drl", "holding-only", "cruise-only", "signal-only"};
+}
+
+bool is_learned(const std::string& name) {
+  return name == "drl" || name == "holding-only" || name == "cruise-only" ||
+         name == "signal-only";
+}
+
+namespace {
+std::string joined(const std::vector<std::string>& names) {
+  std::string s;
+  for (const auto& n : names) s += (s.empty() ? "" : ", ") + n;
+  return s;
+}
+}  // namespace
+
+NamedController make_controller(const std::string& name, const ControllerOptions& options) {
+  if (name == "none") return {name, [] { return std::make_unique<NoControl>(); }};
+  if (name == "schedule") return {name, [] { return std::make_unique<ScheduleHolding>(); }};
+  if (name == "headway") {
+    const double g = options.headway_gain;
+    return {name, [g] { return std::make_unique<HeadwayHolding>(g); }};
+  }
+  if (is_learned(name)) return make_learned_controller(name, options);
+  throw Error("unknown controller '" + name + "'; valid: " + joined(controller_names()));
+}
+
+}  // namespace debunch

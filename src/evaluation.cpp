@@ -1,0 +1,120 @@
+#include "debunch/evaluation.hpp"
+
+#include <fmt/format.h>
+
+#include <atomic>
+#include <cmath>
+#include <thread>
+
+#include "debunch/io.hpp"
+
+namespace debunch {
+
+Evaluation evaluate(const Schedule& schedule, const std::vector<NamedController>& controllers,
+                    const std::vector<uint64_t>& seeds, SimulationOptions base, int threads) {
+  Evaluation ev;
+  for (const auto& c : controllers) ev.controllers.push_back(c.name);
+  ev.seeds = seeds;
+  ev.measures.assign(controllers.size(), std::vector<Measures>(seeds.size()));
+  ev.noise_floor = noise_floor(schedule);
+  if (threads <= 0) threads = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  threads = std::min<int>(threads, static_cast<int>(std::max<size_t>(1, seeds.size())));
+
+  const DisturbanceModel model(schedule);
+  std::atomic<size_t> next{0};
+  auto worker = [&]() {
+    std::vector<std::unique_ptr<Controller>> own;
+    std::vector<Simulation> sims;
+    for (const auto& c : controllers) {
+      own.push_back(c.make());
+      sims.emplace_back(schedule, options_for(*own.back(), base));
+    }
+    Trace trace;
+    for (size_t s = next++; s < seeds.size(); s = next++) {
+      model.sample(seeds[s], trace);  // one draw per seed, shared by every controller
+      for (size_t c = 0; c < own.size(); ++c) {
+        run(sims[c], trace, *own[c]);
+        ev.measures[c][s] = measure(schedule, sims[c].records());
+      }
+    }
+  };
+  std::vector<std::thread> pool;
+  for (int t = 1; t < threads; ++t) pool.emplace_back(worker);
+  worker();
+  for (auto& t : pool) t.join();
+  return ev;
+}
+
+double noise_floor(const Schedule& schedule) {
+  const DisturbanceModel model(schedule);
+  const int n = schedule.stations();
+  double ss = 0.0;
+  for (int j = 0; j < n; ++j) ss += model.delay_std(j) * model.delay_std(j);
+  return std::sqrt(ss / n);  // every segment is run equally often
+}
+
+namespace {
+std::vector<double> column(const Evaluation& e, size_t c, size_t m) {
+  std::vector<double> v;
+  for (const Measures& x : e.measures[c]) v.push_back(x[m]);
+  return v;
+}
+}  // namespace
+
+std::string evaluation_csv(const Evaluation& e) {
+  std::string out = "controller,measure,mean,ci_low,ci_high\n";
+  for (size_t c = 0; c < e.controllers.size(); ++c) {
+    for (size_t m = 0; m < kMeasureNames.size(); ++m) {
+      const Interval ci = mean_interval(column(e, c, m));
+      out += fmt::format("{},{},{},{},{}\n", e.controllers[c], kMeasureNames[m],
+                         format_double(ci.mean), format_double(ci.low), format_double(ci.high));
+    }
+  }
+  return out;
+}
+
+std::string evaluation_seeds_csv(const Evaluation& e) {
+  std::string out = "controller,seed,measure,value\n";
+  for (size_t c = 0; c < e.controllers.size(); ++c)
+    for (size_t s = 0; s < e.seeds.size(); ++s)
+      for (size_t m = 0; m < kMeasureNames.size(); ++m)
+        out += fmt::format("{},{},{},{}\n", e.controllers[c], e.seeds[s], kMeasureNames[m],
+                           format_double(e.measures[c][s][m]));
+  return out;
+}
+
+std::string evaluation_markdown(const Evaluation& e, const std::string& scenario_name) {
+  std::string out = fmt::format(
+      "Scenario `{}`, {} seeds ({}..{}), every controller on the same draws. "
+      "Mean [95% confidence interval] over seeds.\n\n| measure |",
+      scenario_name, e.seeds.size(), e.seeds.empty() ? 0 : e.seeds.front(),
+      e.seeds.empty() ? 0 : e.seeds.back());
+  for (const auto& c : e.controllers) out += fmt::format(" {} |", c);
+  out += "\n|---|";
+  for (size_t c = 0; c < e.controllers.size(); ++c) out += "---|";
+  out += "\n";
+  auto row = [&](const std::string& label, auto value) {
+    out += fmt::format("| {} |", label);
+    for (size_t c = 0; c < e.controllers.size(); ++c) out += fmt::format(" {} |", value(c));
+    out += "\n";
+  };
+  for (size_t m = 0; m < kMeasureNames.size(); ++m) {
+    row(std::string(kMeasureNames[m]), [&](size_t c) {
+      const Interval ci = mean_interval(column(e, c, m));
+      const int digits = std::fabs(ci.mean) >= 100 ? 1 : (std::fabs(ci.mean) >= 1 ? 2 : 4);
+      return fmt::format("{:.{}f} [{:.{}f}, {:.{}f}]", ci.mean, digits, ci.low, digits,
+                         ci.high, digits);
+    });
+  }
+  // Distance from the limit: RMS deviations over the noise floor.
+  for (size_t m : {size_t{2}, size_t{3}}) {
+    row(std::string(kMeasureNames[m]) + " / noise floor", [&](size_t c) {
+      const double x = mean_interval(column(e, c, m)).mean;
+      return e.noise_floor > 0 ? fmt::format("{:.2f}", x / e.noise_floor) : std::string("-");
+    });
+  }
+  out += fmt::format("\nNoise floor (RMS std of the delay on a move): {:.2f} s.\n", e.noise_floor);
+  return out;
+}
+
+}  // namespace debunch

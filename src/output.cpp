@@ -1,0 +1,58 @@
+#include "debunch/output.hpp"
+
+#include <nlohmann/json.hpp>
+
+#include "debunch/io.hpp"
+
+namespace debunch {
+
+std::string visits_csv(const Schedule& schedule, const std::vector<VisitRecord>& records) {
+  const int n = schedule.stations(), visits = schedule.visits_per_bus();
+  const int buses = schedule.scenario().buses;
+  std::string out;
+  out.reserve(records.size() * 200);
+  out += kVisitsHeader;
+  out += '\n';
+  auto num = [&](double x) {
+    out += ',';
+    out += format_double(x);
+  };
+  for (int i = 0; i < buses; ++i) {
+    for (int p = 0; p < visits; ++p) {
+      const VisitRecord& r = records[static_cast<size_t>(i) * static_cast<size_t>(visits) +
+                                     static_cast<size_t>(p)];
+      out += std::to_string(i) + ',' + std::to_string(p) + ',' + std::to_string(p / n) + ',' +
+             std::to_string(p % n);
+      num(r.scheduled_arrival);
+      num(r.arrival);
+      if (r.has_move) num(r.departure); else out += ',';
+      num(r.headway);
+      num(r.schedule_deviation);
+      num(r.headway_deviation);
+      num(r.weighted_headway_deviation);
+      if (r.has_move) {
+        for (double x : {r.dwell, r.u.hold, r.u.signal, r.u.cruise, r.delay, r.demand_noise,
+                         r.reward})
+          num(x);
+      } else {
+        out += ",,,,,,,";
+      }
+      out += '\n';
+    }
+  }
+  return out;
+}
+
+std::string summary_json(const RunInfo& info, const Measures& measures) {
+  // ordered_json keeps the keys in SPEC order for people reading the file.
+  nlohmann::ordered_json j;
+  j["scenario"] = info.scenario;
+  j["scenario_hash"] = info.scenario_hash;
+  j["controller"] = info.controller;
+  j["seed"] = info.seed;
+  j["downstream"] = info.downstream;
+  for (size_t m = 0; m < kMeasureNames.size(); ++m) j[std::string(kMeasureNames[m])] = measures[m];
+  return j.dump(2) + "\n";
+}
+
+}  // namespace debunch
