@@ -67,3 +67,37 @@ if(DEBUNCH_BUILD_BENCH)
     target_link_libraries(debunch_bench PRIVATE debunch_core benchmark::benchmark)
   endif()
 endif()
+
+# --- Quality gates (issue 7): sanitizers and fuzzing -------------------------------------
+# Kept at the end on purpose: the sanitizer flags go onto every target defined above in
+# this directory (targets added later in this file must come before this block). The
+# presets in CMakePresets.json (asan, tsan, fuzz) set these; scripts/check.sh runs them.
+set(DEBUNCH_SANITIZE "" CACHE STRING
+    "Sanitizers for every target, as for -fsanitize=: e.g. address,undefined or thread")
+option(DEBUNCH_BUILD_FUZZ "Build the libFuzzer targets in fuzz/ (clang only)" OFF)
+set(_debunch_sanitize "${DEBUNCH_SANITIZE}")
+set(_debunch_coverage "")
+if(DEBUNCH_BUILD_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+    message(FATAL_ERROR "DEBUNCH_BUILD_FUZZ needs clang (libFuzzer): -DCMAKE_CXX_COMPILER=clang++")
+  endif()
+  if(_debunch_sanitize STREQUAL "")
+    set(_debunch_sanitize "address,undefined")
+  endif()
+  # The library is instrumented for coverage so that libFuzzer can steer into it.
+  set(_debunch_coverage "-fsanitize=fuzzer-no-link")
+endif()
+if(NOT _debunch_sanitize STREQUAL "")
+  get_property(_debunch_targets DIRECTORY PROPERTY BUILDSYSTEM_TARGETS)
+  foreach(_t IN LISTS _debunch_targets)
+    get_target_property(_type ${_t} TYPE)
+    if(_type STREQUAL "EXECUTABLE" OR _type STREQUAL "STATIC_LIBRARY" OR _type STREQUAL "OBJECT_LIBRARY")
+      target_compile_options(${_t} PRIVATE -fsanitize=${_debunch_sanitize} -fno-sanitize-recover=all
+                             -fno-omit-frame-pointer ${_debunch_coverage})
+      target_link_options(${_t} PRIVATE -fsanitize=${_debunch_sanitize})
+    endif()
+  endforeach()
+endif()
+if(DEBUNCH_BUILD_FUZZ)
+  add_subdirectory(fuzz)
+endif()

@@ -64,9 +64,9 @@ uint64_t fnv1a64(const std::string& text) {
 
 // Numbers in messages: exact for the offending value, rounded for derived ones.
 std::string num(double x) { return format_double(x); }
-std::string approx(double x) {
+std::string approx(double x, int digits = 10) {
   char buf[40];
-  std::snprintf(buf, sizeof buf, "%.10g", x);
+  std::snprintf(buf, sizeof buf, "%.*g", digits, x);
   return buf;
 }
 
@@ -269,10 +269,10 @@ void validate(const Scenario& s, const std::string& source) {
     const double shortest = st.run_time - st.signals * s.control.signal_max - c_save + w_min[j];
     if (!(shortest > 0))
       chk.fail("segment " + std::to_string(j),
-               "the bounds allow a move of " + approx(shortest) + " s (run_time " + approx(st.run_time) +
+               "the bounds allow a move of " + approx(shortest, 6) + " s (run_time " + approx(st.run_time, 6) +
                    " - signals " + std::to_string(st.signals) + " x [control].signal_max " +
-                   approx(s.control.signal_max) + " - cruise saving " + approx(c_save) +
-                   " + lowest delay " + approx(w_min[j]) + "); a move must take > 0 s");
+                   approx(s.control.signal_max, 6) + " - cruise saving " + approx(c_save, 6) +
+                   " + lowest delay " + approx(w_min[j], 6) + "); a move must take > 0 s");
   }
 }
 

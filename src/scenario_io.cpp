@@ -69,7 +69,8 @@ class Reader {
         fail("[" + prefix + std::string(name) + "]", "unknown table" + expect, &k.source());
       }
       const std::string key = label.empty() ? std::string(name) : label + "." + std::string(name);
-      fail(key, "unknown key; keys here: " + join(keys), &k.source());
+      fail(key, keys.size() ? "unknown key; keys here: " + join(keys) : "unknown key; only tables here: " + join(tables),
+           &k.source());
     }
   }
 

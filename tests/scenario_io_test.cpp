@@ -190,17 +190,17 @@ TEST(ScenarioIo, Defaults) {
 }
 
 TEST(ScenarioIo, ScalarAndArrayStationFields) {
-  const Scenario a = parse(tiny("", "slack = 5\nsignals = 2\nspeed_max = 4.5"));
-  const Scenario b = parse(tiny("", "slack = [5, 5, 5]\nsignals = [2, 2, 2]\nspeed_max = [4.5, 4.5, 4.5]"));
+  const Scenario a = parse(tiny("", "slack = 5\nsignals = 2\nspeed_max = 4.2"));
+  const Scenario b = parse(tiny("", "slack = [5, 5, 5]\nsignals = [2, 2, 2]\nspeed_max = [4.2, 4.2, 4.2]"));
   for (const Scenario* s : {&a, &b})
     for (const auto& st : s->stations) {
       EXPECT_EQ(st.slack, 5.0);
       EXPECT_EQ(st.signals, 2);
-      EXPECT_EQ(st.speed_max, 4.5);
+      EXPECT_EQ(st.speed_max, 4.2);
     }
   EXPECT_EQ(debunch::scenario_hash(a), debunch::scenario_hash(b));
-  const Scenario c = parse(tiny("", "length = [210, 240, 280]\nsignals = [0, 1, 2]"));
-  EXPECT_EQ(c.stations[0].length, 210.0);
+  const Scenario c = parse(tiny("", "length = [205, 240, 280]\nsignals = [0, 1, 2]"));
+  EXPECT_EQ(c.stations[0].length, 205.0);
   EXPECT_EQ(c.stations[2].signals, 2);
 }
 
@@ -286,7 +286,7 @@ TEST(ScenarioErrors, WrongTypes) {
               HasSubstr("[disturbance.delay].distribution: must be \"truncated_normal\""));
   EXPECT_THAT(error_of(tiny("", "", "[disturbance.demand]\ndistribution = \"normal\"")),
               HasSubstr("[disturbance.demand].distribution: must be \"uniform\" or \"none\""));
-  EXPECT_THAT(error_of(tiny("", "", "control = 3")), HasSubstr("[control]: expected a table, got integer"));
+  EXPECT_THAT(error_of("control = 3\n" + tiny()), HasSubstr("[control]: expected a table, got integer"));
 }
 
 TEST(ScenarioErrors, UnequalArrays) {

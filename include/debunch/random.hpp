@@ -28,9 +28,10 @@ constexpr uint64_t counter_bits(uint64_t seed, Stream stream, uint32_t bus, uint
   return h;
 }
 
-// Uniform on the open interval (0, 1), 53 bits: never exactly 0 or 1.
+// Uniform on the open interval (0, 1): 52 bits and a half step, (k + 1/2) / 2^52, exact
+// in a double, so never 0 or 1 (with 53 bits the top value would round to 1).
 constexpr double to_unit_open(uint64_t bits) {
-  return (static_cast<double>(bits >> 11) + 0.5) * (1.0 / 9007199254740992.0);
+  return (static_cast<double>(bits >> 12) + 0.5) * (1.0 / 4503599627370496.0);
 }
 
 // Standard normal quantile Phi^{-1}(p), Wichura's AS 241 (PPND16), relative error ~1e-16.

@@ -88,6 +88,8 @@ class Trainer {
   int64_t episode() const { return episode_; }
   int64_t env_steps() const { return env_steps_; }
   const TrainOptions& options() const { return options_; }
+  // Where periodic checkpoints go (not stored in the checkpoint itself).
+  void set_checkpoint_file(const std::filesystem::path& path) { options_.checkpoint_file = path; }
   const std::vector<EpisodeReward>& rewards() const { return rewards_; }
   const GaussianPolicy& policy() const { return policy_; }
   const Mlp& critic() const { return critic_; }

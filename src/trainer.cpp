@@ -1,0 +1,433 @@
+// Synchronous DPPO (paper Section 3.3; SPEC 4), see trainer.hpp.
+#include "debunch/trainer.hpp"
+
+#include <nlohmann/json.hpp>
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <exception>
+#include <numbers>
+#include <stdexcept>
+#include <thread>
+
+#include "debunch/error.hpp"
+#include "debunch/io.hpp"
+#include "debunch/random.hpp"
+#include "debunch/simulation.hpp"
+
+namespace debunch {
+
+namespace {
+
+using Json = nlohmann::ordered_json;
+constexpr int kCheckpointVersion = 1;
+
+// Sub-streams of Stream::Training (the `bus` slot of counter_bits names the purpose).
+enum TrainingStream : uint32_t { kDisturbance = 0, kActionNoise = 1, kInitialization = 2, kUpdate = 3 };
+
+std::vector<double> to_vector(const Eigen::VectorXd& v) { return {v.data(), v.data() + v.size()}; }
+
+void check_options(const TrainOptions& o) {
+  if (o.episodes < 1) throw Error("--episodes must be at least 1");
+  if (o.workers < 1) throw Error("--workers must be at least 1");
+  if (o.downstream < 1) throw Error("--downstream must be at least 1");
+  if (!o.strategies.hold && !o.strategies.signal && !o.strategies.cruise) {
+    throw Error("--strategies: at least one of hold, signal, cruise must be on");
+  }
+  if (o.checkpoint_every < 0) throw Error("--checkpoint-every must not be negative");
+  for (int h : o.hidden)
+    if (h < 1 || h > 4096) throw Error("hidden layer sizes must be in 1 ... 4096");
+}
+
+Json options_json(const TrainOptions& o) {
+  Json j;
+  j["scenario_source"] = o.scenario_source;
+  j["downstream"] = o.downstream;
+  j["episodes"] = o.episodes;
+  j["workers"] = o.workers;
+  j["strategies"] = format_strategies(o.strategies);
+  j["hidden"] = o.hidden;
+  j["state_scaling"] = {{"schedule_deviation", o.scaling.schedule_deviation},
+                        {"weighted_headway_deviation", o.scaling.weighted_headway_deviation},
+                        {"dwell", o.scaling.dwell}};
+  j["seed"] = o.seed;
+  j["checkpoint_every"] = o.checkpoint_every;
+  return j;
+}
+
+struct CheckpointReader {
+  const std::string& source;
+  [[noreturn]] void fail(const std::string& what) const { throw Error(source + ": " + what); }
+  const Json& at(const Json& j, const char* key) const {
+    if (!j.is_object()) fail("not a checkpoint (expected a JSON object)");
+    auto it = j.find(key);
+    if (it == j.end()) fail("checkpoint lacks '" + std::string(key) + "'");
+    return *it;
+  }
+  template <class T>
+  T get(const Json& j, const char* key) const {
+    const Json& v = at(j, key);
+    try {
+      return v.get<T>();
+    } catch (const nlohmann::json::exception&) {
+      fail("checkpoint entry '" + std::string(key) + "' has the wrong type");
+    }
+  }
+  Eigen::VectorXd vec(const Json& j, const char* key, Eigen::Index size) const {
+    const auto v = get<std::vector<double>>(j, key);
+    if (static_cast<Eigen::Index>(v.size()) != size) {
+      fail("checkpoint entry '" + std::string(key) + "' has " + std::to_string(v.size()) +
+           " values, expected " + std::to_string(size));
+    }
+    return Eigen::Map<const Eigen::VectorXd>(v.data(), size);
+  }
+};
+
+Json parse_checkpoint(std::string_view text, const std::string& source) {
+  Json j;
+  try {
+    j = Json::parse(text.begin(), text.end());
+  } catch (const nlohmann::json::parse_error& e) {
+    throw Error(source + ": truncated or corrupted checkpoint (not valid JSON: " + e.what() + ")");
+  }
+  const CheckpointReader rd{source};
+  if (!j.is_object() || !j.contains("format") || j["format"] != "debunch-checkpoint") {
+    rd.fail("not a debunch checkpoint (\"format\" is not \"debunch-checkpoint\")");
+  }
+  const auto version = rd.get<int64_t>(j, "version");
+  if (version != kCheckpointVersion) {
+    rd.fail("checkpoint format version " + std::to_string(version) +
+            " is not supported (this build reads version " + std::to_string(kCheckpointVersion) + ")");
+  }
+  return j;
+}
+
+TrainOptions read_options(const Json& j, const std::string& source) {
+  const CheckpointReader rd{source};
+  const Json& o = rd.at(j, "options");
+  TrainOptions t;
+  t.scenario_source = rd.get<std::string>(o, "scenario_source");
+  t.downstream = rd.get<int>(o, "downstream");
+  t.episodes = rd.get<int64_t>(o, "episodes");
+  t.workers = rd.get<int>(o, "workers");
+  t.strategies = parse_strategies(rd.get<std::string>(o, "strategies"), source + ": strategies");
+  t.hidden = rd.get<std::vector<int>>(o, "hidden");
+  const Json& sc = rd.at(o, "state_scaling");
+  t.scaling.schedule_deviation = rd.get<double>(sc, "schedule_deviation");
+  t.scaling.weighted_headway_deviation = rd.get<double>(sc, "weighted_headway_deviation");
+  t.scaling.dwell = rd.get<double>(sc, "dwell");
+  t.seed = rd.get<uint64_t>(o, "seed");
+  t.checkpoint_every = rd.get<int64_t>(o, "checkpoint_every");
+  t.ppo = parse_ppo_config(rd.at(j, "ppo").dump(), source);
+  return t;
+}
+
+}  // namespace
+
+// ---------------------------------------------------------------------------------------
+
+struct Trainer::Worker {
+  Simulation sim;
+  Trace trace;
+  Mlp::Workspace ws;
+  // Per (bus, visit) of the episode: what was seen, sampled and earned.
+  std::vector<State> states;
+  std::vector<Action> actions;
+  std::vector<ActiveForces> active;
+  std::vector<double> rewards;
+  std::vector<char> landed;
+  Worker(const Schedule& schedule, const SimulationOptions& options) : sim(schedule, options) {}
+};
+
+struct Trainer::EpisodeResult {
+  Rollout rollout;
+  EpisodeReward reward;
+};
+
+uint64_t Trainer::disturbance_seed(uint64_t run_seed, int64_t episode) {
+  return counter_bits(run_seed, Stream::Training, kDisturbance, static_cast<uint32_t>(episode),
+                      static_cast<uint32_t>(static_cast<uint64_t>(episode) >> 32));
+}
+
+uint64_t Trainer::action_seed(uint64_t run_seed, int64_t episode) {
+  return counter_bits(run_seed, Stream::Training, kActionNoise, static_cast<uint32_t>(episode),
+                      static_cast<uint32_t>(static_cast<uint64_t>(episode) >> 32));
+}
+
+Trainer::Trainer(const Scenario& scenario, TrainOptions options)
+    : scenario_(scenario), scenario_hash_(scenario_hash(scenario)), options_(std::move(options)) {
+  check_options(options_);
+  schedule_ = std::make_unique<Schedule>(scenario_);
+  disturbances_ = std::make_unique<DisturbanceModel>(*schedule_);
+  policy_ = GaussianPolicy(options_.hidden, options_.scaling, options_.strategies, options_.ppo.initial_log_std);
+  critic_ = Mlp(kStateSize, options_.hidden, 1);
+  // Orthogonal initialization (nn.hpp): actor output gain 0.01, critic output gain 1.
+  Rng init(counter_bits(options_.seed, Stream::Training, kInitialization, 0));
+  policy_.initialize(init);
+  critic_.initialize_orthogonal(init, std::numbers::sqrt2, 1.0);
+  learner_ = std::make_unique<PpoLearner>(policy_, critic_, options_.ppo);
+  update_rng_ = Rng(counter_bits(options_.seed, Stream::Training, kUpdate, 0));
+  setup_workers();
+}
+
+Trainer::Trainer(const Scenario& scenario, std::string_view text, const std::string& source,
+                 int workers, int64_t episodes)
+    : scenario_(scenario), scenario_hash_(scenario_hash(scenario)) {
+  const Json j = parse_checkpoint(text, source);
+  const CheckpointReader rd{source};
+  options_ = read_options(j, source);
+  if (workers > 0) options_.workers = workers;
+  if (episodes > 0) options_.episodes = episodes;
+  check_options(options_);
+
+  const Json& scen = rd.at(j, "scenario");
+  const auto hash = rd.get<std::string>(scen, "hash");
+  if (hash != scenario_hash_) {
+    rd.fail("the checkpoint was trained on scenario '" + rd.get<std::string>(scen, "name") + "' (hash " + hash +
+            "), but the scenario given hashes to " + scenario_hash_);
+  }
+  schedule_ = std::make_unique<Schedule>(scenario_);
+  disturbances_ = std::make_unique<DisturbanceModel>(*schedule_);
+
+  PolicyModel model = parse_model(rd.at(j, "model").dump(), source + " (model)");
+  const std::vector<int>& sizes = model.policy.actor().sizes();
+  if (std::vector<int>(sizes.begin() + 1, sizes.end() - 1) != options_.hidden ||
+      model.critic.sizes() != Mlp(kStateSize, options_.hidden, 1).sizes()) {
+    rd.fail("network sizes in the checkpoint disagree with its options (wrong sizes)");
+  }
+  policy_ = model.policy;
+  critic_ = model.critic;
+  learner_ = std::make_unique<PpoLearner>(policy_, critic_, options_.ppo);
+  const Json& adam = rd.at(j, "adam");
+  for (const char* which : {"actor", "critic"}) {
+    Adam& opt = which[0] == 'a' ? learner_->actor_optimizer() : learner_->critic_optimizer();
+    const Json& a = rd.at(adam, which);
+    const Eigen::Index n = opt.first_moment().size();
+    opt.set_state(rd.vec(a, "m", n), rd.vec(a, "v", n), rd.get<int64_t>(a, "steps"));
+  }
+  update_rng_.set_state(rd.get<uint64_t>(j, "update_rng"));
+  episode_ = rd.get<int64_t>(j, "episode");
+  env_steps_ = rd.get<int64_t>(j, "env_steps");
+  updates_ = rd.get<int64_t>(j, "updates");
+  for (const auto& row : rd.at(j, "rewards")) {
+    if (!row.is_array() || row.size() != 4) rd.fail("checkpoint reward log rows must be [episode, mean, min, max]");
+    rewards_.push_back({row[0].get<int64_t>(), row[1].get<double>(), row[2].get<double>(), row[3].get<double>()});
+  }
+  if (episode_ < 0 || static_cast<int64_t>(rewards_.size()) != episode_) {
+    rd.fail("checkpoint reward log has " + std::to_string(rewards_.size()) + " episodes, its counter says " +
+            std::to_string(episode_));
+  }
+  setup_workers();
+}
+
+Trainer::~Trainer() = default;
+
+void Trainer::setup_workers() {
+  SimulationOptions so;
+  so.downstream = options_.downstream;
+  so.mask = options_.strategies;
+  workers_.clear();
+  for (int w = 0; w < options_.workers; ++w) workers_.push_back(std::make_unique<Worker>(*schedule_, so));
+}
+
+// One episode with the current policy: every bus's moves become one trajectory.
+void Trainer::run_episode(Worker& w, int64_t episode, EpisodeResult& out) const {
+  const int buses = scenario_.buses;
+  const int moves = schedule_->visits_per_bus() - 1;
+  const size_t n = static_cast<size_t>(buses) * static_cast<size_t>(moves);
+  disturbances_->sample(disturbance_seed(options_.seed, episode), w.trace);
+  Rng noise(action_seed(options_.seed, episode));
+  w.states.resize(n);
+  w.actions.resize(n);
+  w.active.resize(n);
+  w.rewards.assign(n, 0.0);
+  w.landed.assign(n, 0);
+
+  w.sim.reset(w.trace);
+  for (;;) {
+    const DecisionContext* ctx = w.sim.next();
+    for (const LandedMove& m : w.sim.landed()) {  // rewards of moves that just ended (Eq. 11)
+      const size_t i = static_cast<size_t>(m.bus) * static_cast<size_t>(moves) + static_cast<size_t>(m.visit);
+      w.rewards[i] = m.reward;
+      w.landed[i] = 1;
+    }
+    if (ctx == nullptr) break;
+    const size_t i = static_cast<size_t>(ctx->bus) * static_cast<size_t>(moves) + static_cast<size_t>(ctx->visit);
+    const State s = policy_.normalize(*ctx);  // [e, d-tilde, D] scaled (Section 3.2.1)
+    const GaussianPolicy::Sample a = policy_.sample(s, *ctx->ranges, noise, w.ws);
+    w.states[i] = s;
+    w.actions[i] = a.x;
+    w.active[i] = a.active;
+    w.sim.act(a.forces);
+  }
+  if (std::find(w.landed.begin(), w.landed.end(), 0) != w.landed.end()) {
+    throw std::logic_error("trainer: a move's reward never landed");
+  }
+
+  // Trajectories by bus, each in visit order, ending at the bus's last visit (terminal).
+  Rollout& r = out.rollout;
+  const auto cols = static_cast<Eigen::Index>(n);
+  r.states.resize(kStateSize, cols);
+  r.actions.resize(kActionSize, cols);
+  r.active.resize(kActionSize, cols);
+  r.rewards.resize(cols);
+  r.starts.assign(1, 0);
+  for (size_t i = 0; i < n; ++i) {
+    const auto c = static_cast<Eigen::Index>(i);
+    r.states.col(c) = w.states[i];
+    r.actions.col(c) = w.actions[i];
+    for (int d = 0; d < kActionSize; ++d) r.active(d, c) = w.active[i][static_cast<size_t>(d)] ? 1.0 : 0.0;
+    r.rewards(c) = w.rewards[i];
+  }
+  for (int b = 1; b <= buses; ++b) r.starts.push_back(static_cast<Eigen::Index>(b) * moves);
+  out.reward = {episode, r.rewards.mean(), r.rewards.minCoeff(), r.rewards.maxCoeff()};
+}
+
+void Trainer::train(const ProgressCallback& progress, int64_t until) {
+  using Clock = std::chrono::steady_clock;
+  const int64_t total = options_.episodes;
+  if (until < 0 || until > total) until = total;
+  const auto start = Clock::now();
+  const int64_t first_episode = episode_;
+  int64_t session_steps = 0;
+  const int per_update = options_.ppo.episodes_per_update;
+
+  while (episode_ < until) {
+    // Iterations cover fixed blocks [episode, episode + per_update) of the run, so a run
+    // stopped at a block boundary and resumed makes exactly the same updates.
+    const int batch_episodes = static_cast<int>(std::min<int64_t>(per_update, total - episode_));
+    std::vector<EpisodeResult> results(static_cast<size_t>(batch_episodes));
+
+    // Collect in parallel: any thread may run any episode; results go to fixed slots.
+    std::atomic<int> next{0};
+    const int threads = std::min<int>(options_.workers, batch_episodes);
+    std::vector<std::exception_ptr> errors(static_cast<size_t>(threads));
+    auto collect = [&](int w) {
+      try {
+        for (int i = next.fetch_add(1); i < batch_episodes; i = next.fetch_add(1)) {
+          run_episode(*workers_[static_cast<size_t>(w)], episode_ + 1 + i, results[static_cast<size_t>(i)]);
+        }
+      } catch (...) {
+        errors[static_cast<size_t>(w)] = std::current_exception();
+        next.store(batch_episodes);
+      }
+    };
+    std::vector<std::thread> pool;
+    for (int w = 1; w < threads; ++w) pool.emplace_back(collect, w);
+    collect(0);
+    for (auto& t : pool) t.join();
+    for (auto& e : errors)
+      if (e) std::rethrow_exception(e);
+
+    // The global batch, in episode order.
+    Eigen::Index n = 0;
+    for (const auto& r : results) n += r.rollout.size();
+    Rollout batch;
+    batch.states.resize(kStateSize, n);
+    batch.actions.resize(kActionSize, n);
+    batch.active.resize(kActionSize, n);
+    batch.rewards.resize(n);
+    Eigen::Index at = 0;
+    for (const auto& res : results) {
+      const Rollout& r = res.rollout;
+      batch.states.middleCols(at, r.size()) = r.states;
+      batch.actions.middleCols(at, r.size()) = r.actions;
+      batch.active.middleCols(at, r.size()) = r.active;
+      batch.rewards.segment(at, r.size()) = r.rewards;
+      for (size_t t = 1; t < r.starts.size(); ++t) batch.starts.push_back(at + r.starts[t]);
+      at += r.size();
+    }
+
+    // One global update (Eq. 23-26).
+    const double run_progress = static_cast<double>(episode_) / static_cast<double>(total);
+    const UpdateStats stats = learner_->update(batch, update_rng_, run_progress, options_.workers >= 2);
+
+    const int64_t before = episode_;
+    for (const auto& res : results) rewards_.push_back(res.reward);
+    episode_ += batch_episodes;
+    env_steps_ += n;
+    session_steps += n;
+    ++updates_;
+
+    const int64_t every = options_.checkpoint_every;
+    if (every > 0 && !options_.checkpoint_file.empty() && episode_ / every > before / every) {
+      write_file_atomic(options_.checkpoint_file, checkpoint_json());
+    }
+    if (progress) {
+      TrainProgress p;
+      p.episode = episode_;
+      p.episodes = total;
+      p.mean_reward = batch.rewards.mean();
+      p.elapsed_seconds = std::chrono::duration<double>(Clock::now() - start).count();
+      p.steps_per_second = p.elapsed_seconds > 0.0 ? static_cast<double>(session_steps) / p.elapsed_seconds : 0.0;
+      const double per_episode = p.elapsed_seconds / static_cast<double>(episode_ - first_episode);
+      p.eta_seconds = per_episode * static_cast<double>(total - episode_);
+      p.update = stats;
+      progress(p);
+    }
+  }
+}
+
+PolicyModel Trainer::model() const {
+  PolicyModel m;
+  m.policy = policy_;
+  m.critic = critic_;
+  m.downstream = options_.downstream;
+  m.scenario_name = scenario_.name;
+  m.scenario_hash = scenario_hash_;
+  m.seed = options_.seed;
+  m.episodes = episode_;
+  Json hp;
+  hp["ppo"] = Json::parse(ppo_config_json(options_.ppo));
+  hp["hidden"] = options_.hidden;
+  hp["run_episodes"] = options_.episodes;
+  m.hyperparameters = hp.dump();
+  return m;
+}
+
+std::string Trainer::rewards_csv() const {
+  std::string out = "episode,mean_reward,min_reward,max_reward\n";
+  for (const EpisodeReward& r : rewards_) {
+    out += std::to_string(r.episode) + ',' + format_double(r.mean_reward) + ',' + format_double(r.min_reward) + ',' +
+           format_double(r.max_reward) + '\n';
+  }
+  return out;
+}
+
+std::string Trainer::checkpoint_json() const {
+  Json j;
+  j["format"] = "debunch-checkpoint";
+  j["version"] = kCheckpointVersion;
+  j["scenario"] = {{"name", scenario_.name}, {"hash", scenario_hash_}};
+  j["options"] = options_json(options_);
+  j["ppo"] = Json::parse(ppo_config_json(options_.ppo));
+  j["episode"] = episode_;
+  j["env_steps"] = env_steps_;
+  j["updates"] = updates_;
+  j["update_rng"] = update_rng_.state();
+  j["model"] = Json::parse(format_model(model()));
+  Json adam;
+  for (const char* which : {"actor", "critic"}) {
+    const Adam& opt = which[0] == 'a' ? learner_->actor_optimizer() : learner_->critic_optimizer();
+    adam[which] = {{"steps", opt.steps()}, {"m", to_vector(opt.first_moment())}, {"v", to_vector(opt.second_moment())}};
+  }
+  j["adam"] = adam;
+  Json rewards = Json::array();
+  for (const EpisodeReward& r : rewards_) rewards.push_back({r.episode, r.mean_reward, r.min_reward, r.max_reward});
+  j["rewards"] = rewards;
+  return j.dump() + "\n";
+}
+
+void Trainer::write_outputs(const std::filesystem::path& dir) const {
+  write_file_atomic(dir / "model.json", model_json());
+  write_file_atomic(dir / "rewards.csv", rewards_csv());
+  write_file_atomic(dir / "checkpoint.json", checkpoint_json());
+}
+
+TrainOptions checkpoint_options(std::string_view text, const std::string& source) {
+  return read_options(parse_checkpoint(text, source), source);
+}
+
+}  // namespace debunch
