@@ -50,7 +50,7 @@ if(DEBUNCH_BUILD_TESTS)
   include(GoogleTest)
   file(GLOB DEBUNCH_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/tests/*_test.cpp)
   add_executable(debunch_tests ${DEBUNCH_TEST_SOURCES})
-  target_link_libraries(debunch_tests PRIVATE debunch_core GTest::gtest_main
+  target_link_libraries(debunch_tests PRIVATE debunch_core GTest::gtest_main GTest::gmock
                         nlohmann_json::nlohmann_json fmt::fmt)
   target_compile_definitions(debunch_tests PRIVATE
     DEBUNCH_SOURCE_DIR="${CMAKE_SOURCE_DIR}"

@@ -1,0 +1,35 @@
+// Visits simulated per second on one core (issue target: >= 5 million/s for `none`).
+#include <benchmark/benchmark.h>
+
+#include "debunch/controller.hpp"
+#include "debunch/scenario_io.hpp"
+
+namespace {
+
+using namespace debunch;
+
+template <class C>
+void BM_Simulate(benchmark::State& state) {
+  const Schedule schedule(load_scenario("beijing-line-16"));
+  const DisturbanceModel model(schedule);
+  Simulation sim(schedule);
+  C controller;
+  Trace trace = model.sample(1);
+  const bool sample = state.range(0) != 0;
+  uint64_t seed = 0;
+  for (auto _ : state) {
+    if (sample) model.sample(seed++, trace);  // include drawing the disturbances
+    run(sim, trace, controller);
+    benchmark::DoNotOptimize(sim.records().back().arrival);
+  }
+  const auto visits = static_cast<double>(sim.records().size());
+  state.counters["visits/s"] =
+      benchmark::Counter(visits * static_cast<double>(state.iterations()), benchmark::Counter::kIsRate);
+}
+
+BENCHMARK_TEMPLATE(BM_Simulate, NoControl)->Arg(0)->Arg(1)->ArgName("sample");
+BENCHMARK_TEMPLATE(BM_Simulate, HeadwayHolding)->Arg(0)->Arg(1)->ArgName("sample");
+
+}  // namespace
+
+BENCHMARK_MAIN();

@@ -1,0 +1,1275 @@
+// The Python module `debunch._core` (pybind11): the corridor simulator as a Gymnasium-style
+// multi-agent environment (Env, VecEnv), scenarios, controllers and measures. The pure-Python
+// layer in python/debunch/__init__.py adds the spaces, the result class and the docs.
+//
+// Rules kept here: every argument from Python is checked before it reaches the library
+// (shapes, types, ranges, call order), so a mistake raises a Python exception and never
+// aborts the interpreter; debunch::Error becomes debunch.Error (a ValueError); the GIL is
+// released wherever C++ runs on its own (VecEnv.step, evaluate of built-in controllers).
+#include <pybind11/numpy.h>
+#include <pybind11/pybind11.h>
+#include <pybind11/stl.h>
+
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <condition_variable>
+#include <exception>
+#include <filesystem>
+#include <functional>
+#include <limits>
+#include <memory>
+#include <mutex>
+#include <optional>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "debunch/controllers.hpp"
+#include "debunch/error.hpp"
+#include "debunch/evaluation.hpp"
+#include "debunch/measures.hpp"
+#include "debunch/output.hpp"
+#include "debunch/scenario_io.hpp"
+#include "debunch/simulation.hpp"
+
+namespace py = pybind11;
+using namespace debunch;
+
+namespace {
+
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+
+std::string type_name(py::handle h) { return Py_TYPE(h.ptr())->tp_name; }
+
+std::string repr(py::handle h) {
+  try {
+    std::string r = py::repr(h).cast<std::string>();
+    if (r.size() > 80) r = r.substr(0, 77) + "...";
+    return r;
+  } catch (...) {
+    return "<" + type_name(h) + ">";
+  }
+}
+
+// ---------------------------------------------------------------------------------------
+// Argument conversion
+
+uint64_t to_seed(py::handle h, const std::string& what) {
+  if (PyBool_Check(h.ptr()) || !PyIndex_Check(h.ptr()))
+    throw py::type_error(what + " must be a non-negative integer, not " + type_name(h) + " (" +
+                         repr(h) + ")");
+  py::object idx = py::reinterpret_steal<py::object>(PyNumber_Index(h.ptr()));
+  if (!idx) throw py::error_already_set();
+  const unsigned long long v = PyLong_AsUnsignedLongLong(idx.ptr());
+  if (v == static_cast<unsigned long long>(-1) && PyErr_Occurred()) {
+    PyErr_Clear();
+    throw py::value_error(what + " must be an integer in 0 ... 2**64 - 1, got " + repr(h));
+  }
+  return v;
+}
+
+int to_int(py::handle h, const std::string& what) {
+  if (PyBool_Check(h.ptr()) || !PyIndex_Check(h.ptr()))
+    throw py::type_error(what + " must be an integer, not " + type_name(h) + " (" + repr(h) + ")");
+  py::object idx = py::reinterpret_steal<py::object>(PyNumber_Index(h.ptr()));
+  if (!idx) throw py::error_already_set();
+  const long long v = PyLong_AsLongLong(idx.ptr());
+  if (v == -1 && PyErr_Occurred()) {
+    PyErr_Clear();
+    throw py::value_error(what + " is out of range: " + repr(h));
+  }
+  if (v < std::numeric_limits<int>::min() || v > std::numeric_limits<int>::max())
+    throw py::value_error(what + " is out of range: " + repr(h));
+  return static_cast<int>(v);
+}
+
+bool is_pathlike(py::handle h) {
+  return py::isinstance<py::str>(h) || py::hasattr(h, "__fspath__");
+}
+
+std::string fspath(py::handle h, const std::string& what) {
+  py::object p = py::module_::import("os").attr("fspath")(h);
+  if (!py::isinstance<py::str>(p))
+    throw py::type_error(what + " must be a str path, not " + type_name(p));
+  return p.cast<std::string>();
+}
+
+// The scenario a run uses: a validated schedule shared by every simulation of it.
+struct ScenarioHandle {
+  std::shared_ptr<const Schedule> schedule;
+  const Scenario& scenario() const { return schedule->scenario(); }
+};
+
+std::shared_ptr<const Schedule> load_schedule(const std::string& name_or_path) {
+  Scenario s = load_scenario(name_or_path);  // parses and validates, or throws debunch::Error
+  return std::make_shared<const Schedule>(std::move(s));
+}
+
+std::shared_ptr<const Schedule> to_schedule(py::handle h) {
+  if (py::isinstance<ScenarioHandle>(h)) return h.cast<const ScenarioHandle&>().schedule;
+  if (is_pathlike(h)) return load_schedule(fspath(h, "scenario"));
+  throw py::type_error("scenario must be a built-in scenario name, a TOML file path or a "
+                       "debunch.Scenario, not " + type_name(h) + " (" + repr(h) + ")");
+}
+
+const char* const kStrategyNames[3] = {"hold", "signal", "cruise"};
+
+StrategyMask to_mask(py::handle h) {
+  if (h.is_none()) return {};
+  std::vector<std::string> names;
+  if (py::isinstance<py::str>(h)) {
+    const std::string s = h.cast<std::string>();
+    size_t start = 0;
+    while (start <= s.size()) {
+      const size_t comma = s.find(',', start);
+      std::string item = s.substr(start, comma == std::string::npos ? std::string::npos : comma - start);
+      item.erase(0, item.find_first_not_of(' '));
+      item.erase(item.find_last_not_of(' ') + 1);
+      if (!item.empty()) names.push_back(item);
+      if (comma == std::string::npos) break;
+      start = comma + 1;
+    }
+  } else if (py::isinstance<py::iterable>(h)) {
+    for (py::handle item : h) {
+      if (!py::isinstance<py::str>(item))
+        throw py::type_error("strategies must be names (str), got " + type_name(item) + " (" +
+                             repr(item) + ")");
+      names.push_back(item.cast<std::string>());
+    }
+  } else {
+    throw py::type_error("strategies must be a sequence of names from 'hold', 'signal', "
+                         "'cruise' (or a comma-separated str), not " + type_name(h));
+  }
+  StrategyMask m{false, false, false};
+  for (const auto& n : names) {
+    if (n == "hold") m.hold = true;
+    else if (n == "signal") m.signal = true;
+    else if (n == "cruise") m.cruise = true;
+    else
+      throw py::value_error("unknown strategy '" + n + "'; valid: hold, signal, cruise");
+  }
+  return m;
+}
+
+py::tuple mask_tuple(const StrategyMask& m) {
+  py::list l;
+  if (m.hold) l.append("hold");
+  if (m.signal) l.append("signal");
+  if (m.cruise) l.append("cruise");
+  return py::tuple(l);
+}
+
+// Three forces [hold, signal, cruise] in seconds from a sequence or a numpy array. NaN is
+// refused (it would pass through the clipping); +-inf clip to the range's ends.
+Forces to_forces(py::handle h, const char* what) {
+  double v[3];
+  if (py::isinstance<py::array>(h)) {
+    auto a = py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(h);
+    if (!a)
+      throw py::type_error(std::string(what) + " must be 3 numbers [hold, signal, cruise] in "
+                           "seconds; got an array of dtype " +
+                           py::str(h.attr("dtype")).cast<std::string>());
+    if (a.ndim() != 1 || a.size() != 3) {
+      std::string shape = "(";
+      for (py::ssize_t d = 0; d < a.ndim(); ++d)
+        shape += std::to_string(a.shape(d)) + (a.ndim() == 1 ? "," : (d + 1 < a.ndim() ? ", " : ""));
+      shape += ")";
+      throw py::value_error(std::string(what) + " must have shape (3,) [hold, signal, cruise], "
+                            "got shape " + shape);
+    }
+    const double* p = a.data();
+    v[0] = p[0], v[1] = p[1], v[2] = p[2];
+  } else {
+    if (py::isinstance<py::str>(h) || py::isinstance<py::bytes>(h) || !PySequence_Check(h.ptr()))
+      throw py::type_error(std::string(what) + " must be 3 numbers [hold, signal, cruise] in "
+                           "seconds, not " + type_name(h) + " (" + repr(h) + ")");
+    py::object seq = py::reinterpret_steal<py::object>(PySequence_Fast(h.ptr(), "not a sequence"));
+    if (!seq) throw py::error_already_set();
+    const Py_ssize_t n = PySequence_Fast_GET_SIZE(seq.ptr());
+    if (n != 3)
+      throw py::value_error(std::string(what) + " must be 3 numbers [hold, signal, cruise], got " +
+                            std::to_string(n) + ": " + repr(h));
+    PyObject** items = PySequence_Fast_ITEMS(seq.ptr());
+    for (int k = 0; k < 3; ++k) {
+      v[k] = PyFloat_AsDouble(items[k]);
+      if (v[k] == -1.0 && PyErr_Occurred()) {
+        PyErr_Clear();
+        throw py::type_error(std::string(what) + "[" + std::to_string(k) + "] (" +
+                             kStrategyNames[k] + ") must be a number, not " +
+                             type_name(items[k]) + " (" + repr(items[k]) + ")");
+      }
+    }
+  }
+  for (int k = 0; k < 3; ++k)
+    if (std::isnan(v[k]))
+      throw py::value_error(std::string(what) + ": the " + kStrategyNames[k] + " force is NaN");
+  return {v[0], v[1], v[2]};
+}
+
+// The feasible range with switched-off forces at [0, 0].
+SegmentRanges effective(const SegmentRanges& r, const StrategyMask& m) {
+  SegmentRanges e = r;
+  if (!m.hold) e.hold = {};
+  if (!m.signal) e.signal = {};
+  if (!m.cruise) e.cruise = {};
+  return e;
+}
+
+template <class T>
+py::array_t<T> to_array(const std::vector<T>& v) {
+  py::array_t<T> a(static_cast<py::ssize_t>(v.size()));
+  if (!v.empty()) std::copy(v.begin(), v.end(), a.mutable_data());
+  return a;
+}
+
+py::array_t<double> readonly(py::array_t<double> a) {
+  a.attr("setflags")(py::arg("write") = false);
+  return a;
+}
+
+// ---------------------------------------------------------------------------------------
+// The visits table (SPEC 6) as columns
+
+const char* const kFloatColumns[14] = {
+    "scheduled_arrival", "arrival", "departure", "headway", "schedule_deviation",
+    "headway_deviation", "weighted_headway_deviation", "dwell", "hold", "signal", "cruise",
+    "delay", "demand_noise", "reward"};
+
+struct Table {
+  std::vector<int64_t> seed, bus, visit, trip, station;
+  std::vector<double> f[14];
+
+  void reserve(size_t n) {
+    for (auto* v : {&seed, &bus, &visit, &trip, &station}) v->reserve(n);
+    for (auto& v : f) v.reserve(n);
+  }
+  void append(const Schedule& s, const std::vector<VisitRecord>& records, int64_t seed_value) {
+    const int n = s.stations(), visits = s.visits_per_bus(), buses = s.scenario().buses;
+    for (int i = 0; i < buses; ++i) {
+      for (int p = 0; p < visits; ++p) {
+        const VisitRecord& r = records[static_cast<size_t>(i) * static_cast<size_t>(visits) +
+                                       static_cast<size_t>(p)];
+        seed.push_back(seed_value);
+        bus.push_back(i);
+        visit.push_back(p);
+        trip.push_back(p / n);
+        station.push_back(p % n);
+        const bool m = r.has_move;
+        const double x[14] = {r.scheduled_arrival, r.arrival, m ? r.departure : kNaN,
+                              r.headway, r.schedule_deviation, r.headway_deviation,
+                              r.weighted_headway_deviation, m ? r.dwell : kNaN,
+                              m ? r.u.hold : kNaN, m ? r.u.signal : kNaN, m ? r.u.cruise : kNaN,
+                              m ? r.delay : kNaN, m ? r.demand_noise : kNaN,
+                              m ? r.reward : kNaN};
+        for (int c = 0; c < 14; ++c) f[c].push_back(x[c]);
+      }
+    }
+  }
+  py::dict to_dict(bool with_seed) const {
+    py::dict d;
+    if (with_seed) {
+      py::array_t<uint64_t> a(static_cast<py::ssize_t>(seed.size()));
+      std::copy(seed.begin(), seed.end(), a.mutable_data());
+      d["seed"] = a;
+    }
+    d["bus"] = to_array(bus);
+    d["visit"] = to_array(visit);
+    d["trip"] = to_array(trip);
+    d["station"] = to_array(station);
+    for (int c = 0; c < 14; ++c) d[kFloatColumns[c]] = to_array(f[c]);
+    return d;
+  }
+};
+
+py::dict visits_dict(const Schedule& s, const std::vector<VisitRecord>& records) {
+  Table t;
+  t.reserve(records.size());
+  t.append(s, records, 0);
+  return t.to_dict(false);
+}
+
+py::dict measures_dict(const Measures& m) {
+  py::dict d;
+  for (size_t k = 0; k < kMeasureNames.size(); ++k) d[py::str(std::string(kMeasureNames[k]))] = m[k];
+  return d;
+}
+
+// ---------------------------------------------------------------------------------------
+// Python controllers
+
+struct PyContext {
+  DecisionContext c;
+  std::shared_ptr<const Schedule> schedule;
+  SegmentRanges ranges;  // effective: switched-off forces at [0, 0]
+  const Simulation* sim = nullptr;  // valid during the call only
+
+  const Simulation& live() const {
+    if (!sim)
+      throw py::value_error("this DecisionContext has expired: its history can only be read "
+                            "during the controller call that received it");
+    return *sim;
+  }
+};
+
+const char* const kContextFields[] = {
+    "bus", "visit", "station", "trip", "terminal", "time", "ready", "scheduled_arrival",
+    "scheduled_departure", "schedule_deviation", "headway", "headway_deviation",
+    "weighted_headway_deviation", "dwell", "hold_range", "signal_range", "cruise_range",
+    "planned_headway", "slack"};
+
+class PyController final : public Controller {
+ public:
+  PyController(py::object fn, std::string name, std::shared_ptr<const Schedule> schedule,
+               StrategyMask mask)
+      : fn_(std::move(fn)), name_(std::move(name)), schedule_(std::move(schedule)), mask_(mask) {
+    if (py::hasattr(fn_, "reset") && PyCallable_Check(fn_.attr("reset").ptr()))
+      reset_ = fn_.attr("reset");
+    if (!PyCallable_Check(fn_.ptr())) fn_ = fn_.attr("decide");
+  }
+  Forces decide(const DecisionContext& c) override {
+    py::object obj = py::cast(PyContext{c, schedule_, effective(*c.ranges, mask_), c.simulation});
+    PyContext& ctx = obj.cast<PyContext&>();
+    struct Expire {  // whatever happens, the context forgets the simulation after the call
+      PyContext& ctx;
+      ~Expire() {
+        ctx.sim = nullptr;
+        ctx.c.simulation = nullptr;
+      }
+    } expire{ctx};
+    py::object r = fn_(obj);
+    return to_forces(r, "the controller's return value");
+  }
+  std::string name() const override { return name_; }
+  void reset() override {
+    if (reset_) reset_();
+  }
+
+ private:
+  py::object fn_, reset_;
+  std::string name_;
+  std::shared_ptr<const Schedule> schedule_;
+  StrategyMask mask_;
+};
+
+// A controller from Python: a built-in name, a model file, or a callable.
+struct ControllerSpec {
+  std::string name;
+  std::optional<NamedController> builtin;  // a C++ controller (thread-safe factory)
+  py::object callable;                     // else a Python one
+};
+
+ControllerSpec to_controller(py::handle h, const std::optional<std::string>& model,
+                             double gain) {
+  ControllerSpec spec;
+  ControllerOptions options;
+  options.headway_gain = gain;
+  if (is_pathlike(h)) {
+    const std::string s = fspath(h, "controller");
+    const auto names = controller_names();
+    if (std::find(names.begin(), names.end(), s) != names.end()) {
+      if (model) {
+        if (!is_learned(s))
+          throw py::value_error("model= is for the learned controllers (drl, holding-only, "
+                                "cruise-only, signal-only), not '" + s + "'");
+        options.models[""] = *model;
+      }
+      spec.builtin = make_controller(s, options);
+      spec.name = s;
+      return spec;
+    }
+    std::error_code ec;
+    if (!s.empty() && std::filesystem::is_regular_file(s, ec)) {
+      if (model) throw py::value_error("give the model file either as controller or as model=, not both");
+      options.models[""] = s;
+      spec.builtin = make_controller("drl", options);
+      spec.name = "drl";
+      return spec;
+    }
+    std::string valid;
+    for (const auto& n : names) valid += (valid.empty() ? "" : ", ") + n;
+    throw Error("unknown controller '" + s + "': neither a built-in controller (" + valid +
+                ") nor an existing model file");
+  }
+  if (PyCallable_Check(h.ptr()) || py::hasattr(h, "decide")) {
+    spec.callable = py::reinterpret_borrow<py::object>(h);
+    if (model) throw py::value_error("model= is for learned controllers, not Python callables");
+    py::object n = py::getattr(h, "name", py::none());
+    if (!py::isinstance<py::str>(n)) n = py::getattr(h, "__name__", py::none());
+    spec.name = py::isinstance<py::str>(n) ? n.cast<std::string>() : type_name(h);
+    return spec;
+  }
+  throw py::type_error("controller must be a built-in name (str), a model file path, or a "
+                       "callable taking a DecisionContext and returning (hold, signal, cruise); "
+                       "got " + type_name(h) + " (" + repr(h) + ")");
+}
+
+// ---------------------------------------------------------------------------------------
+// Evaluation over seeds
+
+struct RunResult {
+  std::vector<Measures> measures;                   // per seed
+  std::vector<std::vector<VisitRecord>> records;    // per seed, when kept
+};
+
+RunResult run_seeds(const ControllerSpec& spec, const std::shared_ptr<const Schedule>& schedule,
+                    const std::vector<uint64_t>& seeds, SimulationOptions base, int threads,
+                    bool keep, const Trace* fixed) {
+  RunResult out;
+  out.measures.resize(seeds.size());
+  if (keep) out.records.resize(seeds.size());
+  const Schedule& s = *schedule;
+  const DisturbanceModel model(s);
+  if (!spec.builtin) {  // a Python controller: this thread, with the GIL
+    PyController ctl(spec.callable, spec.name, schedule, base.mask);
+    Simulation sim(s, options_for(ctl, base));
+    Trace trace;
+    for (size_t k = 0; k < seeds.size(); ++k) {
+      if (!fixed) model.sample(seeds[k], trace);
+      run(sim, fixed ? *fixed : trace, ctl);
+      out.measures[k] = measure(s, sim.records());
+      if (keep) out.records[k] = sim.records();
+    }
+    return out;
+  }
+  if (threads <= 0) threads = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  threads = std::max(1, std::min<int>(threads, static_cast<int>(seeds.size())));
+  py::gil_scoped_release release;
+  std::atomic<size_t> next{0};
+  std::mutex error_mutex;
+  std::exception_ptr error;
+  auto worker = [&]() {
+    try {
+      auto ctl = spec.builtin->make();
+      Simulation sim(s, options_for(*ctl, base));
+      Trace trace;
+      for (size_t k = next++; k < seeds.size(); k = next++) {
+        if (!fixed) model.sample(seeds[k], trace);
+        run(sim, fixed ? *fixed : trace, *ctl);
+        out.measures[k] = measure(s, sim.records());
+        if (keep) out.records[k] = sim.records();
+      }
+    } catch (...) {
+      std::lock_guard<std::mutex> lock(error_mutex);
+      if (!error) error = std::current_exception();
+      next = seeds.size();
+    }
+  };
+  std::vector<std::thread> pool;
+  for (int t = 1; t < threads; ++t) pool.emplace_back(worker);
+  worker();
+  for (auto& t : pool) t.join();
+  if (error) std::rethrow_exception(error);
+  return out;
+}
+
+std::vector<uint64_t> to_seeds(py::handle h) {
+  std::vector<uint64_t> seeds;
+  if (PyIndex_Check(h.ptr()) && !PyBool_Check(h.ptr())) {
+    const int n = to_int(h, "seeds");
+    if (n < 1) throw py::value_error("seeds: give a count >= 1 or a sequence of seeds, got " + repr(h));
+    for (int k = 0; k < n; ++k) seeds.push_back(static_cast<uint64_t>(k));
+    return seeds;
+  }
+  if (py::isinstance<py::str>(h) || !py::isinstance<py::iterable>(h))
+    throw py::type_error("seeds must be a count (int) or an iterable of non-negative integers, "
+                         "not " + type_name(h));
+  for (py::handle item : h) seeds.push_back(to_seed(item, "every seed"));
+  if (seeds.empty()) throw py::value_error("seeds: the sequence is empty");
+  return seeds;
+}
+
+SimulationOptions base_options(int downstream, py::handle strategies) {
+  if (downstream < 1)
+    throw py::value_error("downstream (k of Eq. 7-10) must be at least 1, got " +
+                          std::to_string(downstream));
+  SimulationOptions o;
+  o.downstream = downstream;
+  o.mask = to_mask(strategies);
+  return o;
+}
+
+py::dict evaluate_py(py::object controller, py::object scenario, py::object seeds_obj,
+                     int downstream, py::object strategies, std::optional<std::string> model,
+                     double gain, int threads, bool keep_visits) {
+  const auto schedule = to_schedule(scenario);
+  const SimulationOptions base = base_options(downstream, strategies);
+  const std::vector<uint64_t> seeds = to_seeds(seeds_obj);
+  const ControllerSpec spec = to_controller(controller, model, gain);
+  RunResult r = run_seeds(spec, schedule, seeds, base, threads, keep_visits, nullptr);
+
+  py::dict out;
+  out["controller"] = spec.name;
+  out["scenario"] = schedule->scenario().name;
+  out["scenario_hash"] = scenario_hash(schedule->scenario());
+  out["seeds"] = to_array(seeds);
+  py::dict mean, low, high, per_seed;
+  for (size_t m = 0; m < kMeasureNames.size(); ++m) {
+    std::vector<double> v;
+    for (const Measures& x : r.measures) v.push_back(x[m]);
+    const Interval ci = mean_interval(v);
+    const py::str key(std::string(kMeasureNames[m]));
+    mean[key] = ci.mean;
+    low[key] = ci.low;
+    high[key] = ci.high;
+    per_seed[key] = to_array(v);
+  }
+  out["measures"] = mean;
+  out["ci_low"] = low;
+  out["ci_high"] = high;
+  out["per_seed"] = per_seed;
+  out["noise_floor"] = noise_floor(*schedule);
+  if (keep_visits) {
+    Table t;
+    t.reserve(seeds.size() * r.records.front().size());
+    for (size_t k = 0; k < seeds.size(); ++k)
+      t.append(*schedule, r.records[k], static_cast<int64_t>(seeds[k]));
+    out["visits"] = t.to_dict(true);
+  } else {
+    out["visits"] = py::none();
+  }
+  return out;
+}
+
+py::dict simulate_py(py::object controller, py::object scenario, py::object seed_obj,
+                     int downstream, py::object strategies, std::optional<std::string> model,
+                     double gain, py::object trace_obj) {
+  const auto schedule = to_schedule(scenario);
+  const SimulationOptions base = base_options(downstream, strategies);
+  const uint64_t seed = to_seed(seed_obj, "seed");
+  std::optional<Trace> trace;
+  if (!trace_obj.is_none()) trace = load_trace(fspath(trace_obj, "trace"), schedule->scenario());
+  const ControllerSpec spec = to_controller(controller, model, gain);
+  RunResult r = run_seeds(spec, schedule, {seed}, base, 1, true, trace ? &*trace : nullptr);
+  return visits_dict(*schedule, r.records[0]);
+}
+
+// ---------------------------------------------------------------------------------------
+// The environment core: one simulator stepped decision by decision (no Python inside)
+
+struct EnvCore {
+  std::shared_ptr<const Schedule> schedule;
+  DisturbanceModel model;
+  std::shared_ptr<const Trace> fixed;  // a replayed trace, or null: draw from the seed
+  Trace trace;
+  Simulation sim;
+  const DecisionContext* ctx = nullptr;
+  uint64_t seed = 0;
+  bool started = false, done = false;
+  long steps = 0;
+  double reward = 0.0;
+  int reward_visit = -1;
+  int finals_now = 0;  // final arrivals landed at the last advance
+  std::vector<double> final_rewards;
+
+  EnvCore(std::shared_ptr<const Schedule> s, SimulationOptions o, std::shared_ptr<const Trace> f)
+      : schedule(std::move(s)), model(*schedule), fixed(std::move(f)), sim(*schedule, o),
+        final_rewards(static_cast<size_t>(schedule->scenario().buses), kNaN) {}
+
+  void reset(uint64_t sd) {
+    seed = sd;
+    if (!fixed) model.sample(seed, trace);
+    sim.reset(fixed ? *fixed : trace);
+    std::fill(final_rewards.begin(), final_rewards.end(), kNaN);
+    steps = 0;
+    started = true;
+    advance();
+  }
+  void step(const Forces& u) {
+    sim.act(u);
+    ++steps;
+    advance();
+  }
+  void advance() {
+    ctx = sim.next();
+    reward = 0.0;
+    reward_visit = -1;
+    finals_now = 0;
+    for (const LandedMove& l : sim.landed()) {
+      if (l.last) {
+        final_rewards[static_cast<size_t>(l.bus)] = l.reward;
+        ++finals_now;
+      } else if (ctx && l.bus == ctx->bus) {
+        reward = l.reward;  // the decider's previous move, landed at this arrival
+        reward_visit = l.visit;
+      }
+    }
+    done = ctx == nullptr;
+  }
+  void observation(double* o) const {
+    if (ctx) {
+      o[0] = ctx->schedule_deviation;
+      o[1] = ctx->weighted_headway_deviation;
+      o[2] = ctx->dwell;
+    } else {
+      o[0] = o[1] = o[2] = 0.0;
+    }
+  }
+  double end_time() const {
+    double t = 0.0;
+    const int last = schedule->visits_per_bus() - 1;
+    for (int i = 0; i < schedule->scenario().buses; ++i) t = std::max(t, sim.record(i, last).arrival);
+    return t;
+  }
+};
+
+// Bounds of the action over all segments (per-segment ranges go into info).
+void action_bounds(const Schedule& s, const StrategyMask& m, double lo[3], double hi[3]) {
+  for (int k = 0; k < 3; ++k) lo[k] = hi[k] = 0.0;
+  for (int j = 0; j < s.stations(); ++j) {
+    const SegmentRanges r = effective(s.ranges(j), m);
+    const Range* x[3] = {&r.hold, &r.signal, &r.cruise};
+    for (int k = 0; k < 3; ++k) {
+      lo[k] = std::min(lo[k], x[k]->lo);
+      hi[k] = std::max(hi[k], x[k]->hi);
+    }
+  }
+}
+
+std::shared_ptr<const Trace> to_trace(py::handle h, const Schedule& s) {
+  if (h.is_none()) return nullptr;
+  return std::make_shared<const Trace>(load_trace(fspath(h, "trace"), s.scenario()));
+}
+
+// Seeds of episode e of sub-environment k of n: base + k + e n.
+uint64_t episode_seed(uint64_t base, int k, int n, uint64_t e) {
+  return base + static_cast<uint64_t>(k) + e * static_cast<uint64_t>(n);
+}
+
+// ---------------------------------------------------------------------------------------
+// Env: one simulator, stepped from Python
+
+class PyEnv {
+ public:
+  PyEnv(py::object scenario, py::object seed, int downstream, py::object strategies,
+        py::object trace) {
+    schedule_ = to_schedule(scenario);
+    options_ = base_options(downstream, strategies);
+    base_seed_ = to_seed(seed, "seed");
+    core_ = std::make_unique<EnvCore>(schedule_, options_, to_trace(trace, *schedule_));
+    const int n = schedule_->stations();
+    for (int j = 0; j < n; ++j) {
+      const SegmentRanges r = effective(schedule_->ranges(j), options_.mask);
+      py::array_t<double> lo(3), hi(3);
+      double* l = lo.mutable_data();
+      double* h = hi.mutable_data();
+      l[0] = r.hold.lo, l[1] = r.signal.lo, l[2] = r.cruise.lo;
+      h[0] = r.hold.hi, h[1] = r.signal.hi, h[2] = r.cruise.hi;
+      low_.push_back(readonly(lo));
+      high_.push_back(readonly(hi));
+    }
+    py::array_t<double> zeros(3);
+    std::fill(zeros.mutable_data(), zeros.mutable_data() + 3, 0.0);
+    zeros_ = readonly(zeros);
+  }
+
+  py::tuple reset(py::object seed, py::object options) {
+    if (!options.is_none() && !py::isinstance<py::dict>(options))
+      throw py::type_error("options must be None or a dict, not " + type_name(options));
+    if (!seed.is_none()) {
+      base_seed_ = to_seed(seed, "seed");
+      episode_ = 0;
+    } else if (core_->started) {
+      ++episode_;
+    }
+    core_->reset(episode_seed(base_seed_, 0, 1, episode_));
+    py::dict info = info_dict();
+    info["seed"] = core_->seed;
+    return py::make_tuple(obs(), info);
+  }
+
+  py::tuple step(py::handle action) {
+    if (!core_->started) throw std::runtime_error("Env.step() called before Env.reset()");
+    if (core_->done)
+      throw std::runtime_error("Env.step() called after the episode ended (terminated); call "
+                               "Env.reset() first");
+    const Forces u = to_forces(action, "action");
+    core_->step(u);
+    py::dict info = info_dict();
+    return py::make_tuple(obs(), core_->reward, core_->done, false, info);
+  }
+
+  py::dict visits() const {
+    require_done("visits()");
+    return visits_dict(*schedule_, core_->sim.records());
+  }
+  py::dict measures() const {
+    require_done("measures()");
+    return measures_dict(measure(*schedule_, core_->sim.records()));
+  }
+  py::tuple bounds() const {
+    double lo[3], hi[3];
+    action_bounds(*schedule_, options_.mask, lo, hi);
+    return py::make_tuple(py::make_tuple(lo[0], lo[1], lo[2]), py::make_tuple(hi[0], hi[1], hi[2]));
+  }
+
+  ScenarioHandle scenario() const { return {schedule_}; }
+  int buses() const { return schedule_->scenario().buses; }
+  int moves() const { return schedule_->visits_per_bus() - 1; }
+  long steps_per_episode() const { return static_cast<long>(buses()) * moves(); }
+  long steps() const { return core_->steps; }
+  bool done() const { return core_->done; }
+  bool started() const { return core_->started; }
+  py::object seed() const { return core_->started ? py::cast(core_->seed) : py::none(); }
+  int downstream() const { return options_.downstream; }
+  py::tuple strategies() const { return mask_tuple(options_.mask); }
+
+ private:
+  void require_done(const char* what) const {
+    if (!core_->started || !core_->done)
+      throw std::runtime_error(std::string("Env.") + what + " is available once the episode has "
+                               "ended (step() returned terminated=True)");
+  }
+  py::array_t<double> obs() const {
+    py::array_t<double> o(3);
+    core_->observation(o.mutable_data());
+    return o;
+  }
+  py::dict info_dict() const {
+    py::dict d;
+    const EnvCore& c = *core_;
+    if (c.ctx) {
+      const DecisionContext& x = *c.ctx;
+      d["bus"] = x.bus;
+      d["visit"] = x.visit;
+      d["station"] = x.station;
+      d["trip"] = x.trip;
+      d["time"] = x.time;
+      d["terminal"] = x.terminal;
+      d["headway"] = x.headway;
+      d["reward_visit"] = c.reward_visit;
+      d["action_low"] = low_[static_cast<size_t>(x.station)];
+      d["action_high"] = high_[static_cast<size_t>(x.station)];
+    } else {
+      d["bus"] = -1;
+      d["visit"] = -1;
+      d["station"] = -1;
+      d["trip"] = -1;
+      d["time"] = c.end_time();
+      d["terminal"] = false;
+      d["headway"] = kNaN;
+      d["reward_visit"] = -1;
+      d["action_low"] = zeros_;
+      d["action_high"] = zeros_;
+    }
+    if (c.finals_now == 0) {
+      d["landed"] = py::tuple();
+    } else {
+      py::list l;
+      for (const LandedMove& m : c.sim.landed())
+        if (m.last) l.append(py::make_tuple(m.bus, m.visit, m.reward));
+      d["landed"] = py::tuple(l);
+    }
+    if (c.done) {
+      d["final_rewards"] = to_array(c.final_rewards);
+      d["measures"] = measures_dict(measure(*schedule_, c.sim.records()));
+    }
+    return d;
+  }
+
+  std::shared_ptr<const Schedule> schedule_;
+  SimulationOptions options_;
+  uint64_t base_seed_ = 0, episode_ = 0;
+  std::unique_ptr<EnvCore> core_;
+  std::vector<py::array_t<double>> low_, high_;
+  py::array_t<double> zeros_;
+};
+
+// ---------------------------------------------------------------------------------------
+// A small persistent thread pool: the caller takes part, workers spin briefly, then sleep.
+
+class Pool {
+ public:
+  explicit Pool(int threads) : threads_(std::max(1, threads)) {
+    for (int t = 1; t < threads_; ++t) workers_.emplace_back([this, t] { loop(t); });
+  }
+  ~Pool() {
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      stop_ = true;
+      ++generation_;
+    }
+    cv_.notify_all();
+    for (auto& w : workers_) w.join();
+  }
+  int threads() const { return threads_; }
+
+  // Calls fn(k) for k in [0, n), split into contiguous chunks, one per thread.
+  void run(int n, const std::function<void(int)>& fn) {
+    if (threads_ == 1 || n <= 1) {
+      for (int k = 0; k < n; ++k) fn(k);
+      return;
+    }
+    fn_ = &fn;
+    n_ = n;
+    error_ = nullptr;
+    remaining_.store(threads_ - 1, std::memory_order_relaxed);
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      generation_.fetch_add(1, std::memory_order_release);
+    }
+    cv_.notify_all();
+    chunk(0);
+    while (remaining_.load(std::memory_order_acquire) != 0) std::this_thread::yield();
+    fn_ = nullptr;
+    if (error_) std::rethrow_exception(error_);
+  }
+
+ private:
+  void chunk(int t) {
+    const int begin = static_cast<int>(static_cast<long>(n_) * t / threads_);
+    const int end = static_cast<int>(static_cast<long>(n_) * (t + 1) / threads_);
+    try {
+      for (int k = begin; k < end; ++k) (*fn_)(k);
+    } catch (...) {
+      std::lock_guard<std::mutex> lock(error_mutex_);
+      if (!error_) error_ = std::current_exception();
+    }
+  }
+  void loop(int t) {
+    uint64_t seen = 0;
+    for (;;) {
+      // Spin a little: a learner calls step() again within microseconds.
+      uint64_t g = generation_.load(std::memory_order_acquire);
+      for (int spin = 0; g == seen && spin < 4000; ++spin) {
+        std::this_thread::yield();
+        g = generation_.load(std::memory_order_acquire);
+      }
+      if (g == seen) {
+        std::unique_lock<std::mutex> lock(mutex_);
+        cv_.wait(lock, [&] { return generation_.load(std::memory_order_acquire) != seen; });
+        g = generation_.load(std::memory_order_acquire);
+      }
+      seen = g;
+      if (stop_) return;
+      chunk(t);
+      remaining_.fetch_sub(1, std::memory_order_acq_rel);
+    }
+  }
+
+  int threads_;
+  std::vector<std::thread> workers_;
+  std::mutex mutex_, error_mutex_;
+  std::condition_variable cv_;
+  std::atomic<uint64_t> generation_{0};
+  std::atomic<int> remaining_{0};
+  bool stop_ = false;
+  const std::function<void(int)>* fn_ = nullptr;
+  int n_ = 0;
+  std::exception_ptr error_;
+};
+
+// ---------------------------------------------------------------------------------------
+// VecEnv: n simulators stepped in C++ threads with one batched call
+
+class PyVecEnv {
+ public:
+  PyVecEnv(int n, py::object scenario, py::object seed, int downstream, py::object strategies,
+           int threads, py::object trace) {
+    if (n < 1) throw py::value_error("VecEnv needs n >= 1 environments, got " + std::to_string(n));
+    schedule_ = to_schedule(scenario);
+    options_ = base_options(downstream, strategies);
+    base_seed_ = to_seed(seed, "seed");
+    auto fixed = to_trace(trace, *schedule_);
+    if (threads < 0) throw py::value_error("threads must be >= 0 (0: automatic)");
+    if (threads == 0) threads = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+    threads = std::min(threads, n);
+    for (int k = 0; k < n; ++k) envs_.push_back(std::make_unique<EnvCore>(schedule_, options_, fixed));
+    episode_.assign(static_cast<size_t>(n), 0);
+    pool_ = std::make_unique<Pool>(threads);
+    const int stations = schedule_->stations();
+    low_.resize(static_cast<size_t>(stations) * 3);
+    high_.resize(low_.size());
+    for (int j = 0; j < stations; ++j) {
+      const SegmentRanges r = effective(schedule_->ranges(j), options_.mask);
+      const Range* x[3] = {&r.hold, &r.signal, &r.cruise};
+      for (int k = 0; k < 3; ++k) {
+        low_[static_cast<size_t>(j) * 3 + static_cast<size_t>(k)] = x[k]->lo;
+        high_[static_cast<size_t>(j) * 3 + static_cast<size_t>(k)] = x[k]->hi;
+      }
+    }
+  }
+
+  py::tuple reset(py::object seed, py::object options) {
+    if (!options.is_none() && !py::isinstance<py::dict>(options))
+      throw py::type_error("options must be None or a dict, not " + type_name(options));
+    if (!seed.is_none()) {
+      base_seed_ = to_seed(seed, "seed");
+      std::fill(episode_.begin(), episode_.end(), 0);
+    } else if (started_) {
+      for (auto& e : episode_) ++e;
+    }
+    Out out(n(), buses());
+    {
+      py::gil_scoped_release release;
+      pool_->run(n(), [&](int k) {
+        EnvCore& c = *envs_[static_cast<size_t>(k)];
+        c.reset(episode_seed(base_seed_, k, n(), episode_[static_cast<size_t>(k)]));
+        write(out, k, c);
+      });
+    }
+    started_ = true;
+    return py::make_tuple(out.obs, out.info());
+  }
+
+  py::tuple step(py::handle actions) {
+    if (!started_) throw std::runtime_error("VecEnv.step() called before VecEnv.reset()");
+    auto a = py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(actions);
+    if (!a)
+      throw py::type_error("actions must be a float array of shape (" + std::to_string(n()) +
+                           ", 3), not " + type_name(actions));
+    if (a.ndim() != 2 || a.shape(0) != n() || a.shape(1) != 3) {
+      std::string shape = "(";
+      for (py::ssize_t d = 0; d < a.ndim(); ++d) shape += (d ? ", " : "") + std::to_string(a.shape(d));
+      shape += a.ndim() == 1 ? ",)" : ")";
+      throw py::value_error("actions must have shape (" + std::to_string(n()) +
+                            ", 3) [hold, signal, cruise] per environment, got " + shape);
+    }
+    const double* u = a.data();
+    for (py::ssize_t k = 0; k < a.size(); ++k)
+      if (std::isnan(u[k]))
+        throw py::value_error("actions[" + std::to_string(k / 3) + ", " + std::to_string(k % 3) +
+                              "] (" + kStrategyNames[k % 3] + ") is NaN");
+    Out out(n(), buses());
+    {
+      py::gil_scoped_release release;
+      pool_->run(n(), [&](int k) {
+        EnvCore& c = *envs_[static_cast<size_t>(k)];
+        const double* x = u + 3 * k;
+        c.step({x[0], x[1], x[2]});
+        out.reward[k] = c.reward;
+        out.terminated[k] = c.done;
+        if (c.done) {  // autoreset in the same call: the row shows the next episode's start
+          std::copy(c.final_rewards.begin(), c.final_rewards.end(), out.fin + static_cast<size_t>(k) * c.final_rewards.size());
+          ++episode_[static_cast<size_t>(k)];
+          c.reset(episode_seed(base_seed_, k, n(), episode_[static_cast<size_t>(k)]));
+        }
+        write(out, k, c);
+      });
+    }
+    py::array_t<bool> truncated(n());
+    std::fill(truncated.mutable_data(), truncated.mutable_data() + n(), false);
+    return py::make_tuple(out.obs, out.reward_arr, out.terminated_arr, truncated, out.info());
+  }
+
+  int n() const { return static_cast<int>(envs_.size()); }
+  int buses() const { return schedule_->scenario().buses; }
+  int moves() const { return schedule_->visits_per_bus() - 1; }
+  long steps_per_episode() const { return static_cast<long>(buses()) * moves(); }
+  int threads() const { return pool_->threads(); }
+  ScenarioHandle scenario() const { return {schedule_}; }
+  int downstream() const { return options_.downstream; }
+  py::tuple strategies() const { return mask_tuple(options_.mask); }
+  py::tuple bounds() const {
+    double lo[3], hi[3];
+    action_bounds(*schedule_, options_.mask, lo, hi);
+    return py::make_tuple(py::make_tuple(lo[0], lo[1], lo[2]), py::make_tuple(hi[0], hi[1], hi[2]));
+  }
+
+ private:
+  // Output arrays, allocated with the GIL and filled by the workers without it.
+  struct Out {
+    py::array_t<double> obs, reward_arr, time, headway, low, high, final_arr;
+    py::array_t<bool> terminated_arr;
+    py::array_t<int64_t> bus, visit, station, trip, reward_visit;
+    py::array_t<uint64_t> seed;
+    double *o, *reward, *t, *h, *lo, *hi, *fin;
+    bool* terminated;
+    int64_t *b, *v, *s, *tr, *rv;
+    uint64_t* sd;
+    Out(int n, int m)
+        : obs({n, 3}), reward_arr(n), time(n), headway(n), low({n, 3}), high({n, 3}),
+          final_arr({n, m}), terminated_arr(n), bus(n), visit(n), station(n), trip(n),
+          reward_visit(n), seed(n) {
+      o = obs.mutable_data();
+      reward = reward_arr.mutable_data();
+      t = time.mutable_data();
+      h = headway.mutable_data();
+      lo = low.mutable_data();
+      hi = high.mutable_data();
+      fin = final_arr.mutable_data();
+      terminated = terminated_arr.mutable_data();
+      b = bus.mutable_data();
+      v = visit.mutable_data();
+      s = station.mutable_data();
+      tr = trip.mutable_data();
+      rv = reward_visit.mutable_data();
+      sd = seed.mutable_data();
+      std::fill(reward, reward + n, 0.0);
+      std::fill(terminated, terminated + n, false);
+      std::fill(fin, fin + static_cast<size_t>(n) * static_cast<size_t>(m), kNaN);
+    }
+    py::dict info() const {
+      py::dict d;
+      d["bus"] = bus;
+      d["visit"] = visit;
+      d["station"] = station;
+      d["trip"] = trip;
+      d["time"] = time;
+      d["headway"] = headway;
+      d["reward_visit"] = reward_visit;
+      d["action_low"] = low;
+      d["action_high"] = high;
+      d["seed"] = seed;
+      d["final_rewards"] = final_arr;
+      return d;
+    }
+  };
+
+  void write(Out& out, int k, const EnvCore& c) const {
+    c.observation(out.o + 3 * k);
+    out.sd[k] = c.seed;
+    out.rv[k] = c.reward_visit;
+    if (c.ctx) {
+      const DecisionContext& x = *c.ctx;
+      out.b[k] = x.bus;
+      out.v[k] = x.visit;
+      out.s[k] = x.station;
+      out.tr[k] = x.trip;
+      out.t[k] = x.time;
+      out.h[k] = x.headway;
+      for (int f = 0; f < 3; ++f) {
+        out.lo[3 * k + f] = low_[static_cast<size_t>(x.station) * 3 + static_cast<size_t>(f)];
+        out.hi[3 * k + f] = high_[static_cast<size_t>(x.station) * 3 + static_cast<size_t>(f)];
+      }
+    } else {  // cannot happen after an autoreset; kept for completeness
+      out.b[k] = out.v[k] = out.s[k] = out.tr[k] = -1;
+      out.t[k] = out.h[k] = kNaN;
+      for (int f = 0; f < 3; ++f) out.lo[3 * k + f] = out.hi[3 * k + f] = 0.0;
+    }
+  }
+
+  std::shared_ptr<const Schedule> schedule_;
+  SimulationOptions options_;
+  uint64_t base_seed_ = 0;
+  std::vector<uint64_t> episode_;
+  std::vector<std::unique_ptr<EnvCore>> envs_;
+  std::unique_ptr<Pool> pool_;
+  std::vector<double> low_, high_;
+  bool started_ = false;
+};
+
+// ---------------------------------------------------------------------------------------
+// Scenario helpers for Python
+
+py::array_t<double> station_column(const Scenario& s, double Station::*field) {
+  std::vector<double> v;
+  for (const Station& st : s.stations) v.push_back(st.*field);
+  return to_array(v);
+}
+
+}  // namespace
+
+PYBIND11_MODULE(_core, m) {
+  m.doc() = "debunch._core: the C++ corridor simulator (use the `debunch` package).";
+
+  static py::exception<Error> error(m, "Error", PyExc_ValueError);
+  py::register_exception_translator([](std::exception_ptr p) {
+    try {
+      if (p) std::rethrow_exception(p);
+    } catch (const Error& e) {
+      PyErr_SetString(error.ptr(), e.what());
+    } catch (const std::logic_error& e) {  // misuse of the step API that slipped through
+      PyErr_SetString(PyExc_RuntimeError, e.what());
+    }
+  });
+
+  m.def("scenarios", &builtin_scenario_names, "Names of the built-in scenarios, sorted.");
+  m.def("controllers", &controller_names, "Names of the built-in controllers (SPEC 3).");
+  m.attr("MEASURES") = [] {
+    py::list l;
+    for (auto n : kMeasureNames) l.append(std::string(n));
+    return py::tuple(l);
+  }();
+  m.attr("VISITS_HEADER") = std::string(kVisitsHeader);
+
+  py::class_<ScenarioHandle>(m, "Scenario",
+                             "A validated scenario (SPEC 5) and its timetable (SPEC 2.2).")
+      .def(py::init([](py::object name_or_path) {
+             if (!is_pathlike(name_or_path))
+               throw py::type_error("Scenario() takes a built-in scenario name or a TOML file "
+                                    "path, not " + type_name(name_or_path));
+             return ScenarioHandle{load_schedule(fspath(name_or_path, "scenario"))};
+           }),
+           py::arg("name_or_path"))
+      .def_property_readonly("name", [](const ScenarioHandle& h) { return h.scenario().name; })
+      .def_property_readonly("description", [](const ScenarioHandle& h) { return h.scenario().description; })
+      .def_property_readonly("hash", [](const ScenarioHandle& h) { return scenario_hash(h.scenario()); })
+      .def_property_readonly("buses", [](const ScenarioHandle& h) { return h.scenario().buses; })
+      .def_property_readonly("headway", [](const ScenarioHandle& h) { return h.scenario().headway; },
+                             "Planned headway H (s).")
+      .def_property_readonly("loops", [](const ScenarioHandle& h) { return h.scenario().loops; })
+      .def_property_readonly("stations", [](const ScenarioHandle& h) { return h.scenario().station_count(); })
+      .def_property_readonly("visits_per_bus", [](const ScenarioHandle& h) { return h.schedule->visits_per_bus(); },
+                             "L*N + 1 (visit 0 is the dispatch).")
+      .def_property_readonly("moves_per_bus", [](const ScenarioHandle& h) { return h.schedule->visits_per_bus() - 1; },
+                             "L*N: decisions per bus and episode.")
+      .def_property_readonly("cycle_time", [](const ScenarioHandle& h) { return h.schedule->cycle_time(); })
+      .def_property_readonly("recovery", [](const ScenarioHandle& h) { return h.schedule->recovery(); },
+                             "Terminal recovery R (s).")
+      .def_property_readonly("terminal", [](const ScenarioHandle& h) {
+        return std::string(h.scenario().terminal == TerminalRule::Schedule ? "schedule" : "layover");
+      })
+      .def_property_readonly("run_time", [](const ScenarioHandle& h) { return station_column(h.scenario(), &Station::run_time); })
+      .def_property_readonly("demand_rate", [](const ScenarioHandle& h) { return station_column(h.scenario(), &Station::demand_rate); })
+      .def_property_readonly("slack", [](const ScenarioHandle& h) { return station_column(h.scenario(), &Station::slack); })
+      .def_property_readonly("volume_cost", [](const ScenarioHandle& h) { return station_column(h.scenario(), &Station::volume_cost); })
+      .def_property_readonly("length", [](const ScenarioHandle& h) { return station_column(h.scenario(), &Station::length); })
+      .def_property_readonly("signals", [](const ScenarioHandle& h) {
+        std::vector<int64_t> v;
+        for (const Station& st : h.scenario().stations) v.push_back(st.signals);
+        return to_array(v);
+      })
+      .def_property_readonly("action_low", [](const ScenarioHandle& h) {
+        const int n = h.schedule->stations();
+        py::array_t<double> a({n, 3});
+        double* p = a.mutable_data();
+        for (int j = 0; j < n; ++j) {
+          const SegmentRanges& r = h.schedule->ranges(j);
+          p[3 * j] = r.hold.lo, p[3 * j + 1] = r.signal.lo, p[3 * j + 2] = r.cruise.lo;
+        }
+        return a;
+      }, "Lower bounds of [hold, signal, cruise] per station/segment, shape (N, 3).")
+      .def_property_readonly("action_high", [](const ScenarioHandle& h) {
+        const int n = h.schedule->stations();
+        py::array_t<double> a({n, 3});
+        double* p = a.mutable_data();
+        for (int j = 0; j < n; ++j) {
+          const SegmentRanges& r = h.schedule->ranges(j);
+          p[3 * j] = r.hold.hi, p[3 * j + 1] = r.signal.hi, p[3 * j + 2] = r.cruise.hi;
+        }
+        return a;
+      }, "Upper bounds of [hold, signal, cruise] per station/segment, shape (N, 3).")
+      .def("scheduled_arrival", [](const ScenarioHandle& h, int bus, int visit) {
+        if (bus < 0 || bus >= h.scenario().buses || visit < 0 || visit >= h.schedule->visits_per_bus())
+          throw py::index_error("bus must be in 0 ... " + std::to_string(h.scenario().buses - 1) +
+                                " and visit in 0 ... " + std::to_string(h.schedule->visits_per_bus() - 1));
+        return h.schedule->arrival(bus, visit);
+      }, py::arg("bus"), py::arg("visit"))
+      .def("scheduled_departure", [](const ScenarioHandle& h, int bus, int visit) {
+        if (bus < 0 || bus >= h.scenario().buses || visit < 0 || visit >= h.schedule->visits_per_bus() - 1)
+          throw py::index_error("bus must be in 0 ... " + std::to_string(h.scenario().buses - 1) +
+                                " and visit in 0 ... " + std::to_string(h.schedule->visits_per_bus() - 2));
+        return h.schedule->departure(bus, visit);
+      }, py::arg("bus"), py::arg("visit"))
+      .def("__repr__", [](const ScenarioHandle& h) {
+        const Scenario& s = h.scenario();
+        return "<debunch.Scenario '" + s.name + "': " + std::to_string(s.buses) + " buses, " +
+               std::to_string(s.station_count()) + " stations, " + std::to_string(s.loops) +
+               " loop(s), headway " + std::to_string(static_cast<int>(s.headway)) + " s>";
+      });
+
+  py::class_<PyContext>(m, "DecisionContext",
+                        "What a controller sees at a decision (SPEC 3). Valid during the call; "
+                        "ctx['name'] works like ctx.name.")
+      .def_property_readonly("bus", [](const PyContext& c) { return c.c.bus; })
+      .def_property_readonly("visit", [](const PyContext& c) { return c.c.visit; })
+      .def_property_readonly("station", [](const PyContext& c) { return c.c.station; })
+      .def_property_readonly("trip", [](const PyContext& c) { return c.c.trip; })
+      .def_property_readonly("terminal", [](const PyContext& c) { return c.c.terminal; },
+                             "A terminal visit followed by a move.")
+      .def_property_readonly("time", [](const PyContext& c) { return c.c.time; }, "Arrival time a_p (s).")
+      .def_property_readonly("ready", [](const PyContext& c) { return c.c.ready; },
+                             "Ready time y_p = a + D (+ R at a layover terminal).")
+      .def_property_readonly("scheduled_arrival", [](const PyContext& c) { return c.c.scheduled_arrival; })
+      .def_property_readonly("scheduled_departure", [](const PyContext& c) { return c.c.scheduled_departure; })
+      .def_property_readonly("schedule_deviation", [](const PyContext& c) { return c.c.schedule_deviation; }, "e (Eq. 5).")
+      .def_property_readonly("headway", [](const PyContext& c) { return c.c.headway; }, "h, the actual headway (s).")
+      .def_property_readonly("headway_deviation", [](const PyContext& c) { return c.c.headway_deviation; }, "d = h - H (Eq. 6).")
+      .def_property_readonly("weighted_headway_deviation", [](const PyContext& c) { return c.c.weighted_headway_deviation; },
+                             "d-tilde for the run's k (Eq. 9-10).")
+      .def_property_readonly("dwell", [](const PyContext& c) { return c.c.dwell; }, "D (s).")
+      .def_property_readonly("hold_range", [](const PyContext& c) { return py::make_tuple(c.ranges.hold.lo, c.ranges.hold.hi); })
+      .def_property_readonly("signal_range", [](const PyContext& c) { return py::make_tuple(c.ranges.signal.lo, c.ranges.signal.hi); })
+      .def_property_readonly("cruise_range", [](const PyContext& c) { return py::make_tuple(c.ranges.cruise.lo, c.ranges.cruise.hi); })
+      .def_property_readonly("planned_headway", [](const PyContext& c) { return c.schedule->scenario().headway; }, "H (s).")
+      .def_property_readonly("slack", [](const PyContext& c) {
+        return c.schedule->scenario().stations[static_cast<size_t>(c.c.station)].slack;
+      }, "s_j of the station served (s).")
+      .def_property_readonly("observation", [](const PyContext& c) {
+        py::array_t<double> o(3);
+        double* p = o.mutable_data();
+        p[0] = c.c.schedule_deviation, p[1] = c.c.weighted_headway_deviation, p[2] = c.c.dwell;
+        return o;
+      }, "[e, d_tilde, dwell], as Env's observation.")
+      .def_property_readonly("scenario", [](const PyContext& c) { return ScenarioHandle{c.schedule}; })
+      .def("arrivals", [](const PyContext& c) {
+        return to_array(c.live().arrivals_at(c.c.visit));
+      }, "Arrival times at this station so far, oldest first, this arrival last (the terminal "
+         "keeps first departures and returns apart, SPEC 2.4).")
+      .def("last_visit", [](const PyContext& c, int bus) {
+        const Simulation& s = c.live();
+        if (bus < 0 || bus >= c.schedule->scenario().buses)
+          throw py::index_error("bus must be in 0 ... " + std::to_string(c.schedule->scenario().buses - 1));
+        return s.last_visit(bus);
+      }, py::arg("bus"), "The last visit `bus` has arrived at (-1 before its first arrival).")
+      .def("arrival", [](const PyContext& c, int bus, int visit) {
+        const Simulation& s = c.live();
+        if (bus < 0 || bus >= c.schedule->scenario().buses)
+          throw py::index_error("bus must be in 0 ... " + std::to_string(c.schedule->scenario().buses - 1));
+        if (visit < 0 || visit > s.last_visit(bus))
+          throw py::value_error("bus " + std::to_string(bus) + " has not arrived at visit " +
+                                std::to_string(visit) + " yet (its last visit so far is " +
+                                std::to_string(s.last_visit(bus)) + "); controllers see only the past");
+        return s.record(bus, visit).arrival;
+      }, py::arg("bus"), py::arg("visit"), "Arrival time of `bus` at `visit`, if it happened already.")
+      .def("as_dict", [](py::object self) {
+        py::dict d;
+        for (const char* f : kContextFields) d[f] = self.attr(f);
+        return d;
+      })
+      .def("__getitem__", [](py::object self, const std::string& key) {
+        for (const char* f : kContextFields)
+          if (key == f) return py::object(self.attr(f));
+        throw py::key_error(key);
+      })
+      .def("__repr__", [](const PyContext& c) {
+        return "<debunch.DecisionContext bus " + std::to_string(c.c.bus) + " visit " +
+               std::to_string(c.c.visit) + " station " + std::to_string(c.c.station) +
+               " t=" + std::to_string(c.c.time) + ">";
+      });
+
+  m.def("_evaluate", &evaluate_py, py::arg("controller"), py::arg("scenario"), py::arg("seeds"),
+        py::arg("downstream") = 5, py::arg("strategies") = py::none(), py::arg("model") = py::none(),
+        py::arg("headway_gain") = 0.5, py::arg("threads") = 0, py::arg("visits") = true);
+  m.def("_simulate", &simulate_py, py::arg("controller"), py::arg("scenario"), py::arg("seed") = 0,
+        py::arg("downstream") = 5, py::arg("strategies") = py::none(), py::arg("model") = py::none(),
+        py::arg("headway_gain") = 0.5, py::arg("trace") = py::none());
+
+  const auto all = py::make_tuple("hold", "signal", "cruise");
+  py::class_<PyEnv>(m, "Env", py::dynamic_attr())
+      .def(py::init<py::object, py::object, int, py::object, py::object>(), py::arg("scenario"),
+           py::arg("seed") = 0, py::arg("downstream") = 5, py::arg("strategies") = all,
+           py::arg("trace") = py::none())
+      .def("reset", &PyEnv::reset, py::arg("seed") = py::none(), py::arg("options") = py::none())
+      .def("step", &PyEnv::step, py::arg("action"))
+      .def("visits", &PyEnv::visits)
+      .def("measures", &PyEnv::measures)
+      .def("_bounds", &PyEnv::bounds)
+      .def_property_readonly("scenario", &PyEnv::scenario)
+      .def_property_readonly("buses", &PyEnv::buses)
+      .def_property_readonly("moves_per_bus", &PyEnv::moves)
+      .def_property_readonly("steps_per_episode", &PyEnv::steps_per_episode)
+      .def_property_readonly("steps", &PyEnv::steps)
+      .def_property_readonly("done", &PyEnv::done)
+      .def_property_readonly("started", &PyEnv::started)
+      .def_property_readonly("seed", &PyEnv::seed)
+      .def_property_readonly("downstream", &PyEnv::downstream)
+      .def_property_readonly("strategies", &PyEnv::strategies);
+
+  py::class_<PyVecEnv>(m, "VecEnv", py::dynamic_attr())
+      .def(py::init<int, py::object, py::object, int, py::object, int, py::object>(), py::arg("n"),
+           py::arg("scenario"), py::arg("seed") = 0, py::arg("downstream") = 5,
+           py::arg("strategies") = all, py::arg("threads") = 0, py::arg("trace") = py::none())
+      .def("reset", &PyVecEnv::reset, py::arg("seed") = py::none(), py::arg("options") = py::none())
+      .def("step", &PyVecEnv::step, py::arg("actions"))
+      .def("_bounds", &PyVecEnv::bounds)
+      .def_property_readonly("num_envs", &PyVecEnv::n)
+      .def_property_readonly("threads", &PyVecEnv::threads)
+      .def_property_readonly("scenario", &PyVecEnv::scenario)
+      .def_property_readonly("buses", &PyVecEnv::buses)
+      .def_property_readonly("moves_per_bus", &PyVecEnv::moves)
+      .def_property_readonly("steps_per_episode", &PyVecEnv::steps_per_episode)
+      .def_property_readonly("downstream", &PyVecEnv::downstream)
+      .def_property_readonly("strategies", &PyVecEnv::strategies);
+}

@@ -1,0 +1,89 @@
+// The debunch command as a user runs it (SPEC 6): files, bytes, errors.
+#include <gtest/gtest.h>
+#include <gmock/gmock.h>
+
+#include "cli_support.hpp"
+#include "debunch/io.hpp"
+#include "debunch/output.hpp"
+#include "debunch/scenario_io.hpp"
+
+namespace debunch {
+namespace {
+
+using ::testing::HasSubstr;
+using testing::run_cli;
+using testing::temp_dir;
+
+TEST(Cli, SimulateWritesTheSpecColumnsAndTheSameBytesForASeed) {
+  const auto dir = temp_dir("simulate");
+  const auto a = run_cli("simulate --controller headway --seed 11 --out " + (dir / "a").string());
+  ASSERT_EQ(a.status, 0) << a.output;
+  const auto b = run_cli("simulate --controller headway --seed 11 --out " + (dir / "b").string());
+  ASSERT_EQ(b.status, 0) << b.output;
+  const std::string csv = read_file(dir / "a" / "visits.csv");
+  EXPECT_EQ(csv, read_file(dir / "b" / "visits.csv"));
+  EXPECT_EQ(csv.substr(0, csv.find('\n')),
+            "bus,visit,trip,station,scheduled_arrival,arrival,departure,headway,"
+            "schedule_deviation,headway_deviation,weighted_headway_deviation,dwell,hold,"
+            "signal,cruise,delay,demand_noise,reward");
+  // 19 buses x 41 visits + header; the final visit of a bus has empty decision fields.
+  EXPECT_EQ(std::count(csv.begin(), csv.end(), '\n'), 19 * 41 + 1);
+  EXPECT_THAT(csv, HasSubstr("\n0,40,2,0,"));
+  const std::string json = read_file(dir / "a" / "summary.json");
+  EXPECT_THAT(json, HasSubstr("\"controller\": \"headway\""));
+  EXPECT_THAT(json, HasSubstr("\"rms_headway_deviation\""));
+  EXPECT_THAT(json, HasSubstr("\"scenario_hash\""));
+}
+
+TEST(Cli, ReplayedTraceGivesTheSameRunAsItsSeed) {
+  const auto dir = temp_dir("replay");
+  const Scenario sc = load_scenario("beijing-line-16");
+  const Schedule schedule(sc);
+  write_file_atomic(dir / "trace.csv", format_trace(DisturbanceModel(schedule).sample(5)));
+  ASSERT_EQ(run_cli("simulate -c schedule --seed 5 --out " + (dir / "seed").string()).status, 0);
+  const auto r = run_cli("simulate -c schedule --trace " + (dir / "trace.csv").string() +
+                         " --out " + (dir / "trace").string());
+  ASSERT_EQ(r.status, 0) << r.output;
+  EXPECT_EQ(read_file(dir / "seed" / "visits.csv"), read_file(dir / "trace" / "visits.csv"));
+}
+
+TEST(Cli, EvaluationIsTheSameForAnyThreadCount) {
+  const auto dir = temp_dir("threads");
+  const std::string common = "evaluate --seeds 6 --controllers none,schedule,headway ";
+  ASSERT_EQ(run_cli(common + "--threads 1 --out " + (dir / "one").string()).status, 0);
+  ASSERT_EQ(run_cli(common + "--threads 2 --out " + (dir / "two").string()).status, 0);
+  EXPECT_EQ(read_file(dir / "one" / "evaluation_seeds.csv"),
+            read_file(dir / "two" / "evaluation_seeds.csv"));
+  const std::string csv = read_file(dir / "one" / "evaluation.csv");
+  EXPECT_EQ(csv.substr(0, csv.find('\n')), "controller,measure,mean,ci_low,ci_high");
+  EXPECT_EQ(std::count(csv.begin(), csv.end(), '\n'), 1 + 3 * 14);
+}
+
+TEST(Cli, UnknownNamesListTheValidOnesAndWriteNothing) {
+  const auto dir = temp_dir("unknown");
+  auto r = run_cli("simulate --controller nonsense --out " + (dir / "x").string());
+  EXPECT_NE(r.status, 0);
+  EXPECT_THAT(r.output, HasSubstr("unknown controller 'nonsense'"));
+  EXPECT_THAT(r.output, HasSubstr("headway"));
+  EXPECT_FALSE(std::filesystem::exists(dir / "x"));
+  r = run_cli("evaluate --scenario no-such-line --out " + (dir / "y").string());
+  EXPECT_NE(r.status, 0);
+  EXPECT_THAT(r.output, HasSubstr("beijing-line-16-high-volume"));
+  EXPECT_FALSE(std::filesystem::exists(dir / "y"));
+}
+
+TEST(Cli, BadScenarioFileNamesTheKey) {
+  const auto dir = temp_dir("badscenario");
+  write_file_atomic(dir / "bad.toml",
+                    "[service]\nbuses = 3\nheadway = 100.0\nloops = 1\n"
+                    "[stations]\nrun_time = [50.0, -60.0]\ndemand_rate = 0.1\n");
+  const auto r = run_cli("simulate --scenario " + (dir / "bad.toml").string() + " --out " +
+                         (dir / "out").string());
+  EXPECT_NE(r.status, 0);
+  EXPECT_THAT(r.output, HasSubstr("bad.toml"));
+  EXPECT_THAT(r.output, HasSubstr("run_time"));
+  EXPECT_FALSE(std::filesystem::exists(dir / "out"));
+}
+
+}  // namespace
+}  // namespace debunch
