@@ -101,3 +101,8 @@ endif()
 if(DEBUNCH_BUILD_FUZZ)
   add_subdirectory(fuzz)
 endif()
+
+option(DEBUNCH_BUILD_PYTHON "Build the Python module" ON)
+if(DEBUNCH_BUILD_PYTHON)
+  add_subdirectory(python)
+endif()

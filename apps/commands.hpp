@@ -17,3 +17,4 @@ std::vector<std::string>& add_model_option(CLI::App& cmd);
 
 // Defined in their own files by the learning and experiment modules.
 void register_train(CLI::App& app);
+void register_reproduce(CLI::App& app);

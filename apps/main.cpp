@@ -14,6 +14,7 @@ int main(int argc, char** argv) {
   debunch::cli::register_simulate(app);
   debunch::cli::register_evaluate(app);
   register_train(app);
+  register_reproduce(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

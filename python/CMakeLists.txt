@@ -2,6 +2,13 @@
 # extension _core, so `PYTHONPATH=build/python python3 -c "import debunch"` works from the
 # build tree; `cmake --install` puts the same package into the Python's site directory.
 
+# A sanitizer or fuzzing build instruments debunch_core; a Python interpreter without the
+# sanitizer runtime could not load a module linked against it, so there is no module then.
+if(NOT "${DEBUNCH_SANITIZE}" STREQUAL "" OR DEBUNCH_BUILD_FUZZ)
+  message(STATUS "debunch Python module: skipped in sanitizer/fuzz builds")
+  return()
+endif()
+
 # Debian's numpy, pytest and pybind11 belong to the system interpreter; another python3 may
 # come first on PATH (pyenv, conda). Use /usr/bin/python3 unless the user chose one.
 if(NOT DEFINED Python3_EXECUTABLE)
@@ -22,14 +29,14 @@ message(STATUS "debunch Python module for ${Python3_EXECUTABLE} (Python ${Python
 
 set(DEBUNCH_PY_DIR ${CMAKE_BINARY_DIR}/python/debunch)
 
-pybind11_add_module(debunch_python MODULE debunch_py.cpp)
+pybind11_add_module(debunch_python MODULE NO_EXTRAS src/debunch_py.cpp)
 target_link_libraries(debunch_python PRIVATE debunch_core)
 set_target_properties(debunch_python PROPERTIES
   OUTPUT_NAME _core
   LIBRARY_OUTPUT_DIRECTORY ${DEBUNCH_PY_DIR})
 
 # The pure-Python part of the package, copied next to the extension at build time.
-file(GLOB DEBUNCH_PY_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/debunch/*.py)
+file(GLOB DEBUNCH_PY_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/debunch/*.py)
 set(DEBUNCH_PY_COPIES)
 foreach(src ${DEBUNCH_PY_SOURCES})
   get_filename_component(fname ${src} NAME)
@@ -38,7 +45,7 @@ foreach(src ${DEBUNCH_PY_SOURCES})
     COMMAND ${CMAKE_COMMAND} -E make_directory ${DEBUNCH_PY_DIR}
     COMMAND ${CMAKE_COMMAND} -E copy_if_different ${src} ${DEBUNCH_PY_DIR}/${fname}
     DEPENDS ${src}
-    COMMENT "Copying python/debunch/${fname}")
+    COMMENT "Copying python/src/debunch/${fname}")
   list(APPEND DEBUNCH_PY_COPIES ${DEBUNCH_PY_DIR}/${fname})
 endforeach()
 add_custom_target(debunch_python_files ALL DEPENDS ${DEBUNCH_PY_COPIES})

@@ -2,12 +2,15 @@
 
 #include <algorithm>
 
+#include "debunch/baselines.hpp"
 #include "debunch/error.hpp"
+#include "debunch/mpc.hpp"
 
 namespace debunch {
 
 std::vector<std::string> controller_names() {
-  return {"none", "schedule", "headway", "drl", "holding-only", "cruise-only", "signal-only"};
+  return {"none",         "schedule",    "headway",    "backward", "two-way", "mpc", "drl",
+          "holding-only", "cruise-only", "signal-only"};
 }
 
 bool is_learned(const std::string& name) {
@@ -29,6 +32,19 @@ NamedController make_controller(const std::string& name, const ControllerOptions
   if (name == "headway") {
     const double g = options.headway_gain;
     return {name, [g] { return std::make_unique<HeadwayHolding>(g); }};
+  }
+  if (name == "backward") {
+    const double g = options.backward_gain;
+    return {name, [g] { return std::make_unique<BackwardHolding>(g); }};
+  }
+  if (name == "two-way") {
+    const double g = options.two_way_gain;
+    return {name, [g] { return std::make_unique<TwoWayCruise>(g); }};
+  }
+  if (name == "mpc") {
+    MpcOptions o;
+    o.horizon = options.mpc_horizon;
+    return {name, [o] { return std::make_unique<ModelPredictive>(o); }};
   }
   if (is_learned(name)) return make_learned_controller(name, options);
   throw Error("unknown controller '" + name + "'; valid: " + joined(controller_names()));

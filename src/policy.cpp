@@ -289,7 +289,16 @@ std::string format_model(const PolicyModel& m) {
   j["episodes"] = m.episodes;
   j["hyperparameters"] = Json::parse(m.hyperparameters.empty() ? std::string("{}") : m.hyperparameters);
   j["checksum"] = fingerprint(all_parameters(m));
-  return j.dump(1) + "\n";
+  // One top-level key per line, each value compact: readable, and a network's weights do
+  // not take one line per number.
+  std::string out = "{\n";
+  bool first = true;
+  for (const auto& [key, value] : j.items()) {
+    out += first ? " " : ",\n ";
+    out += Json(key).dump() + ": " + value.dump();
+    first = false;
+  }
+  return out + "\n}\n";
 }
 
 PolicyModel parse_model(std::string_view text, const std::string& source) {

@@ -18,10 +18,29 @@ namespace debunch {
 PpoConfig ppo_preset(std::string_view name) {
   PpoConfig c;
   if (name == "default") {
-    // Tuned on beijing-line-16-train (see docs): GAE and normalized advantages give a
-    // low-variance signal; lr 3e-4 with 16-episode batches and 10 epochs of 256-sample
-    // minibatches learns in a few hundred episodes.
+    // Tuned on beijing-line-16-train, evaluated on beijing-line-16 (k = 5): GAE and
+    // normalized advantages give a low-variance signal; lr 3e-4, 10 epochs of 256-sample
+    // minibatches on 32-episode batches (63 updates in 2000 episodes). A smaller initial
+    // sigma (exp(-0.5) instead of 1) wastes less of the early episodes on noise that the
+    // exp(-c) reward punishes hard. Variations (16 or 64 episodes per update, 5 epochs,
+    // lr 1e-3, gamma 0.95, annealing) land within the spread of training seeds.
     c.preset = "default";
+    c.episodes_per_update = 32;
+    c.gamma = 0.99;
+    c.use_gae = true;
+    c.gae_lambda = 0.95;
+    c.normalize_advantages = true;
+    c.reward_scale = 1.0;
+    c.epochs = 10;
+    c.minibatch_size = 256;
+    c.clip_epsilon = 0.2;
+    c.entropy_coef = 0.0;
+    c.actor_lr = 3e-4;
+    c.critic_lr = 3e-4;
+    c.anneal_lr = false;
+    c.max_grad_norm = 0.5;
+    c.target_kl = 0.0;
+    c.initial_log_std = -0.5;
     return c;
   }
   if (name == "paper") {

@@ -11,6 +11,9 @@ namespace debunch {
 
 struct ControllerOptions {
   double headway_gain = 0.5;  // g of `headway` (Daganzo 2009)
+  double backward_gain = 0.5;  // g of `backward` (Bartholdi & Eisenstein 2012)
+  double two_way_gain = 1.0;   // g of `two-way` (Daganzo & Pilachowski 2011)
+  int mpc_horizon = 5;         // n stops of `mpc`
   // Model files of learned controllers: by controller name, "" for any learned one.
   std::map<std::string, std::string> models;
 };

@@ -11,7 +11,10 @@
 //    of the DPPO reference implementations it follows: an update every 2 episodes
 //    (240 transitions, about T), 10 full-batch epochs, no clipping of gradients, no entropy
 //    bonus, no advantage normalization.
-//  - "default": tuned to learn the task well in 2000 episodes (see ppo_preset()).
+//  - "default": tuned to learn the task well and fast in 2000 episodes: GAE(0.95),
+//    advantages normalized per batch, Adam lr 3e-4 for both networks, 32 episodes per
+//    update (3840 transitions on the training scenario), 10 epochs of 256-sample
+//    minibatches, gradient norm clipped at 0.5, initial sigma exp(-0.5) (see ppo_preset()).
 #pragma once
 
 #include <cstdint>
@@ -29,7 +32,7 @@ namespace debunch {
 
 struct PpoConfig {
   std::string preset = "default";
-  int episodes_per_update = 16;     // episodes collected (by all workers) per global update
+  int episodes_per_update = 32;     // episodes collected (by all workers) per global update
   double gamma = 0.99;              // discount (Eq. 22, 25)
   int horizon = 256;                // T of Eq. 25 (used when use_gae is false)
   bool use_gae = true;              // GAE(lambda) instead of Eq. 24-25
@@ -46,7 +49,7 @@ struct PpoConfig {
   double adam_epsilon = 1e-8;
   double max_grad_norm = 0.5;       // global-norm clipping per network; 0: off
   double target_kl = 0.0;           // stop the actor's epochs when approx. KL exceeds it; 0: off
-  double initial_log_std = 0.0;     // sigma = 1 on the pre-squash scale
+  double initial_log_std = -0.5;    // sigma = 0.61 on the pre-squash scale
 };
 
 // "default" or "paper"; throws debunch::Error on another name.

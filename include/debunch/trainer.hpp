@@ -88,8 +88,10 @@ class Trainer {
   int64_t episode() const { return episode_; }
   int64_t env_steps() const { return env_steps_; }
   const TrainOptions& options() const { return options_; }
-  // Where periodic checkpoints go (not stored in the checkpoint itself).
+  // Where periodic checkpoints go (the path is not stored in the checkpoint itself) and
+  // how often; neither changes the model.
   void set_checkpoint_file(const std::filesystem::path& path) { options_.checkpoint_file = path; }
+  void set_checkpoint_every(int64_t episodes) { options_.checkpoint_every = episodes < 0 ? 0 : episodes; }
   const std::vector<EpisodeReward>& rewards() const { return rewards_; }
   const GaussianPolicy& policy() const { return policy_; }
   const Mlp& critic() const { return critic_; }

@@ -1,6 +1,6 @@
 // The Python module `debunch._core` (pybind11): the corridor simulator as a Gymnasium-style
 // multi-agent environment (Env, VecEnv), scenarios, controllers and measures. The pure-Python
-// layer in python/debunch/__init__.py adds the spaces, the result class and the docs.
+// layer in python/src/debunch/__init__.py adds the spaces, the result class and the docs.
 //
 // Rules kept here: every argument from Python is checked before it reaches the library
 // (shapes, types, ranges, call order), so a mistake raises a Python exception and never
@@ -12,6 +12,7 @@
 
 #include <algorithm>
 #include <atomic>
+#include <chrono>
 #include <cmath>
 #include <condition_variable>
 #include <exception>
@@ -42,7 +43,7 @@ constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 
 std::string type_name(py::handle h) { return Py_TYPE(h.ptr())->tp_name; }
 
-std::string repr(py::handle h) {
+std::string short_repr(py::handle h) {
   try {
     std::string r = py::repr(h).cast<std::string>();
     if (r.size() > 80) r = r.substr(0, 77) + "...";
@@ -58,29 +59,29 @@ std::string repr(py::handle h) {
 uint64_t to_seed(py::handle h, const std::string& what) {
   if (PyBool_Check(h.ptr()) || !PyIndex_Check(h.ptr()))
     throw py::type_error(what + " must be a non-negative integer, not " + type_name(h) + " (" +
-                         repr(h) + ")");
+                         short_repr(h) + ")");
   py::object idx = py::reinterpret_steal<py::object>(PyNumber_Index(h.ptr()));
   if (!idx) throw py::error_already_set();
   const unsigned long long v = PyLong_AsUnsignedLongLong(idx.ptr());
   if (v == static_cast<unsigned long long>(-1) && PyErr_Occurred()) {
     PyErr_Clear();
-    throw py::value_error(what + " must be an integer in 0 ... 2**64 - 1, got " + repr(h));
+    throw py::value_error(what + " must be an integer in 0 ... 2**64 - 1, got " + short_repr(h));
   }
   return v;
 }
 
 int to_int(py::handle h, const std::string& what) {
   if (PyBool_Check(h.ptr()) || !PyIndex_Check(h.ptr()))
-    throw py::type_error(what + " must be an integer, not " + type_name(h) + " (" + repr(h) + ")");
+    throw py::type_error(what + " must be an integer, not " + type_name(h) + " (" + short_repr(h) + ")");
   py::object idx = py::reinterpret_steal<py::object>(PyNumber_Index(h.ptr()));
   if (!idx) throw py::error_already_set();
   const long long v = PyLong_AsLongLong(idx.ptr());
   if (v == -1 && PyErr_Occurred()) {
     PyErr_Clear();
-    throw py::value_error(what + " is out of range: " + repr(h));
+    throw py::value_error(what + " is out of range: " + short_repr(h));
   }
   if (v < std::numeric_limits<int>::min() || v > std::numeric_limits<int>::max())
-    throw py::value_error(what + " is out of range: " + repr(h));
+    throw py::value_error(what + " is out of range: " + short_repr(h));
   return static_cast<int>(v);
 }
 
@@ -110,7 +111,7 @@ std::shared_ptr<const Schedule> to_schedule(py::handle h) {
   if (py::isinstance<ScenarioHandle>(h)) return h.cast<const ScenarioHandle&>().schedule;
   if (is_pathlike(h)) return load_schedule(fspath(h, "scenario"));
   throw py::type_error("scenario must be a built-in scenario name, a TOML file path or a "
-                       "debunch.Scenario, not " + type_name(h) + " (" + repr(h) + ")");
+                       "debunch.Scenario, not " + type_name(h) + " (" + short_repr(h) + ")");
 }
 
 const char* const kStrategyNames[3] = {"hold", "signal", "cruise"};
@@ -134,7 +135,7 @@ StrategyMask to_mask(py::handle h) {
     for (py::handle item : h) {
       if (!py::isinstance<py::str>(item))
         throw py::type_error("strategies must be names (str), got " + type_name(item) + " (" +
-                             repr(item) + ")");
+                             short_repr(item) + ")");
       names.push_back(item.cast<std::string>());
     }
   } else {
@@ -160,8 +161,8 @@ py::tuple mask_tuple(const StrategyMask& m) {
   return py::tuple(l);
 }
 
-// Three forces [hold, signal, cruise] in seconds from a sequence or a numpy array. NaN is
-// refused (it would pass through the clipping); +-inf clip to the range's ends.
+// Three forces [hold, signal, cruise] in seconds from a sequence or a numpy array. As for
+// any controller, the simulator makes a NaN force 0 and clips +-inf to the range's ends.
 Forces to_forces(py::handle h, const char* what) {
   double v[3];
   if (py::isinstance<py::array>(h)) {
@@ -183,13 +184,13 @@ Forces to_forces(py::handle h, const char* what) {
   } else {
     if (py::isinstance<py::str>(h) || py::isinstance<py::bytes>(h) || !PySequence_Check(h.ptr()))
       throw py::type_error(std::string(what) + " must be 3 numbers [hold, signal, cruise] in "
-                           "seconds, not " + type_name(h) + " (" + repr(h) + ")");
+                           "seconds, not " + type_name(h) + " (" + short_repr(h) + ")");
     py::object seq = py::reinterpret_steal<py::object>(PySequence_Fast(h.ptr(), "not a sequence"));
     if (!seq) throw py::error_already_set();
     const Py_ssize_t n = PySequence_Fast_GET_SIZE(seq.ptr());
     if (n != 3)
       throw py::value_error(std::string(what) + " must be 3 numbers [hold, signal, cruise], got " +
-                            std::to_string(n) + ": " + repr(h));
+                            std::to_string(n) + ": " + short_repr(h));
     PyObject** items = PySequence_Fast_ITEMS(seq.ptr());
     for (int k = 0; k < 3; ++k) {
       v[k] = PyFloat_AsDouble(items[k]);
@@ -197,14 +198,11 @@ Forces to_forces(py::handle h, const char* what) {
         PyErr_Clear();
         throw py::type_error(std::string(what) + "[" + std::to_string(k) + "] (" +
                              kStrategyNames[k] + ") must be a number, not " +
-                             type_name(items[k]) + " (" + repr(items[k]) + ")");
+                             type_name(items[k]) + " (" + short_repr(items[k]) + ")");
       }
     }
   }
-  for (int k = 0; k < 3; ++k)
-    if (std::isnan(v[k]))
-      throw py::value_error(std::string(what) + ": the " + kStrategyNames[k] + " force is NaN");
-  return {v[0], v[1], v[2]};
+  return {v[0], v[1], v[2]};  // NaN becomes 0 in the simulator, +-inf clip to the ends
 }
 
 // The feasible range with switched-off forces at [0, 0].
@@ -298,7 +296,7 @@ py::dict measures_dict(const Measures& m) {
 // ---------------------------------------------------------------------------------------
 // Python controllers
 
-struct PyContext {
+struct ContextView {
   DecisionContext c;
   std::shared_ptr<const Schedule> schedule;
   SegmentRanges ranges;  // effective: switched-off forces at [0, 0]
@@ -328,10 +326,10 @@ class PyController final : public Controller {
     if (!PyCallable_Check(fn_.ptr())) fn_ = fn_.attr("decide");
   }
   Forces decide(const DecisionContext& c) override {
-    py::object obj = py::cast(PyContext{c, schedule_, effective(*c.ranges, mask_), c.simulation});
-    PyContext& ctx = obj.cast<PyContext&>();
+    py::object obj = py::cast(ContextView{c, schedule_, effective(*c.ranges, mask_), c.simulation});
+    ContextView& ctx = obj.cast<ContextView&>();
     struct Expire {  // whatever happens, the context forgets the simulation after the call
-      PyContext& ctx;
+      ContextView& ctx;
       ~Expire() {
         ctx.sim = nullptr;
         ctx.c.simulation = nullptr;
@@ -401,7 +399,7 @@ ControllerSpec to_controller(py::handle h, const std::optional<std::string>& mod
   }
   throw py::type_error("controller must be a built-in name (str), a model file path, or a "
                        "callable taking a DecisionContext and returning (hold, signal, cruise); "
-                       "got " + type_name(h) + " (" + repr(h) + ")");
+                       "got " + type_name(h) + " (" + short_repr(h) + ")");
 }
 
 // ---------------------------------------------------------------------------------------
@@ -467,7 +465,7 @@ std::vector<uint64_t> to_seeds(py::handle h) {
   std::vector<uint64_t> seeds;
   if (PyIndex_Check(h.ptr()) && !PyBool_Check(h.ptr())) {
     const int n = to_int(h, "seeds");
-    if (n < 1) throw py::value_error("seeds: give a count >= 1 or a sequence of seeds, got " + repr(h));
+    if (n < 1) throw py::value_error("seeds: give a count >= 1 or a sequence of seeds, got " + short_repr(h));
     for (int k = 0; k < n; ++k) seeds.push_back(static_cast<uint64_t>(k));
     return seeds;
   }
@@ -728,37 +726,41 @@ class PyEnv {
   py::dict info_dict() const {
     py::dict d;
     const EnvCore& c = *core_;
+    const Keys& k = keys_;
+    auto set = [&d](const py::str& key, py::object value) {
+      PyDict_SetItem(d.ptr(), key.ptr(), value.ptr());  // cannot fail for a str key
+    };
     if (c.ctx) {
       const DecisionContext& x = *c.ctx;
-      d["bus"] = x.bus;
-      d["visit"] = x.visit;
-      d["station"] = x.station;
-      d["trip"] = x.trip;
-      d["time"] = x.time;
-      d["terminal"] = x.terminal;
-      d["headway"] = x.headway;
-      d["reward_visit"] = c.reward_visit;
-      d["action_low"] = low_[static_cast<size_t>(x.station)];
-      d["action_high"] = high_[static_cast<size_t>(x.station)];
+      set(k.bus, py::int_(x.bus));
+      set(k.visit, py::int_(x.visit));
+      set(k.station, py::int_(x.station));
+      set(k.trip, py::int_(x.trip));
+      set(k.time, py::float_(x.time));
+      set(k.terminal_visit, py::bool_(x.terminal));
+      set(k.headway, py::float_(x.headway));
+      set(k.reward_visit, py::int_(c.reward_visit));
+      set(k.action_low, low_[static_cast<size_t>(x.station)]);
+      set(k.action_high, high_[static_cast<size_t>(x.station)]);
     } else {
-      d["bus"] = -1;
-      d["visit"] = -1;
-      d["station"] = -1;
-      d["trip"] = -1;
-      d["time"] = c.end_time();
-      d["terminal"] = false;
-      d["headway"] = kNaN;
-      d["reward_visit"] = -1;
-      d["action_low"] = zeros_;
-      d["action_high"] = zeros_;
+      set(k.bus, py::int_(-1));
+      set(k.visit, py::int_(-1));
+      set(k.station, py::int_(-1));
+      set(k.trip, py::int_(-1));
+      set(k.time, py::float_(c.end_time()));
+      set(k.terminal_visit, py::bool_(false));
+      set(k.headway, py::float_(kNaN));
+      set(k.reward_visit, py::int_(-1));
+      set(k.action_low, zeros_);
+      set(k.action_high, zeros_);
     }
     if (c.finals_now == 0) {
-      d["landed"] = py::tuple();
+      set(k.landed, py::tuple());
     } else {
       py::list l;
       for (const LandedMove& m : c.sim.landed())
         if (m.last) l.append(py::make_tuple(m.bus, m.visit, m.reward));
-      d["landed"] = py::tuple(l);
+      set(k.landed, py::tuple(l));
     }
     if (c.done) {
       d["final_rewards"] = to_array(c.final_rewards);
@@ -766,6 +768,13 @@ class PyEnv {
     }
     return d;
   }
+
+  // The info keys, made once (a dict insert with a ready str skips its creation).
+  struct Keys {
+    py::str bus{"bus"}, visit{"visit"}, station{"station"}, trip{"trip"}, time{"time"},
+        terminal_visit{"terminal_visit"}, headway{"headway"}, reward_visit{"reward_visit"},
+        action_low{"action_low"}, action_high{"action_high"}, landed{"landed"};
+  } keys_;
 
   std::shared_ptr<const Schedule> schedule_;
   SimulationOptions options_;
@@ -776,74 +785,104 @@ class PyEnv {
 };
 
 // ---------------------------------------------------------------------------------------
-// A small persistent thread pool: the caller takes part, workers spin briefly, then sleep.
+// A small persistent thread pool for the batched step: the caller takes part, and items are
+// handed out dynamically, so the caller never waits for a worker that has not woken up
+// (it does the work itself) but only for items a worker is running. Workers spin for a
+// short while after a job (a learner calls step() again within microseconds), then sleep.
 
 class Pool {
  public:
   explicit Pool(int threads) : threads_(std::max(1, threads)) {
-    for (int t = 1; t < threads_; ++t) workers_.emplace_back([this, t] { loop(t); });
+    for (int t = 1; t < threads_; ++t) workers_.emplace_back([this] { loop(); });
   }
   ~Pool() {
     {
       std::lock_guard<std::mutex> lock(mutex_);
-      stop_ = true;
-      ++generation_;
+      stop_.store(true);
+      generation_.fetch_add(1);
     }
     cv_.notify_all();
     for (auto& w : workers_) w.join();
   }
   int threads() const { return threads_; }
 
-  // Calls fn(k) for k in [0, n), split into contiguous chunks, one per thread.
+  // Calls fn(k) for every k in [0, n) exactly once; rethrows the first exception.
   void run(int n, const std::function<void(int)>& fn) {
     if (threads_ == 1 || n <= 1) {
       for (int k = 0; k < n; ++k) fn(k);
       return;
     }
-    fn_ = &fn;
-    n_ = n;
+    const uint64_t g = ++jobs_;  // only this thread starts jobs
+    fn_.store(&fn, std::memory_order_relaxed);
+    chunk_.store(std::max(1, n / (4 * threads_)), std::memory_order_relaxed);
     error_ = nullptr;
-    remaining_.store(threads_ - 1, std::memory_order_relaxed);
+    done_.store(0, std::memory_order_relaxed);
+    job_.store((g << 32) | static_cast<uint32_t>(n), std::memory_order_release);
+    ticket_.store(g << 32, std::memory_order_release);
     {
       std::lock_guard<std::mutex> lock(mutex_);
-      generation_.fetch_add(1, std::memory_order_release);
+      generation_.store(g, std::memory_order_release);
     }
-    cv_.notify_all();
-    chunk(0);
-    while (remaining_.load(std::memory_order_acquire) != 0) std::this_thread::yield();
-    fn_ = nullptr;
+    if (sleepers_.load() > 0) cv_.notify_all();
+    work();
+    while (done_.load(std::memory_order_acquire) < n) std::this_thread::yield();
     if (error_) std::rethrow_exception(error_);
   }
 
  private:
-  void chunk(int t) {
-    const int begin = static_cast<int>(static_cast<long>(n_) * t / threads_);
-    const int end = static_cast<int>(static_cast<long>(n_) * (t + 1) / threads_);
-    try {
-      for (int k = begin; k < end; ++k) (*fn_)(k);
-    } catch (...) {
-      std::lock_guard<std::mutex> lock(error_mutex_);
-      if (!error_) error_ = std::current_exception();
+  // Takes chunks of the current job until none is left. The ticket holds the job number in
+  // its high half, so a late worker can never take (or skip) items of a newer job.
+  void work() {
+    for (;;) {
+      const uint64_t job = job_.load(std::memory_order_acquire);
+      const uint64_t g = job >> 32;
+      const uint32_t n = static_cast<uint32_t>(job);
+      const uint32_t c = static_cast<uint32_t>(chunk_.load(std::memory_order_relaxed));
+      uint64_t t = ticket_.load(std::memory_order_acquire);
+      uint32_t begin = 0;
+      for (;;) {
+        if ((t >> 32) != g) return;
+        begin = static_cast<uint32_t>(t);
+        if (begin >= n) return;
+        if (ticket_.compare_exchange_weak(t, t + c, std::memory_order_acq_rel,
+                                          std::memory_order_acquire))
+          break;
+      }
+      const uint32_t end = std::min(n, begin + c);
+      const std::function<void(int)>& fn = *fn_.load(std::memory_order_relaxed);
+      for (uint32_t k = begin; k < end; ++k) {
+        try {
+          fn(static_cast<int>(k));
+        } catch (...) {
+          std::lock_guard<std::mutex> lock(error_mutex_);
+          if (!error_) error_ = std::current_exception();
+        }
+      }
+      done_.fetch_add(static_cast<int>(end - begin), std::memory_order_acq_rel);
     }
   }
-  void loop(int t) {
+  void loop() {
     uint64_t seen = 0;
     for (;;) {
-      // Spin a little: a learner calls step() again within microseconds.
       uint64_t g = generation_.load(std::memory_order_acquire);
-      for (int spin = 0; g == seen && spin < 4000; ++spin) {
-        std::this_thread::yield();
-        g = generation_.load(std::memory_order_acquire);
+      if (g == seen) {  // spin up to ~0.2 ms, then sleep
+        const auto until = std::chrono::steady_clock::now() + std::chrono::microseconds(200);
+        for (int spin = 0; g == seen; ++spin) {
+          std::this_thread::yield();
+          g = generation_.load(std::memory_order_acquire);
+          if ((spin & 63) == 63 && std::chrono::steady_clock::now() > until) break;
+        }
       }
       if (g == seen) {
         std::unique_lock<std::mutex> lock(mutex_);
+        ++sleepers_;
         cv_.wait(lock, [&] { return generation_.load(std::memory_order_acquire) != seen; });
+        --sleepers_;
         g = generation_.load(std::memory_order_acquire);
       }
       seen = g;
-      if (stop_) return;
-      chunk(t);
-      remaining_.fetch_sub(1, std::memory_order_acq_rel);
+      if (stop_.load()) return;
+      work();
     }
   }
 
@@ -851,11 +890,11 @@ class Pool {
   std::vector<std::thread> workers_;
   std::mutex mutex_, error_mutex_;
   std::condition_variable cv_;
-  std::atomic<uint64_t> generation_{0};
-  std::atomic<int> remaining_{0};
-  bool stop_ = false;
-  const std::function<void(int)>* fn_ = nullptr;
-  int n_ = 0;
+  uint64_t jobs_ = 0;
+  std::atomic<uint64_t> generation_{0}, job_{0}, ticket_{0};
+  std::atomic<int> done_{0}, chunk_{1}, sleepers_{0};
+  std::atomic<bool> stop_{false};
+  std::atomic<const std::function<void(int)>*> fn_{nullptr};
   std::exception_ptr error_;
 };
 
@@ -893,22 +932,25 @@ class PyVecEnv {
   py::tuple reset(py::object seed, py::object options) {
     if (!options.is_none() && !py::isinstance<py::dict>(options))
       throw py::type_error("options must be None or a dict, not " + type_name(options));
-    if (!seed.is_none()) {
-      base_seed_ = to_seed(seed, "seed");
-      std::fill(episode_.begin(), episode_.end(), 0);
-    } else if (started_) {
-      for (auto& e : episode_) ++e;
-    }
+    const std::optional<uint64_t> new_seed =
+        seed.is_none() ? std::nullopt : std::optional<uint64_t>(to_seed(seed, "seed"));
     Out out(n(), buses());
     {
       py::gil_scoped_release release;
+      std::lock_guard<std::mutex> lock(mutex_);  // one call at a time per VecEnv
+      if (new_seed) {
+        base_seed_ = *new_seed;
+        std::fill(episode_.begin(), episode_.end(), 0);
+      } else if (started_) {
+        for (auto& e : episode_) ++e;
+      }
+      started_ = true;
       pool_->run(n(), [&](int k) {
         EnvCore& c = *envs_[static_cast<size_t>(k)];
         c.reset(episode_seed(base_seed_, k, n(), episode_[static_cast<size_t>(k)]));
         write(out, k, c);
       });
     }
-    started_ = true;
     return py::make_tuple(out.obs, out.info());
   }
 
@@ -926,13 +968,10 @@ class PyVecEnv {
                             ", 3) [hold, signal, cruise] per environment, got " + shape);
     }
     const double* u = a.data();
-    for (py::ssize_t k = 0; k < a.size(); ++k)
-      if (std::isnan(u[k]))
-        throw py::value_error("actions[" + std::to_string(k / 3) + ", " + std::to_string(k % 3) +
-                              "] (" + kStrategyNames[k % 3] + ") is NaN");
     Out out(n(), buses());
     {
       py::gil_scoped_release release;
+      std::lock_guard<std::mutex> lock(mutex_);  // one call at a time per VecEnv
       pool_->run(n(), [&](int k) {
         EnvCore& c = *envs_[static_cast<size_t>(k)];
         const double* x = u + 3 * k;
@@ -1046,7 +1085,8 @@ class PyVecEnv {
   std::vector<std::unique_ptr<EnvCore>> envs_;
   std::unique_ptr<Pool> pool_;
   std::vector<double> low_, high_;
-  bool started_ = false;
+  std::atomic<bool> started_{false};
+  std::mutex mutex_;
 };
 
 // ---------------------------------------------------------------------------------------
@@ -1159,51 +1199,51 @@ PYBIND11_MODULE(_core, m) {
                " loop(s), headway " + std::to_string(static_cast<int>(s.headway)) + " s>";
       });
 
-  py::class_<PyContext>(m, "DecisionContext",
+  py::class_<ContextView>(m, "DecisionContext",
                         "What a controller sees at a decision (SPEC 3). Valid during the call; "
                         "ctx['name'] works like ctx.name.")
-      .def_property_readonly("bus", [](const PyContext& c) { return c.c.bus; })
-      .def_property_readonly("visit", [](const PyContext& c) { return c.c.visit; })
-      .def_property_readonly("station", [](const PyContext& c) { return c.c.station; })
-      .def_property_readonly("trip", [](const PyContext& c) { return c.c.trip; })
-      .def_property_readonly("terminal", [](const PyContext& c) { return c.c.terminal; },
+      .def_property_readonly("bus", [](const ContextView& c) { return c.c.bus; })
+      .def_property_readonly("visit", [](const ContextView& c) { return c.c.visit; })
+      .def_property_readonly("station", [](const ContextView& c) { return c.c.station; })
+      .def_property_readonly("trip", [](const ContextView& c) { return c.c.trip; })
+      .def_property_readonly("terminal", [](const ContextView& c) { return c.c.terminal; },
                              "A terminal visit followed by a move.")
-      .def_property_readonly("time", [](const PyContext& c) { return c.c.time; }, "Arrival time a_p (s).")
-      .def_property_readonly("ready", [](const PyContext& c) { return c.c.ready; },
+      .def_property_readonly("time", [](const ContextView& c) { return c.c.time; }, "Arrival time a_p (s).")
+      .def_property_readonly("ready", [](const ContextView& c) { return c.c.ready; },
                              "Ready time y_p = a + D (+ R at a layover terminal).")
-      .def_property_readonly("scheduled_arrival", [](const PyContext& c) { return c.c.scheduled_arrival; })
-      .def_property_readonly("scheduled_departure", [](const PyContext& c) { return c.c.scheduled_departure; })
-      .def_property_readonly("schedule_deviation", [](const PyContext& c) { return c.c.schedule_deviation; }, "e (Eq. 5).")
-      .def_property_readonly("headway", [](const PyContext& c) { return c.c.headway; }, "h, the actual headway (s).")
-      .def_property_readonly("headway_deviation", [](const PyContext& c) { return c.c.headway_deviation; }, "d = h - H (Eq. 6).")
-      .def_property_readonly("weighted_headway_deviation", [](const PyContext& c) { return c.c.weighted_headway_deviation; },
+      .def_property_readonly("scheduled_arrival", [](const ContextView& c) { return c.c.scheduled_arrival; })
+      .def_property_readonly("scheduled_departure", [](const ContextView& c) { return c.c.scheduled_departure; })
+      .def_property_readonly("schedule_deviation", [](const ContextView& c) { return c.c.schedule_deviation; }, "e (Eq. 5).")
+      .def_property_readonly("headway", [](const ContextView& c) { return c.c.headway; }, "h, the actual headway (s).")
+      .def_property_readonly("headway_deviation", [](const ContextView& c) { return c.c.headway_deviation; }, "d = h - H (Eq. 6).")
+      .def_property_readonly("weighted_headway_deviation", [](const ContextView& c) { return c.c.weighted_headway_deviation; },
                              "d-tilde for the run's k (Eq. 9-10).")
-      .def_property_readonly("dwell", [](const PyContext& c) { return c.c.dwell; }, "D (s).")
-      .def_property_readonly("hold_range", [](const PyContext& c) { return py::make_tuple(c.ranges.hold.lo, c.ranges.hold.hi); })
-      .def_property_readonly("signal_range", [](const PyContext& c) { return py::make_tuple(c.ranges.signal.lo, c.ranges.signal.hi); })
-      .def_property_readonly("cruise_range", [](const PyContext& c) { return py::make_tuple(c.ranges.cruise.lo, c.ranges.cruise.hi); })
-      .def_property_readonly("planned_headway", [](const PyContext& c) { return c.schedule->scenario().headway; }, "H (s).")
-      .def_property_readonly("slack", [](const PyContext& c) {
+      .def_property_readonly("dwell", [](const ContextView& c) { return c.c.dwell; }, "D (s).")
+      .def_property_readonly("hold_range", [](const ContextView& c) { return py::make_tuple(c.ranges.hold.lo, c.ranges.hold.hi); })
+      .def_property_readonly("signal_range", [](const ContextView& c) { return py::make_tuple(c.ranges.signal.lo, c.ranges.signal.hi); })
+      .def_property_readonly("cruise_range", [](const ContextView& c) { return py::make_tuple(c.ranges.cruise.lo, c.ranges.cruise.hi); })
+      .def_property_readonly("planned_headway", [](const ContextView& c) { return c.schedule->scenario().headway; }, "H (s).")
+      .def_property_readonly("slack", [](const ContextView& c) {
         return c.schedule->scenario().stations[static_cast<size_t>(c.c.station)].slack;
       }, "s_j of the station served (s).")
-      .def_property_readonly("observation", [](const PyContext& c) {
+      .def_property_readonly("observation", [](const ContextView& c) {
         py::array_t<double> o(3);
         double* p = o.mutable_data();
         p[0] = c.c.schedule_deviation, p[1] = c.c.weighted_headway_deviation, p[2] = c.c.dwell;
         return o;
       }, "[e, d_tilde, dwell], as Env's observation.")
-      .def_property_readonly("scenario", [](const PyContext& c) { return ScenarioHandle{c.schedule}; })
-      .def("arrivals", [](const PyContext& c) {
+      .def_property_readonly("scenario", [](const ContextView& c) { return ScenarioHandle{c.schedule}; })
+      .def("arrivals", [](const ContextView& c) {
         return to_array(c.live().arrivals_at(c.c.visit));
       }, "Arrival times at this station so far, oldest first, this arrival last (the terminal "
          "keeps first departures and returns apart, SPEC 2.4).")
-      .def("last_visit", [](const PyContext& c, int bus) {
+      .def("last_visit", [](const ContextView& c, int bus) {
         const Simulation& s = c.live();
         if (bus < 0 || bus >= c.schedule->scenario().buses)
           throw py::index_error("bus must be in 0 ... " + std::to_string(c.schedule->scenario().buses - 1));
         return s.last_visit(bus);
       }, py::arg("bus"), "The last visit `bus` has arrived at (-1 before its first arrival).")
-      .def("arrival", [](const PyContext& c, int bus, int visit) {
+      .def("arrival", [](const ContextView& c, int bus, int visit) {
         const Simulation& s = c.live();
         if (bus < 0 || bus >= c.schedule->scenario().buses)
           throw py::index_error("bus must be in 0 ... " + std::to_string(c.schedule->scenario().buses - 1));
@@ -1223,7 +1263,7 @@ PYBIND11_MODULE(_core, m) {
           if (key == f) return py::object(self.attr(f));
         throw py::key_error(key);
       })
-      .def("__repr__", [](const PyContext& c) {
+      .def("__repr__", [](const ContextView& c) {
         return "<debunch.DecisionContext bus " + std::to_string(c.c.bus) + " visit " +
                std::to_string(c.c.visit) + " station " + std::to_string(c.c.station) +
                " t=" + std::to_string(c.c.time) + ">";

@@ -1,0 +1,64 @@
+// Learner benchmarks: one-bus decision latency of the learned controller (target <= 5 us)
+// and training throughput (environment steps per second, collection and updates
+// included) with 1 and 2 workers on the paper's training scenario.
+#include <benchmark/benchmark.h>
+
+#include <cmath>
+
+#include "debunch/policy_controller.hpp"
+#include "debunch/scenario_io.hpp"
+#include "debunch/trainer.hpp"
+
+namespace {
+
+using namespace debunch;
+
+PolicyModel fresh_model() {
+  PolicyModel m;
+  m.policy = GaussianPolicy({64, 64});
+  Rng rng(1);
+  m.policy.initialize(rng);
+  m.critic = Mlp(3, {64, 64}, 1);
+  m.critic.initialize_orthogonal(rng, std::sqrt(2.0), 1.0);
+  return m;
+}
+
+void BM_PolicyControllerDecide(benchmark::State& state) {
+  const Schedule schedule(load_scenario("beijing-line-16"));
+  Simulation sim(schedule);
+  const Trace trace = DisturbanceModel(schedule).sample(1);
+  sim.reset(trace);
+  // A few decisions in, so that the context is a typical one.
+  const DecisionContext* ctx = sim.next();
+  for (int i = 0; i < 25; ++i) {
+    sim.act({});
+    ctx = sim.next();
+  }
+  PolicyController controller(fresh_model());
+  for (auto _ : state) {
+    Forces u = controller.decide(*ctx);
+    benchmark::DoNotOptimize(u);
+  }
+  state.SetItemsProcessed(state.iterations());
+}
+BENCHMARK(BM_PolicyControllerDecide);
+
+// 64 episodes (two updates of the default preset) per iteration.
+void BM_TrainThroughput(benchmark::State& state) {
+  const Scenario scenario = load_scenario("beijing-line-16-train");
+  int64_t steps = 0;
+  for (auto _ : state) {
+    TrainOptions o;
+    o.episodes = 64;
+    o.workers = static_cast<int>(state.range(0));
+    Trainer trainer(scenario, o);
+    trainer.train();
+    steps += trainer.env_steps();
+  }
+  state.counters["env_steps_per_s"] = benchmark::Counter(static_cast<double>(steps), benchmark::Counter::kIsRate);
+}
+BENCHMARK(BM_TrainThroughput)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(2.0);
+
+}  // namespace
+
+// main() is BENCHMARK_MAIN() in sim_bench.cpp (one benchmark executable).

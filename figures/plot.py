@@ -1,0 +1,405 @@
+#!/usr/bin/env python3
+"""Draw the figures of `debunch reproduce` (SPEC 8: the paper's Fig. 3-14) from its CSV files.
+
+Usage: /usr/bin/python3 figures/plot.py DIR
+
+DIR is the output directory of `debunch reproduce`; the figures go to DIR/figures/ as PNG
+and SVG. Needs matplotlib and numpy (Debian: apt-get install python3-matplotlib). Reads:
+
+  rewards_M1.csv ... rewards_M5.csv        Fig. 3
+  exp-4.2/visits_<c>.csv, schedule.csv,    Fig. 4-7 (trajectories of the representative seed)
+  exp-4.2/deviation_by_visit.csv           Fig. 4-7 (spread over seeds)
+  volume_cost.csv                          Fig. 8
+  exp-4.3/forces_bus9.csv, ...             Fig. 9, 10
+  exp-4.4/...                              Fig. 11-14
+  experiments.csv, claims.csv, exp-*/evaluation_seeds.csv   summary_peaks
+"""
+import csv
+import os
+import sys
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+# Readable at the size a paper prints a full-width figure (about 7 in).
+plt.rcParams.update({
+    "font.size": 9,
+    "axes.titlesize": 9.5,
+    "axes.labelsize": 9,
+    "xtick.labelsize": 8,
+    "ytick.labelsize": 8,
+    "legend.fontsize": 7.5,
+    "legend.framealpha": 0.9,
+    "axes.grid": True,
+    "grid.alpha": 0.3,
+    "grid.linewidth": 0.5,
+    "savefig.dpi": 200,
+    "svg.fonttype": "none",
+})
+
+NAMES = {
+    "none": "no control",
+    "schedule": "schedule-based holding",
+    "headway": "headway-based holding",
+    "drl": "proposed (drl, M5)",
+    "holding-only": "holding only",
+    "cruise-only": "cruise speed only",
+    "signal-only": "signal priority only",
+}
+FORCE_LABEL = {"hold": "holding $u_b$ (s)", "signal": "signal adjustment $u_k$ (s)",
+               "cruise": "cruise adjustment $u_c$ (s)"}
+FORCE_COLOR = {"hold": "tab:blue", "signal": "tab:red", "cruise": "tab:green"}
+H = 300.0  # planned headway of the Table 2 line (s); read from schedule.csv when possible
+
+
+def read(path):
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def num(x):
+    return float(x) if x not in ("", None) else np.nan
+
+
+def save(fig, out, stem):
+    for ext in ("png", "svg"):
+        fig.savefig(os.path.join(out, f"{stem}.{ext}"), bbox_inches="tight")
+    plt.close(fig)
+    print(f"wrote figures/{stem}.png and .svg")
+
+
+class Experiment:
+    def __init__(self, root, eid):
+        self.dir = os.path.join(root, f"exp-{eid}")
+        self.id = eid
+        info = {r["experiment"]: r for r in read(os.path.join(root, "experiments.csv"))}[eid]
+        self.seed = int(info["representative_seed"])
+        self.seeds = int(info["seeds"])
+        self.scenario = info["scenario"]
+        self.claims = {r["controller"]: r for r in read(os.path.join(root, "claims.csv"))
+                       if r["experiment"] == eid}
+        self.dev = {}
+        for r in read(os.path.join(self.dir, "deviation_by_visit.csv")):
+            key = (r["controller"], r["deviation"])
+            self.dev.setdefault(key, []).append(r)
+        self.forces = {}
+        fpath = os.path.join(self.dir, "forces_bus9.csv")
+        if os.path.exists(fpath):
+            for r in read(fpath):
+                self.forces.setdefault((r["controller"], r["force"]), []).append(r)
+
+    def visits(self, controller):
+        rows = read(os.path.join(self.dir, f"visits_{controller}.csv"))
+        buses = max(int(r["bus"]) for r in rows) + 1
+        visits = max(int(r["visit"]) for r in rows) + 1
+        cols = ["arrival", "departure", "scheduled_arrival", "headway",
+                "schedule_deviation", "headway_deviation"]
+        data = {c: np.full((buses, visits), np.nan) for c in cols}
+        for r in rows:
+            i, p = int(r["bus"]), int(r["visit"])
+            for c in cols:
+                data[c][i, p] = num(r[c])
+        return data
+
+    def schedule(self):
+        rows = read(os.path.join(self.dir, "schedule.csv"))
+        buses = max(int(r["bus"]) for r in rows) + 1
+        visits = max(int(r["visit"]) for r in rows) + 1
+        arr = np.full((buses, visits), np.nan)
+        dep = np.full((buses, visits), np.nan)
+        for r in rows:
+            i, p = int(r["bus"]), int(r["visit"])
+            arr[i, p] = num(r["scheduled_arrival"])
+            dep[i, p] = num(r["scheduled_departure"])
+        return arr, dep
+
+
+def trajectory(ax, exp, controller, headway):
+    v = exp.visits(controller)
+    s_arr, s_dep = exp.schedule()
+    buses, visits = v["arrival"].shape
+    hours = 3600.0
+    for i in range(buses):
+        # Scheduled: dashed, through scheduled arrivals and departures.
+        xs, ys = [], []
+        for p in range(visits):
+            xs += [s_arr[i, p], s_dep[i, p]] if p + 1 < visits else [s_arr[i, p]]
+            ys += [p, p] if p + 1 < visits else [p]
+        ax.plot(np.array(xs) / hours, ys, ls=(0, (4, 2)), color="#e0a800", lw=0.8,
+                label="scheduled" if i == 0 else None, zorder=1)
+        xs, ys = [], []
+        for p in range(visits):
+            xs += [v["arrival"][i, p], v["departure"][i, p]] if p + 1 < visits else [v["arrival"][i, p]]
+            ys += [p, p] if p + 1 < visits else [p]
+        ax.plot(np.array(xs) / hours, ys, color="#14307a", lw=0.9,
+                label="actual" if i == 0 else None, zorder=2)
+    # Bunching: arrivals with headway below 0.25 H (visits p >= 1).
+    h = v["headway"]
+    bi, bp = np.nonzero(h[:, 1:] < 0.25 * headway)
+    bp = bp + 1
+    ax.scatter(v["arrival"][bi, bp] / hours, bp, s=28, facecolors="none", edgecolors="red", lw=1.0,
+               label=f"bunching: headway < 0.25 H ({len(bp)})", zorder=4)
+    # Trajectories of consecutive buses crossing (the follower arrives first).
+    cx, cy = [], []
+    for i in range(buses - 1):
+        ahead = v["arrival"][i + 1] < v["arrival"][i]
+        for p in range(1, visits):
+            if ahead[p] and not ahead[p - 1]:
+                cx.append(v["arrival"][i + 1, p])
+                cy.append(p)
+    ax.scatter(np.array(cx) / hours, cy, marker="x", s=30, color="red", lw=1.2,
+               label=f"trajectories cross ({len(cx)})", zorder=5)
+    n = (visits - 1) // 2 if visits > 21 else visits - 1
+    for y in range(0, visits, n if n > 0 else 1):
+        ax.axhline(y, color="grey", lw=0.5, alpha=0.5, zorder=0)
+    ax.set_xlabel("time since the first dispatch (h)")
+    ax.set_ylabel("station sequence (visit p)")
+    ax.set_ylim(-0.5, visits - 0.5)
+    ax.set_yticks(range(0, visits, 5))
+    ax.legend(loc="upper left", ncol=2)
+
+
+def bound_of(exp, controller, which):
+    c = exp.claims.get(controller)
+    if not c:
+        return None, None
+    return float(c["schedule_bound" if which == "schedule" else "headway_bound"]), c["claim"]
+
+
+def deviation(ax, exp, controller, which, legend=True):
+    v = exp.visits(controller)
+    col = "schedule_deviation" if which == "schedule" else "headway_deviation"
+    y = v[col]
+    buses, visits = y.shape
+    cmap = plt.get_cmap("viridis")
+    for i in range(buses):
+        ax.plot(range(visits), y[i], color=cmap(i / max(1, buses - 1)), lw=0.7, alpha=0.75,
+                label=f"seed {exp.seed}: buses 1-{buses} (colour)" if i == 0 else None, zorder=2)
+    rows = exp.dev[(controller, which)]
+    p = np.array([int(r["visit"]) for r in rows])
+    lo = np.array([num(r["p05"]) for r in rows])
+    med = np.array([num(r["p50"]) for r in rows])
+    hi = np.array([num(r["p95"]) for r in rows])
+    ax.fill_between(p, lo, hi, color="grey", alpha=0.3, lw=0,
+                    label=f"5-95% over {exp.seeds} seeds and all buses", zorder=1)
+    ax.plot(p, med, color="black", lw=1.6, label="median over seeds and buses", zorder=3)
+    bound, text = bound_of(exp, controller, which)
+    if bound is not None:
+        for sgn in (1, -1):
+            ax.axhline(sgn * bound, color="red", ls=":", lw=1.1,
+                       label=f"paper: {text}" if sgn == 1 else None, zorder=4)
+    ax.axhline(0, color="black", lw=0.5, zorder=0)
+    ax.set_xlabel("station sequence (visit p)")
+    ax.set_ylabel("schedule deviation e (s)" if which == "schedule" else "headway deviation d (s)")
+    ax.set_xlim(0, visits - 1)
+    ax.set_xticks(range(0, visits, 5))
+    if legend:
+        ax.legend(loc="best")
+
+
+def forces(ax, exp, controller, names, volume_axis=False):
+    rows0 = exp.forces[(controller, names[0])]
+    visits = np.array([int(r["visit"]) for r in rows0])
+    for name in names:
+        rows = exp.forces[(controller, name)]
+        rep = np.array([num(r["representative"]) for r in rows])
+        lo = np.array([num(r["p05"]) for r in rows])
+        hi = np.array([num(r["p95"]) for r in rows])
+        color = FORCE_COLOR[name]
+        ax.fill_between(visits, lo, hi, color=color, alpha=0.18, lw=0)
+        ax.plot(visits, rep, color=color, lw=1.2, marker="o", ms=2.8,
+                label=f"{FORCE_LABEL[name].split(' (')[0]}: seed {exp.seed} (band: 5-95% over seeds)")
+        if len(names) == 1:
+            rlo = np.array([num(r["lo"]) for r in rows])
+            rhi = np.array([num(r["hi"]) for r in rows])
+            ax.step(visits, rlo, where="mid", color="grey", ls=":", lw=1.0, label="feasible range")
+            ax.step(visits, rhi, where="mid", color="grey", ls=":", lw=1.0)
+    ax.axhline(0, color="black", lw=0.5)
+    ax.set_xlabel("station sequence (visit p)")
+    ax.set_ylabel(FORCE_LABEL[names[0]] if len(names) == 1 else "control force (s)")
+    ax.set_xlim(visits[0] - 0.5, visits[-1] + 0.5)
+    ax.set_xticks(range(0, int(visits[-1]) + 1, 5))
+    if volume_axis:
+        q = np.array([num(r["volume_cost"]) for r in rows0])
+        ax2 = ax.twinx()
+        ax2.bar(visits, q, width=0.8, color="grey", alpha=0.18, zorder=0)
+        ax2.set_ylabel("volume cost $q_j$", color="dimgrey")
+        ax2.grid(False)
+        ax2.set_ylim(0, max(1.0, q.max()) * 1.15)
+        ax.set_zorder(ax2.get_zorder() + 1)
+        ax.patch.set_visible(False)
+    ax.legend(loc="upper right", fontsize=7)
+
+
+def fig_rewards(root, out):
+    fig, ax = plt.subplots(figsize=(6.8, 3.6))
+    cmap = plt.get_cmap("plasma")
+    drawn = 0
+    for k in range(1, 6):
+        path = os.path.join(root, f"rewards_M{k}.csv")
+        if not os.path.exists(path):
+            continue
+        rows = read(path)
+        ep = np.array([int(r["episode"]) for r in rows])
+        r = np.array([num(r["mean_reward"]) for r in rows])
+        color = cmap((k - 1) / 5.0)
+        ax.plot(ep, r, color=color, lw=0.5, alpha=0.3)
+        w = min(50, len(r))
+        smooth = np.convolve(r, np.ones(w) / w, mode="valid")
+        ax.plot(ep[w - 1:], smooth, color=color, lw=1.6, label=f"M{k} (k = {k})")
+        drawn += 1
+    if drawn == 0:
+        ax.text(0.5, 0.5, "no reward logs (models reused without rewards.csv)", ha="center",
+                transform=ax.transAxes)
+    ax.set_xlabel("training episode")
+    ax.set_ylabel("mean reward per move, exp(-c)")
+    ax.set_title("Training on beijing-line-16-train (thick: moving average over 50 episodes)")
+    ax.legend(loc="lower right")
+    save(fig, out, "fig03_rewards")
+
+
+def fig_general(root, out, controller, stem, number):
+    exp = Experiment(root, "4.2")
+    s_arr, _ = exp.schedule()
+    headway = float(np.nanmedian(np.diff(s_arr[:, 0]))) if s_arr.shape[0] > 1 else H
+    fig = plt.figure(figsize=(7.2, 7.6))
+    gs = fig.add_gridspec(2, 2, height_ratios=[1.35, 1.0], hspace=0.32, wspace=0.28)
+    ax = fig.add_subplot(gs[0, :])
+    trajectory(ax, exp, controller, headway)
+    ax.set_title(f"(a) trajectories, {NAMES[controller]}, seed {exp.seed}")
+    ax_b = fig.add_subplot(gs[1, 0])
+    deviation(ax_b, exp, controller, "schedule")
+    ax_b.set_title("(b) schedule deviation")
+    ax_c = fig.add_subplot(gs[1, 1])
+    deviation(ax_c, exp, controller, "headway", legend=False)
+    ax_c.set_title("(c) headway deviation")
+    fig.suptitle(f"Fig. {number}. {NAMES[controller]} on {exp.scenario}", y=0.995, fontsize=10)
+    save(fig, out, stem)
+
+
+def fig_volume(root, out):
+    rows = read(os.path.join(root, "volume_cost.csv"))
+    st = np.array([int(r["station"]) for r in rows])
+    t3 = np.array([num(r["table3"]) for r in rows])
+    t4 = np.array([num(r["table4"]) for r in rows])
+    fig, ax = plt.subplots(figsize=(6.8, 3.0))
+    ax.bar(st - 0.2, t3, width=0.4, color="tab:blue", label="Table 3 (Section 4.3)")
+    ax.bar(st + 0.2, t4, width=0.4, color="tab:orange", alpha=0.6, label="Table 4 (Section 4.4)")
+    ax.plot(st, t3, color="tab:blue", lw=1.0, marker="o", ms=3)
+    ax.set_xticks(st)
+    ax.set_xlabel("station (numbered from 1, as in the paper)")
+    ax.set_ylabel("volume cost $q_j$")
+    ax.set_title("Fig. 8. Volume cost per station")
+    ax.legend(loc="upper left")
+    save(fig, out, "fig08_volume_cost")
+
+
+def fig_forces_table3(root, out):
+    exp = Experiment(root, "4.3")
+    fig, axes = plt.subplots(3, 1, figsize=(7.0, 7.4), sharex=True)
+    for ax, name, tag in zip(axes, ("hold", "signal", "cruise"), "abc"):
+        forces(ax, exp, "drl", [name], volume_axis=True)
+        ax.set_title(f"({tag}) {FORCE_LABEL[name].split(' (')[0]}")
+        if ax is not axes[-1]:
+            ax.set_xlabel("")
+    fig.suptitle(f"Fig. 9. Control forces of bus 9, proposed controller, Table 3 (seed {exp.seed})",
+                 y=0.995, fontsize=10)
+    fig.tight_layout()
+    save(fig, out, "fig09_forces_bus9")
+
+
+def fig_deviations_table3(root, out):
+    exp = Experiment(root, "4.3")
+    fig, axes = plt.subplots(1, 2, figsize=(7.2, 3.3))
+    deviation(axes[0], exp, "drl", "schedule")
+    axes[0].set_title("(a) schedule deviation")
+    deviation(axes[1], exp, "drl", "headway", legend=False)
+    axes[1].set_title("(b) headway deviation")
+    fig.suptitle(f"Fig. 10. Proposed controller under Table 3 volumes ({exp.scenario})", fontsize=10)
+    fig.tight_layout()
+    save(fig, out, "fig10_deviations_table3")
+
+
+def fig_single(root, out, controller, names, stem, number):
+    exp = Experiment(root, "4.4")
+    fig = plt.figure(figsize=(7.2, 6.2))
+    gs = fig.add_gridspec(2, 2, height_ratios=[1.0, 0.9], hspace=0.38, wspace=0.28)
+    ax_a = fig.add_subplot(gs[0, 0])
+    deviation(ax_a, exp, controller, "schedule")
+    ax_a.set_title("(a) schedule deviation")
+    ax_b = fig.add_subplot(gs[0, 1])
+    deviation(ax_b, exp, controller, "headway", legend=False)
+    ax_b.set_title("(b) headway deviation")
+    ax_c = fig.add_subplot(gs[1, :])
+    forces(ax_c, exp, controller, names, volume_axis=len(names) > 1)
+    ax_c.set_title(f"(c) control force{'s' if len(names) > 1 else ''} of bus 9, seed {exp.seed}")
+    fig.suptitle(f"Fig. {number}. {NAMES[controller]} under Table 4 volumes ({exp.scenario})",
+                 y=0.995, fontsize=10)
+    save(fig, out, stem)
+
+
+def fig_summary(root, out):
+    experiments = ["4.2", "4.3", "4.4"]
+    claims = {(r["experiment"], r["controller"]): r for r in read(os.path.join(root, "claims.csv"))}
+    fig, axes = plt.subplots(len(experiments), 2, figsize=(7.2, 8.4))
+    for row, eid in enumerate(experiments):
+        rows = read(os.path.join(root, f"exp-{eid}", "evaluation_seeds.csv"))
+        order = []
+        data = {}
+        for r in rows:
+            c = r["controller"]
+            if c not in order:
+                order.append(c)
+            data.setdefault((c, r["measure"]), []).append(num(r["value"]))
+        for col, (measure, label, key) in enumerate([
+                ("max_abs_schedule_deviation", "peak |e| (s)", "schedule_bound"),
+                ("max_abs_headway_deviation", "peak |d| (s)", "headway_bound")]):
+            ax = axes[row, col]
+            values = [data[(c, measure)] for c in order]
+            ax.boxplot(values, whis=(2.5, 97.5), widths=0.55, showfliers=False,
+                       medianprops={"color": "black", "lw": 1.4})
+            for x, c in enumerate(order, start=1):
+                cl = claims.get((eid, c))
+                if cl:
+                    ax.hlines(float(cl[key]), x - 0.38, x + 0.38, color="red", lw=2.0,
+                              label="paper's bound" if x == 1 or not ax.get_legend_handles_labels()[0] else None)
+            ax.set_yscale("log")
+            ax.set_xticks(range(1, len(order) + 1))
+            ax.set_xticklabels([c.replace("-only", "\n-only") for c in order], fontsize=7.5)
+            ax.set_ylabel(f"{label}, log scale")
+            ax.set_title(f"Section {eid}: {label.split(' (')[0]} over seeds")
+            if ax.get_legend_handles_labels()[0]:
+                ax.legend(loc="upper right")
+    fig.tight_layout()
+    save(fig, out, "summary_peaks")
+
+
+def main(argv):
+    if len(argv) != 2:
+        print(__doc__)
+        return 2
+    root = argv[1]
+    out = os.path.join(root, "figures")
+    os.makedirs(out, exist_ok=True)
+    fig_rewards(root, out)
+    for controller, stem, number in [("none", "fig04_none", 4), ("schedule", "fig05_schedule", 5),
+                                     ("headway", "fig06_headway", 6), ("drl", "fig07_drl", 7)]:
+        fig_general(root, out, controller, stem, number)
+    fig_volume(root, out)
+    fig_forces_table3(root, out)
+    fig_deviations_table3(root, out)
+    for controller, names, stem, number in [
+            ("holding-only", ["hold"], "fig11_holding_only", 11),
+            ("cruise-only", ["cruise"], "fig12_cruise_only", 12),
+            ("signal-only", ["signal"], "fig13_signal_only", 13),
+            ("drl", ["hold", "signal", "cruise"], "fig14_proposed_table4", 14)]:
+        fig_single(root, out, controller, names, stem, number)
+    fig_summary(root, out)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv))
