@@ -5,6 +5,7 @@
 #include <memory>
 
 #include "commands.hpp"
+#include "debunch/bounds.hpp"
 #include "debunch/controllers.hpp"
 #include "debunch/error.hpp"
 #include "debunch/io.hpp"
@@ -23,6 +24,9 @@ struct Common {
   std::string out;
   int downstream = 5;
   double gain = 0.5;
+  double backward_gain = 0.5;
+  double two_way_gain = 1.0;
+  int horizon = 5;
   std::vector<std::string> models;
 };
 
@@ -40,6 +44,13 @@ void add_common(CLI::App* cmd, Common& c) {
       ->capture_default_str()
       ->check(CLI::Range(1, 1000));
   cmd->add_option("--gain", c.gain, "Gain g of the headway controller")->capture_default_str();
+  cmd->add_option("--backward-gain", c.backward_gain, "Gain of the backward controller")
+      ->capture_default_str();
+  cmd->add_option("--two-way-gain", c.two_way_gain, "Gain of the two-way controller")
+      ->capture_default_str();
+  cmd->add_option("--horizon", c.horizon, "Stops n in the horizon of the mpc controller")
+      ->capture_default_str()
+      ->check(CLI::Range(1, 100));
   cmd->add_option("--model", c.models,
                   "Model file of a learned controller: FILE, or NAME=FILE per controller "
                   "(repeatable)");
@@ -48,12 +59,21 @@ void add_common(CLI::App* cmd, Common& c) {
 ControllerOptions controller_options(const Common& c) {
   ControllerOptions o;
   o.headway_gain = c.gain;
+  o.backward_gain = c.backward_gain;
+  o.two_way_gain = c.two_way_gain;
+  o.mpc_horizon = c.horizon;
   for (const auto& m : c.models) {
     const auto eq = m.find('=');
     if (eq == std::string::npos) o.models[""] = m;
     else o.models[m.substr(0, eq)] = m.substr(eq + 1);
   }
   return o;
+}
+
+std::string controller_list() {
+  std::string names;
+  for (const auto& n : controller_names()) names += (names.empty() ? "" : ", ") + n;
+  return names;
 }
 
 std::vector<std::string> split(const std::string& s) {
@@ -80,7 +100,7 @@ void register_simulate(CLI::App& app) {
       "simulate", "Simulate one run and write DIR/visits.csv and DIR/summary.json");
   add_common(cmd, *c);
   cmd->add_option("--controller,-c", *controller,
-                  "Controller: none, schedule, headway, drl, holding-only, cruise-only, signal-only")
+                  "Controller: " + controller_list())
       ->capture_default_str();
   cmd->add_option("--trace", *trace_file,
                   "Replay this disturbance trace (CSV bus,visit,delay,demand_noise) instead of "
@@ -120,7 +140,8 @@ void register_evaluate(CLI::App& app) {
       "Evaluate controllers over many seeds on the same draws; print the table and write "
       "DIR/evaluation.csv, DIR/evaluation_seeds.csv and DIR/evaluation.md");
   add_common(cmd, *c);
-  cmd->add_option("--controllers,-c", *list, "Comma-separated controllers")->capture_default_str();
+  cmd->add_option("--controllers,-c", *list, "Comma-separated controllers: " + controller_list())
+      ->capture_default_str();
   cmd->add_option("--seeds,-S", *seeds, "Number of seeds: SEED, SEED+1, ...")
       ->capture_default_str()
       ->check(CLI::Range(1, 1000000));
@@ -145,6 +166,42 @@ void register_evaluate(CLI::App& app) {
     write_file_atomic(dir / "evaluation.md", md);
     fmt::print("{}\nwrote {}/evaluation.csv, evaluation_seeds.csv, evaluation.md\n", md,
                dir.string());
+  });
+}
+
+void register_bound(CLI::App& app) {
+  auto c = std::make_shared<Common>();
+  c->out = "out/bound";
+  auto list = std::make_shared<std::string>("none,schedule,headway,mpc");
+  CLI::App* cmd = app.add_subcommand(
+      "bound",
+      "The clairvoyant bound for one seed: the least total cost any controller could reach "
+      "knowing every delay in advance, beside causal controllers on the same draws; writes "
+      "DIR/bound.csv");
+  add_common(cmd, *c);
+  cmd->add_option("--controllers,-c", *list, "Causal controllers to compare: " + controller_list())
+      ->capture_default_str();
+  cmd->callback([c, list] {
+    const Scenario scenario = load_scenario(c->scenario);
+    const Schedule schedule(scenario);
+    const ControllerOptions options = controller_options(*c);
+    const Trace trace = DisturbanceModel(schedule).sample(c->seed);
+    SimulationOptions base;
+    base.downstream = c->downstream;
+    std::string csv = "controller,total_cost\n";
+    fmt::print("{}, seed {}, k = {}: total cost (SPEC 2.6)\n", scenario.name, c->seed,
+               c->downstream);
+    for (const auto& name : split(*list)) {
+      const NamedController named = make_controller(name, options);
+      auto ctl = named.make();
+      const Measures m = measure(schedule, simulate(schedule, trace, *ctl, base));
+      csv += fmt::format("{},{}\n", name, format_double(m[12]));
+      fmt::print("  {:<14} {:>12.1f}\n", name, m[12]);
+    }
+    const double bound = clairvoyant_cost(schedule, trace, base);
+    csv += fmt::format("clairvoyant,{}\n", format_double(bound));
+    fmt::print("  {:<14} {:>12.1f}  (knows every delay; bus order fixed)\n", "clairvoyant", bound);
+    write_file_atomic(fs::path(c->out) / "bound.csv", csv);
   });
 }
 

@@ -9,6 +9,7 @@ namespace debunch::cli {
 
 void register_simulate(CLI::App& app);
 void register_evaluate(CLI::App& app);
+void register_bound(CLI::App& app);
 
 // Adds --model NAME=FILE / --model FILE (repeatable) and returns its storage.
 std::vector<std::string>& add_model_option(CLI::App& cmd);

@@ -13,6 +13,7 @@ int main(int argc, char** argv) {
   app.set_version_flag("--version", "debunch 0.1.0");
   debunch::cli::register_simulate(app);
   debunch::cli::register_evaluate(app);
+  debunch::cli::register_bound(app);
   register_train(app);
   register_reproduce(app);
   try {

@@ -1,10 +1,10 @@
 #!/usr/bin/env python3
 """Draw the figures of `debunch reproduce` (SPEC 8: the paper's Fig. 3-14) from its CSV files.
 
-Usage: /usr/bin/python3 figures/plot.py DIR
+Usage: /usr/bin/python3 figures/plot.py [--jobs N] DIR
 
 DIR is the output directory of `debunch reproduce`; the figures go to DIR/figures/ as PNG
-and SVG. Needs matplotlib and numpy (Debian: apt-get install python3-matplotlib). Reads:
+and SVG. --jobs N draws N figures at a time (processes). Needs matplotlib and numpy (Debian: apt-get install python3-matplotlib). Reads:
 
   rewards_M1.csv ... rewards_M5.csv        Fig. 3
   exp-4.2/visits_<c>.csv, schedule.csv,    Fig. 4-7 (trajectories of the representative seed)
@@ -19,10 +19,13 @@ import os
 import sys
 
 import matplotlib
+import matplotlib.ticker
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from matplotlib.lines import Line2D  # noqa: E402
+from matplotlib.patches import Patch  # noqa: E402
 
 # Readable at the size a paper prints a full-width figure (about 7 in).
 plt.rcParams.update({
@@ -128,8 +131,8 @@ def trajectory(ax, exp, controller, headway):
         for p in range(visits):
             xs += [s_arr[i, p], s_dep[i, p]] if p + 1 < visits else [s_arr[i, p]]
             ys += [p, p] if p + 1 < visits else [p]
-        ax.plot(np.array(xs) / hours, ys, ls=(0, (4, 2)), color="#e0a800", lw=0.8,
-                label="scheduled" if i == 0 else None, zorder=1)
+        ax.plot(np.array(xs) / hours, ys, ls=(0, (3, 2)), color="#f0b400", lw=1.0,
+                label="scheduled" if i == 0 else None, zorder=3)
         xs, ys = [], []
         for p in range(visits):
             xs += [v["arrival"][i, p], v["departure"][i, p]] if p + 1 < visits else [v["arrival"][i, p]]
@@ -169,40 +172,47 @@ def bound_of(exp, controller, which):
     return float(c["schedule_bound" if which == "schedule" else "headway_bound"]), c["claim"]
 
 
-def deviation(ax, exp, controller, which, legend=True):
+def deviation(ax, exp, controller, which):
+    """Deviation by visit: the representative seed's buses, the median and 5-95% band over
+    all buses and seeds, and the paper's bound. Returns legend handles."""
     v = exp.visits(controller)
     col = "schedule_deviation" if which == "schedule" else "headway_deviation"
     y = v[col]
     buses, visits = y.shape
     cmap = plt.get_cmap("viridis")
     for i in range(buses):
-        ax.plot(range(visits), y[i], color=cmap(i / max(1, buses - 1)), lw=0.7, alpha=0.75,
-                label=f"seed {exp.seed}: buses 1-{buses} (colour)" if i == 0 else None, zorder=2)
+        ax.plot(range(visits), y[i], color=cmap(i / max(1, buses - 1)), lw=0.7, alpha=0.75, zorder=2)
     rows = exp.dev[(controller, which)]
     p = np.array([int(r["visit"]) for r in rows])
     lo = np.array([num(r["p05"]) for r in rows])
     med = np.array([num(r["p50"]) for r in rows])
     hi = np.array([num(r["p95"]) for r in rows])
-    ax.fill_between(p, lo, hi, color="grey", alpha=0.3, lw=0,
-                    label=f"5-95% over {exp.seeds} seeds and all buses", zorder=1)
-    ax.plot(p, med, color="black", lw=1.6, label="median over seeds and buses", zorder=3)
+    ax.fill_between(p, lo, hi, color="grey", alpha=0.3, lw=0, zorder=1)
+    ax.plot(p, med, color="black", lw=1.6, zorder=3)
+    handles = [
+        Line2D([], [], color=cmap(0.5), lw=1.0, label=f"seed {exp.seed}: each of the {buses} buses (colour)"),
+        Line2D([], [], color="black", lw=1.6, label="median over all seeds and buses"),
+        Patch(color="grey", alpha=0.3, label=f"5-95% over {exp.seeds} seeds and all buses"),
+    ]
     bound, text = bound_of(exp, controller, which)
     if bound is not None:
         for sgn in (1, -1):
-            ax.axhline(sgn * bound, color="red", ls=":", lw=1.1,
-                       label=f"paper: {text}" if sgn == 1 else None, zorder=4)
+            ax.axhline(sgn * bound, color="red", ls=":", lw=1.2, zorder=4)
+        handles.append(Line2D([], [], color="red", ls=":", lw=1.2, label=f"paper's claim: {text} (±)"))
     ax.axhline(0, color="black", lw=0.5, zorder=0)
     ax.set_xlabel("station sequence (visit p)")
     ax.set_ylabel("schedule deviation e (s)" if which == "schedule" else "headway deviation d (s)")
     ax.set_xlim(0, visits - 1)
     ax.set_xticks(range(0, visits, 5))
-    if legend:
-        ax.legend(loc="best")
+    return handles
 
 
 def forces(ax, exp, controller, names, volume_axis=False):
+    """Bus 9's forces by visit: the representative seed (line), the 5-95% band over seeds,
+    the feasible range (one force) and the volume cost (grey bars). Returns legend handles."""
     rows0 = exp.forces[(controller, names[0])]
     visits = np.array([int(r["visit"]) for r in rows0])
+    handles = []
     for name in names:
         rows = exp.forces[(controller, name)]
         rep = np.array([num(r["representative"]) for r in rows])
@@ -210,13 +220,19 @@ def forces(ax, exp, controller, names, volume_axis=False):
         hi = np.array([num(r["p95"]) for r in rows])
         color = FORCE_COLOR[name]
         ax.fill_between(visits, lo, hi, color=color, alpha=0.18, lw=0)
-        ax.plot(visits, rep, color=color, lw=1.2, marker="o", ms=2.8,
-                label=f"{FORCE_LABEL[name].split(' (')[0]}: seed {exp.seed} (band: 5-95% over seeds)")
+        ax.plot(visits, rep, color=color, lw=1.2, marker="o", ms=2.8)
+        handles.append(Line2D([], [], color=color, lw=1.2, marker="o", ms=2.8,
+                              label=f"{FORCE_LABEL[name].split(' (')[0]}, seed {exp.seed}"))
         if len(names) == 1:
             rlo = np.array([num(r["lo"]) for r in rows])
             rhi = np.array([num(r["hi"]) for r in rows])
-            ax.step(visits, rlo, where="mid", color="grey", ls=":", lw=1.0, label="feasible range")
-            ax.step(visits, rhi, where="mid", color="grey", ls=":", lw=1.0)
+            ax.step(visits, rlo, where="mid", color="dimgrey", ls=":", lw=1.1)
+            ax.step(visits, rhi, where="mid", color="dimgrey", ls=":", lw=1.1)
+            pad = 0.06 * max(1.0, np.nanmax(rhi) - np.nanmin(rlo))
+            ax.set_ylim(np.nanmin(rlo) - pad, np.nanmax(rhi) + pad)
+    handles.append(Patch(color="grey", alpha=0.35, label=f"5-95% over {exp.seeds} seeds (band)"))
+    if len(names) == 1:
+        handles.append(Line2D([], [], color="dimgrey", ls=":", lw=1.1, label="feasible range on the segment"))
     ax.axhline(0, color="black", lw=0.5)
     ax.set_xlabel("station sequence (visit p)")
     ax.set_ylabel(FORCE_LABEL[names[0]] if len(names) == 1 else "control force (s)")
@@ -226,16 +242,22 @@ def forces(ax, exp, controller, names, volume_axis=False):
         q = np.array([num(r["volume_cost"]) for r in rows0])
         ax2 = ax.twinx()
         ax2.bar(visits, q, width=0.8, color="grey", alpha=0.18, zorder=0)
-        ax2.set_ylabel("volume cost $q_j$", color="dimgrey")
+        ax2.set_ylabel("volume cost $q_j$ (bars)", color="dimgrey")
         ax2.grid(False)
         ax2.set_ylim(0, max(1.0, q.max()) * 1.15)
         ax.set_zorder(ax2.get_zorder() + 1)
         ax.patch.set_visible(False)
-    ax.legend(loc="upper right", fontsize=7)
+        handles.append(Patch(color="grey", alpha=0.18, label="volume cost of the segment (right axis)"))
+    return handles
+
+
+def bottom_legend(fig, handles, ncol=2):
+    fig.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, 0.0), ncol=ncol,
+               frameon=False, fontsize=8)
 
 
 def fig_rewards(root, out):
-    fig, ax = plt.subplots(figsize=(6.8, 3.6))
+    fig, ax = plt.subplots(figsize=(6.8, 3.6), layout="constrained")
     cmap = plt.get_cmap("plasma")
     drawn = 0
     for k in range(1, 6):
@@ -256,7 +278,7 @@ def fig_rewards(root, out):
                 transform=ax.transAxes)
     ax.set_xlabel("training episode")
     ax.set_ylabel("mean reward per move, exp(-c)")
-    ax.set_title("Training on beijing-line-16-train (thick: moving average over 50 episodes)")
+    ax.set_title("Fig. 3. Reward per training episode on beijing-line-16-train (thick: moving average, 50 episodes)")
     ax.legend(loc="lower right")
     save(fig, out, "fig03_rewards")
 
@@ -265,18 +287,19 @@ def fig_general(root, out, controller, stem, number):
     exp = Experiment(root, "4.2")
     s_arr, _ = exp.schedule()
     headway = float(np.nanmedian(np.diff(s_arr[:, 0]))) if s_arr.shape[0] > 1 else H
-    fig = plt.figure(figsize=(7.2, 7.6))
-    gs = fig.add_gridspec(2, 2, height_ratios=[1.35, 1.0], hspace=0.32, wspace=0.28)
+    fig = plt.figure(figsize=(7.2, 7.8), layout="constrained")
+    gs = fig.add_gridspec(2, 2, height_ratios=[1.35, 1.0])
     ax = fig.add_subplot(gs[0, :])
     trajectory(ax, exp, controller, headway)
-    ax.set_title(f"(a) trajectories, {NAMES[controller]}, seed {exp.seed}")
+    ax.set_title(f"(a) trajectories, seed {exp.seed}")
     ax_b = fig.add_subplot(gs[1, 0])
-    deviation(ax_b, exp, controller, "schedule")
+    handles = deviation(ax_b, exp, controller, "schedule")
     ax_b.set_title("(b) schedule deviation")
     ax_c = fig.add_subplot(gs[1, 1])
-    deviation(ax_c, exp, controller, "headway", legend=False)
+    deviation(ax_c, exp, controller, "headway")
     ax_c.set_title("(c) headway deviation")
-    fig.suptitle(f"Fig. {number}. {NAMES[controller]} on {exp.scenario}", y=0.995, fontsize=10)
+    fig.suptitle(f"Fig. {number}. {NAMES[controller]} on {exp.scenario}", fontsize=10)
+    bottom_legend(fig, handles)
     save(fig, out, stem)
 
 
@@ -285,7 +308,7 @@ def fig_volume(root, out):
     st = np.array([int(r["station"]) for r in rows])
     t3 = np.array([num(r["table3"]) for r in rows])
     t4 = np.array([num(r["table4"]) for r in rows])
-    fig, ax = plt.subplots(figsize=(6.8, 3.0))
+    fig, ax = plt.subplots(figsize=(6.8, 3.0), layout="constrained")
     ax.bar(st - 0.2, t3, width=0.4, color="tab:blue", label="Table 3 (Section 4.3)")
     ax.bar(st + 0.2, t4, width=0.4, color="tab:orange", alpha=0.6, label="Table 4 (Section 4.4)")
     ax.plot(st, t3, color="tab:blue", lw=1.0, marker="o", ms=3)
@@ -299,52 +322,68 @@ def fig_volume(root, out):
 
 def fig_forces_table3(root, out):
     exp = Experiment(root, "4.3")
-    fig, axes = plt.subplots(3, 1, figsize=(7.0, 7.4), sharex=True)
+    fig, axes = plt.subplots(3, 1, figsize=(7.0, 7.6), sharex=True, layout="constrained")
     for ax, name, tag in zip(axes, ("hold", "signal", "cruise"), "abc"):
-        forces(ax, exp, "drl", [name], volume_axis=True)
+        handles = forces(ax, exp, "drl", [name], volume_axis=True)
         ax.set_title(f"({tag}) {FORCE_LABEL[name].split(' (')[0]}")
         if ax is not axes[-1]:
             ax.set_xlabel("")
-    fig.suptitle(f"Fig. 9. Control forces of bus 9, proposed controller, Table 3 (seed {exp.seed})",
-                 y=0.995, fontsize=10)
-    fig.tight_layout()
+    fig.suptitle(f"Fig. 9. Control forces of bus 9, proposed controller, Table 3 volumes (seed {exp.seed})",
+                 fontsize=10)
+    handles[0] = Line2D([], [], color="black", lw=1.2, marker="o", ms=2.8,
+                        label=f"force on seed {exp.seed} (line)")
+    bottom_legend(fig, handles)
     save(fig, out, "fig09_forces_bus9")
 
 
 def fig_deviations_table3(root, out):
     exp = Experiment(root, "4.3")
-    fig, axes = plt.subplots(1, 2, figsize=(7.2, 3.3))
-    deviation(axes[0], exp, "drl", "schedule")
+    fig, axes = plt.subplots(1, 2, figsize=(7.2, 3.4), layout="constrained")
+    handles = deviation(axes[0], exp, "drl", "schedule")
     axes[0].set_title("(a) schedule deviation")
-    deviation(axes[1], exp, "drl", "headway", legend=False)
+    deviation(axes[1], exp, "drl", "headway")
     axes[1].set_title("(b) headway deviation")
-    fig.suptitle(f"Fig. 10. Proposed controller under Table 3 volumes ({exp.scenario})", fontsize=10)
-    fig.tight_layout()
+    fig.suptitle(f"Fig. 10. Proposed controller under Table 3 volumes ({exp.scenario}), seed {exp.seed}",
+                 fontsize=10)
+    bottom_legend(fig, handles)
     save(fig, out, "fig10_deviations_table3")
 
 
 def fig_single(root, out, controller, names, stem, number):
+    """Fig. 11-14: deviations under Table 4 and bus 9's force(s), one panel per force."""
     exp = Experiment(root, "4.4")
-    fig = plt.figure(figsize=(7.2, 6.2))
-    gs = fig.add_gridspec(2, 2, height_ratios=[1.0, 0.9], hspace=0.38, wspace=0.28)
+    n = len(names)
+    fig = plt.figure(figsize=(7.2, 5.4 + 1.9 * n), layout="constrained")
+    gs = fig.add_gridspec(1 + n, 2, height_ratios=[2.0] + [1.15] * n)
     ax_a = fig.add_subplot(gs[0, 0])
-    deviation(ax_a, exp, controller, "schedule")
+    handles = deviation(ax_a, exp, controller, "schedule")
     ax_a.set_title("(a) schedule deviation")
     ax_b = fig.add_subplot(gs[0, 1])
-    deviation(ax_b, exp, controller, "headway", legend=False)
+    deviation(ax_b, exp, controller, "headway")
     ax_b.set_title("(b) headway deviation")
-    ax_c = fig.add_subplot(gs[1, :])
-    forces(ax_c, exp, controller, names, volume_axis=len(names) > 1)
-    ax_c.set_title(f"(c) control force{'s' if len(names) > 1 else ''} of bus 9, seed {exp.seed}")
-    fig.suptitle(f"Fig. {number}. {NAMES[controller]} under Table 4 volumes ({exp.scenario})",
-                 y=0.995, fontsize=10)
+    force_handles = []
+    first = None
+    for k, name in enumerate(names):
+        ax = fig.add_subplot(gs[1 + k, :], sharex=first)
+        first = first or ax
+        fh = forces(ax, exp, controller, [name])
+        label = FORCE_LABEL[name].split(" (")[0]
+        ax.set_title(f"({chr(ord('c') + k)}) {label} of bus 9, seed {exp.seed}")
+        if k + 1 < n:
+            ax.set_xlabel("")
+        force_handles = fh[1:]
+    handles += [Line2D([], [], color="black", lw=1.2, marker="o", ms=2.8,
+                       label=f"bus 9's force on seed {exp.seed} (line)")] + force_handles
+    fig.suptitle(f"Fig. {number}. {NAMES[controller]} under Table 4 volumes ({exp.scenario})", fontsize=10)
+    bottom_legend(fig, handles, ncol=2)
     save(fig, out, stem)
 
 
 def fig_summary(root, out):
     experiments = ["4.2", "4.3", "4.4"]
     claims = {(r["experiment"], r["controller"]): r for r in read(os.path.join(root, "claims.csv"))}
-    fig, axes = plt.subplots(len(experiments), 2, figsize=(7.2, 8.4))
+    fig, axes = plt.subplots(len(experiments), 2, figsize=(7.2, 8.6), layout="constrained")
+    rng = np.random.default_rng(0)
     for row, eid in enumerate(experiments):
         rows = read(os.path.join(root, f"exp-{eid}", "evaluation_seeds.csv"))
         order = []
@@ -358,46 +397,83 @@ def fig_summary(root, out):
                 ("max_abs_schedule_deviation", "peak |e| (s)", "schedule_bound"),
                 ("max_abs_headway_deviation", "peak |d| (s)", "headway_bound")]):
             ax = axes[row, col]
-            values = [data[(c, measure)] for c in order]
+            values = [np.array(data[(c, measure)]) for c in order]
             ax.boxplot(values, whis=(2.5, 97.5), widths=0.55, showfliers=False,
                        medianprops={"color": "black", "lw": 1.4})
+            for x, v in enumerate(values, start=1):
+                ax.scatter(x + rng.uniform(-0.18, 0.18, len(v)), v, s=4, color="tab:blue", alpha=0.35,
+                           lw=0, zorder=3)
+            lo = min(float(np.min(v)) for v in values)
+            hi = max(float(np.max(v)) for v in values)
             for x, c in enumerate(order, start=1):
                 cl = claims.get((eid, c))
-                if cl:
-                    ax.hlines(float(cl[key]), x - 0.38, x + 0.38, color="red", lw=2.0,
-                              label="paper's bound" if x == 1 or not ax.get_legend_handles_labels()[0] else None)
+                if not cl:
+                    continue
+                b = float(cl[key])
+                lo, hi = min(lo, b), max(hi, b)
+                if cl["kind"] == "about":
+                    ax.fill_between([x - 0.4, x + 0.4], 0.7 * b, 1.3 * b, color="red", alpha=0.2, lw=0)
+                ax.hlines(b, x - 0.4, x + 0.4, color="red", lw=2.0, zorder=4)
             ax.set_yscale("log")
+            ax.set_ylim(lo / 1.25, hi * 1.25)
+            ticks = [t for t in (5, 10, 20, 50, 100, 200, 500, 1000, 2000, 5000) if lo / 1.25 <= t <= hi * 1.25]
+            ax.set_yticks(ticks)
+            ax.set_yticklabels([str(t) for t in ticks])
+            ax.yaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
             ax.set_xticks(range(1, len(order) + 1))
-            ax.set_xticklabels([c.replace("-only", "\n-only") for c in order], fontsize=7.5)
+            ax.set_xticklabels(order, rotation=30, ha="right", fontsize=7.5)
             ax.set_ylabel(f"{label}, log scale")
-            ax.set_title(f"Section {eid}: {label.split(' (')[0]} over seeds")
-            if ax.get_legend_handles_labels()[0]:
-                ax.legend(loc="upper right")
-    fig.tight_layout()
+            ax.set_title(f"Section {eid}: {label.split(' (')[0]}")
+    handles = [Line2D([], [], color="red", lw=2.0, label="paper's claimed bound (band: 'about', +-30%)"),
+               Line2D([], [], color="black", lw=1.4, label="median over seeds; box: quartiles; "
+                                                            "whiskers: 2.5-97.5%"),
+               Line2D([], [], color="tab:blue", marker="o", ls="", ms=3, alpha=0.5, label="one seed")]
+    fig.suptitle("Peak deviations of a run, over all seeds (every controller on the same draws)", fontsize=10)
+    bottom_legend(fig, handles, ncol=2)
     save(fig, out, "summary_peaks")
 
 
-def main(argv):
-    if len(argv) != 2:
-        print(__doc__)
-        return 2
-    root = argv[1]
-    out = os.path.join(root, "figures")
-    os.makedirs(out, exist_ok=True)
-    fig_rewards(root, out)
+def jobs_list(root, out):
+    jobs = [(fig_rewards, (root, out))]
     for controller, stem, number in [("none", "fig04_none", 4), ("schedule", "fig05_schedule", 5),
                                      ("headway", "fig06_headway", 6), ("drl", "fig07_drl", 7)]:
-        fig_general(root, out, controller, stem, number)
-    fig_volume(root, out)
-    fig_forces_table3(root, out)
-    fig_deviations_table3(root, out)
+        jobs.append((fig_general, (root, out, controller, stem, number)))
+    jobs += [(fig_volume, (root, out)), (fig_forces_table3, (root, out)), (fig_deviations_table3, (root, out))]
     for controller, names, stem, number in [
             ("holding-only", ["hold"], "fig11_holding_only", 11),
             ("cruise-only", ["cruise"], "fig12_cruise_only", 12),
             ("signal-only", ["signal"], "fig13_signal_only", 13),
             ("drl", ["hold", "signal", "cruise"], "fig14_proposed_table4", 14)]:
-        fig_single(root, out, controller, names, stem, number)
-    fig_summary(root, out)
+        jobs.append((fig_single, (root, out, controller, names, stem, number)))
+    jobs.append((fig_summary, (root, out)))
+    return jobs
+
+
+def run_job(job):
+    fn, args = job
+    fn(*args)
+
+
+def main(argv):
+    args = argv[1:]
+    workers = 1
+    if len(args) >= 2 and args[0] == "--jobs":
+        workers = max(1, int(args[1]))
+        args = args[2:]
+    if len(args) != 1:
+        print(__doc__)
+        return 2
+    root = args[0]
+    out = os.path.join(root, "figures")
+    os.makedirs(out, exist_ok=True)
+    jobs = jobs_list(root, out)
+    if workers > 1:
+        import multiprocessing
+        with multiprocessing.get_context("fork").Pool(workers) as pool:
+            pool.map(run_job, jobs, chunksize=1)
+    else:
+        for job in jobs:
+            run_job(job)
     return 0
 
 

@@ -22,15 +22,20 @@ import numpy as np
 import debunch
 
 
-def timed(fn, seconds):
-    """Calls fn() (which returns the steps it made) until `seconds` pass; steps/s."""
+def timed(fn, seconds, repeats=3):
+    """Calls fn() (which returns the steps it made) for `seconds`, split into `repeats`
+    rounds; the best round's steps/s (the least disturbed by other processes)."""
     fn()  # warm up
-    steps, start = 0, time.perf_counter()
-    while True:
-        steps += fn()
-        elapsed = time.perf_counter() - start
-        if elapsed >= seconds:
-            return steps / elapsed
+    best = 0.0
+    for _ in range(repeats):
+        steps, start = 0, time.perf_counter()
+        while True:
+            steps += fn()
+            elapsed = time.perf_counter() - start
+            if elapsed >= seconds / repeats:
+                break
+        best = max(best, steps / elapsed)
+    return best
 
 
 def bench_env(scenario, seconds):
@@ -80,15 +85,18 @@ def bench_vec(scenario, n, threads, seconds):
 
 def bench_evaluate(scenario, controller, seeds):
     s = debunch.Scenario(scenario)
-    start = time.perf_counter()
-    debunch.evaluate(controller, s, seeds, visits=False, threads=1)
-    return seeds * s.buses * s.moves_per_bus / (time.perf_counter() - start)
+    best = 0.0
+    for _ in range(3):
+        start = time.perf_counter()
+        debunch.evaluate(controller, s, seeds, visits=False, threads=1)
+        best = max(best, seeds * s.buses * s.moves_per_bus / (time.perf_counter() - start))
+    return best
 
 
 def main():
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--scenario", default="beijing-line-16")
-    p.add_argument("--seconds", type=float, default=1.5, help="time per measurement")
+    p.add_argument("--seconds", type=float, default=3.0, help="time per measurement")
     p.add_argument("--n", type=int, default=16, help="environments for the batched runs")
     a = p.parse_args()
 
@@ -110,7 +118,9 @@ def main():
         ("evaluate('headway'), C++ controller, 1 thread", ev_cpp),
         ("evaluate(python_headway), Python callable", ev_py),
     ]
-    print(f"Scenario {a.scenario}, {os.cpu_count()} hardware threads, numpy {np.__version__}\n")
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+    print(f"Scenario {a.scenario}, {os.cpu_count()} hardware threads, load average {load:.1f}, "
+          f"numpy {np.__version__}\n")
     print("| what | steps/s | vs Python for-loop |")
     print("|---|---|---|")
     for name, rate in rows:

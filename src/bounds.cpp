@@ -11,30 +11,28 @@
 // the frozen order is violated) and the terminal max, and the total cost of SPEC 2.6 is
 // a convex quadratic of u on each of those pieces.
 //
-// Solver. Projected Newton-CG (Bertsekas 1982, two-metric projection, with truncated
-// conjugate gradients as in Lin & More 1999 / TRON): at each iteration the variables at a
-// bound that the gradient pushes outward are fixed, the Newton system of the others is
-// solved by CG with exact Hessian-vector products, and an Armijo search runs along the
-// projection arc (falling back to the gradient arc). Start: u = 0 ("no control"). Every
-// product is exact and cheap: the gradient is one forward and one reverse (adjoint) pass
-// over the graph, a Hessian-vector product one tangent and one reverse pass, each
-// O(M L N k). A dense Newton step would need the 3MLN-square Hessian (2280^2 on
-// beijing-line-16, ~4e9 flops per factorization); a first-order method (we tried
-// spectral projected gradient) needs ~20000 iterations (~2 s) for 6 digits there, as
-// the problem is ill-conditioned (an early hold moves every later arrival). On a convex
-// piece the result is the optimum of that piece; at a terminal where a bus is early, a
-// hold below the gap to the scheduled departure has no effect, and the solver keeps the
-// branch it starts in (no hold past the gap) unless the gradient leads out of it.
+// Solver. On a piece this is a convex box-constrained QP. In the forces alone it is
+// badly conditioned (spectral projected gradient needed 20000 iterations, 2 s, for 6
+// digits on beijing-line-16; projected Newton-CG stalled under terminal = "layover",
+// where nothing resets deviations and the sensitivity of late arrivals to early forces
+// grows like the bunching instability). Written in the arrivals and the forces together,
+// the dynamics as one sparse equality per move, it is well conditioned and sparse:
+// solve_piece runs Mehrotra's primal-dual interior point method with a sparse Cholesky
+// factorization per iteration (~10-15 iterations). Start: the forces `mpc` applies on the
+// trace. If the optimum lies on other pieces (a terminal rule or a dwell clamp switched),
+// the QP of the new pieces is solved again, keeping the best. Limits: the order is
+// frozen; at a terminal where a bus is early, a hold below the gap to the scheduled
+// departure has no effect and the solver keeps the branch its pieces reach (no hold past
+// the gap unless a re-solve switches to it): there the result is an upper estimate.
 //
-// Size. Memory is O(M L N k) doubles (a few hundred kB for beijing-line-16) and each
-// iteration is linear in the number of moves, so scenarios of ~10^5 moves are practical;
-// the iterations needed grow with how far effects propagate (loops x stations x buses):
-// beijing-line-16 (760 moves) converges in a few thousand iterations, well under a second.
+// Size. Per iteration one sparse SPD factorization over the M L N arrivals, O(k^2) entries
+// per row (AMD ordering, the fill of a bus x visit grid): ~60 ms for beijing-line-16
+// (760 moves, 2280 forces); near-linear growth, so 10^4-10^5 moves are practical.
 #include "debunch/bounds.hpp"
 
+#include <Eigen/SparseCholesky>
 #include <algorithm>
 #include <cmath>
-#include <deque>
 #include <numeric>
 
 #include "debunch/error.hpp"
@@ -54,7 +52,7 @@ struct Model {
   std::vector<int> count;    // number of previous arrivals (for k')
   std::vector<double> lo, hi;
   // Scratch of one evaluation.
-  std::vector<double> a, abar, e, dt, slope, ta, te, tdt;
+  std::vector<double> a, abar, e, dt, slope;
   std::vector<char> bind;
 
   Model(const Schedule& s, const Trace& t, const SimulationOptions& o)
@@ -91,21 +89,14 @@ struct Model {
           hi[3 * (i * moves + p) + f] = rs[f].hi;
         }
       }
-    a.resize(nodes);
-    abar.resize(nodes);
-    e.resize(nodes);
-    dt.resize(nodes);
-    slope.resize(nodes);
-    ta.resize(nodes);
-    te.resize(nodes);
-    tdt.resize(nodes);
+    for (auto* v : {&a, &abar, &e, &dt, &slope}) v->resize(nodes);
     bind.resize(nodes);
   }
 
   double weight(int m, int kk) const { return std::ldexp(1.0, m < kk ? -m : -(kk - 1)); }  // Eq. 10
 
   // Forward pass: the total cost at z; records the pieces (dwell slope, terminal binding)
-  // and the residuals e, d~ that adjoint() and tangent() linearize around.
+  // and the residuals e, d~ that adjoint() linearizes around.
   double forward(const std::vector<double>& z) {
     const Scenario& s = sch.scenario();
     const RewardWeights& al = s.reward;
@@ -146,8 +137,7 @@ struct Model {
   }
 
   // Reverse (adjoint) pass on the current pieces: g = J^T (2 al_1 se + 2 al_2 sd) + 2 W u,
-  // J = d arrivals / d forces. With se = e, sd = d~, u = z it is the gradient; with the
-  // tangents of a direction v (tangent()) and u = v it is the Hessian-vector product.
+  // J = d arrivals / d forces; with se = e, sd = d~ and u = z it is the gradient.
   void adjoint(const std::vector<double>& se, const std::vector<double>& sd,
                const std::vector<double>& u, std::vector<double>& g) {
     const Scenario& s = sch.scenario();
@@ -174,62 +164,164 @@ struct Model {
     }
   }
 
-  // Hessian-vector product on the current pieces (exact there: the model is affine).
-  void hessian_times(const std::vector<double>& v, std::vector<double>& hv) {
-    for (int id : topo) {  // tangent: adot of every arrival along v
-      const int i = id / visits, p = id % visits;
-      if (p == 0) ta[id] = 0.0;
-      const int kk = std::min(k, count[id]);
-      te[id] = ta[id];
-      tdt[id] = ta[id];
-      if (kk > 0)
-        for (int m = 1; m <= kk; ++m) tdt[id] -= weight(m, kk) * ta[pred[id * k + m - 1]];
-      if (p == moves) continue;
-      const int x = 3 * (i * moves + p);
-      const double lead = count[id] > 0 ? ta[pred[id * k]] : 0.0;
-      const double dep = bind[id] ? 0.0 : ta[id] * (1.0 + slope[id]) - slope[id] * lead + v[x];
-      ta[id + 1] = dep + v[x + 1] + v[x + 2];
-    }
-    adjoint(te, tdt, v, hv);
-  }
-
-  // The Hessian's diagonal on the current pieces, the Jacobi preconditioner of CG: u_k
-  // and u_c of a move share one column of d arrivals / d u (u_b too unless the terminal
-  // rule binds), so one tangent pass per move, from that move's arrival on.
-  void hessian_diagonal(std::vector<double>& diag) {
-    const Scenario& s = sch.scenario();
-    const RewardWeights& al = s.reward;
-    std::vector<int> pos(a.size());
-    for (size_t q = 0; q < topo.size(); ++q) pos[topo[q]] = static_cast<int>(q);
-    for (int i = 0; i < buses; ++i)
-      for (int p = 0; p < moves; ++p) {
-        const int start = i * visits + p + 1;
-        std::fill(ta.begin(), ta.end(), 0.0);
-        ta[start] = 1.0;
-        double sum = 0.0;
-        for (size_t q = pos[start]; q < topo.size(); ++q) {
-          const int id = topo[q], pp = id % visits;
-          const int kk = std::min(k, count[id]);
-          double d = ta[id];
-          for (int m = 1; m <= kk; ++m) d -= weight(m, kk) * ta[pred[id * k + m - 1]];
-          sum += al.schedule * ta[id] * ta[id] + al.headway * d * d;
-          if (pp == moves) continue;
-          const double lead = count[id] > 0 ? ta[pred[id * k]] : 0.0;
-          ta[id + 1] = bind[id] ? 0.0 : ta[id] * (1.0 + slope[id]) - slope[id] * lead;
-        }
-        const int x = 3 * (i * moves + p);
-        diag[x] = (bind[i * visits + p] ? 0.0 : 2.0 * sum) + 2.0 * al.hold;
-        diag[x + 1] = 2.0 * sum + 2.0 * al.signal * s.stations[p % n].volume_cost;
-        diag[x + 2] = 2.0 * sum + 2.0 * al.cruise;
-      }
-  }
-
   double projected_gradient(const std::vector<double>& z, const std::vector<double>& g) const {
     double pg = 0.0;
     for (size_t x = 0; x < z.size(); ++x) pg = std::max(pg, std::fabs(z[x] - std::clamp(z[x] - g[x], lo[x], hi[x])));
     return pg;
   }
 };
+
+// The QP of the current pieces (Model::forward's slopes and bindings) in deviations
+// x = a - t of the arrivals p >= 1 (x = 0 at the dispatch) and the forces u:
+//   min 1/2 x'Hx + g'x + 1/2 u'Du  s.t.  L x - B u = c,  lo <= u <= hi,
+// one row of L (unit diagonal, -(1+slope) on the bus's arrival, +slope on its leader's)
+// and B (1 - bind, 1, 1) per move. Mehrotra's primal-dual interior point; each step
+// eliminates u and the multipliers (B Sigma^-1 B' is diagonal), leaving the sparse SPD
+// system (H + L' M^-1 L) dx = r over the arrivals, solved by sparse Cholesky (AMD).
+std::vector<double> solve_piece(Model& m, const std::vector<double>& start, int max_iterations,
+                                double tolerance, int& iterations) {
+  using Sparse = Eigen::SparseMatrix<double>;
+  const Scenario& s = m.sch.scenario();
+  const RewardWeights& al = s.reward;
+  const int na = m.buses * m.moves, nu = 3 * na;
+  auto var = [&](int id) { return id / m.visits * m.moves + id % m.visits - 1; };  // -1: dispatch
+  std::vector<Eigen::Triplet<double>> lt, ht;
+  Eigen::VectorXd g = Eigen::VectorXd::Zero(na), c(na);
+  std::vector<double> bc(nu), dg(nu);
+  for (int id : m.topo) {
+    const int i = id / m.visits, p = id % m.visits, j = p % m.n, x = var(id);
+    const double t = m.sch.arrival(i, p);
+    if (p >= 1) {  // 2 al_1 x^2 ... : e = x; d~ = x - sum w_m x_Pm + (t - sum w_m (t_Pm + m H))
+      ht.emplace_back(x, x, 2.0 * al.schedule);
+      const int kk = std::min(m.k, m.count[id]);
+      std::vector<std::pair<int, double>> row{{x, 1.0}};
+      double c_d = 0.0;
+      for (int q = 1; q <= kk; ++q) {
+        const int P = m.pred[id * m.k + q - 1];
+        row.emplace_back(var(P), -m.weight(q, kk));
+        c_d -= m.weight(q, kk) * (m.sch.arrival(P / m.visits, P % m.visits) - t + q * m.H);
+      }
+      for (auto [xa, wa] : row) {
+        g[xa] += 2.0 * al.headway * c_d * wa;
+        for (auto [xb, wb] : row) ht.emplace_back(xa, xb, 2.0 * al.headway * wa * wb);
+      }
+    }
+    if (p == m.moves) continue;
+    const int v = i * m.moves + p;  // the move, and the index of the arrival it makes
+    const double on = m.bind[id] ? 0.0 : 1.0, sl = m.slope[id];
+    const Station& st = s.stations[j];
+    const size_t w = m.tr.index(i, p);
+    double rhs = -m.sch.arrival(i, p + 1) + st.run_time + m.tr.delay[w] +
+                 (m.bind[id] ? m.sch.departure(i, p) : 0.0);
+    double base = t + (j == 0 && s.terminal == TerminalRule::Layover ? m.sch.recovery() : 0.0);
+    lt.emplace_back(v, v, 1.0);
+    if (p >= 1) lt.emplace_back(v, x, -on * (1.0 + sl));
+    const int P = m.count[id] > 0 ? m.pred[id * m.k] : -1;
+    base += P < 0 ? sl * m.H : sl * (t - m.sch.arrival(P / m.visits, P % m.visits));  // dummy: H + e
+    if (P >= 0 && P % m.visits >= 1) lt.emplace_back(v, var(P), on * sl);
+    c[v] = rhs + on * base;
+    const double bv[3] = {on, 1.0, 1.0}, dv[3] = {2.0 * al.hold, 2.0 * al.signal * st.volume_cost, 2.0 * al.cruise};
+    for (int f = 0; f < 3; ++f) {
+      bc[3 * v + f] = bv[f];
+      dg[3 * v + f] = dv[f];
+      if (m.lo[3 * v + f] == m.hi[3 * v + f]) c[v] += bv[f] * m.lo[3 * v + f];  // fixed force
+    }
+  }
+  Sparse L(na, na), Hs(na, na);
+  L.setFromTriplets(lt.begin(), lt.end());
+  Hs.setFromTriplets(ht.begin(), ht.end());  // duplicates are summed
+  const Sparse Lt = L.transpose();
+  std::vector<char> fr(nu);
+  Eigen::VectorXd u(nu), zl(nu), zu(nu), lam = Eigen::VectorXd::Zero(na), x(na);
+  for (int q = 0; q < nu; ++q) {
+    const double lo = m.lo[q], hi = m.hi[q], span = hi - lo;
+    fr[q] = span > 0.0;
+    u[q] = fr[q] ? std::clamp(start[q], lo + 0.1 * span, hi - 0.1 * span) : lo;
+    zl[q] = zu[q] = fr[q] ? 1.0 : 0.0;
+  }
+  m.forward(std::vector<double>(u.data(), u.data() + nu));  // arrivals of the start (same pieces
+  for (int id : m.topo)                                     // up to the interior push)
+    if (id % m.visits >= 1) x[var(id)] = m.a[id] - m.sch.arrival(id / m.visits, id % m.visits);
+  auto Bmul = [&](const Eigen::VectorXd& y) {  // B y, per move
+    Eigen::VectorXd out(na);
+    for (int v = 0; v < na; ++v) out[v] = bc[3 * v] * y[3 * v] * fr[3 * v] + y[3 * v + 1] * fr[3 * v + 1] + y[3 * v + 2] * fr[3 * v + 2];
+    return out;
+  };
+  Eigen::SimplicialLDLT<Sparse> chol;
+  Eigen::VectorXd sig(nu), minv(na), ru(nu), ra(na), re(na), du(nu), dzl(nu), dzu(nu), dx(na), dlam(na);
+  int free_count = 0;
+  for (char f : fr) free_count += f;
+  for (iterations = 0; iterations < max_iterations && free_count > 0; ++iterations) {
+    double mu = 0.0;
+    for (int q = 0; q < nu; ++q)
+      if (fr[q]) mu += (u[q] - m.lo[q]) * zl[q] + (m.hi[q] - u[q]) * zu[q];
+    mu /= 2.0 * free_count;
+    for (int q = 0; q < nu; ++q) ru[q] = fr[q] ? dg[q] * u[q] - bc[q] * lam[q / 3] - zl[q] + zu[q] : 0.0;
+    ra = Hs * x + g + Lt * lam;
+    re = L * x - Bmul(u) - c;
+    if (mu < tolerance && ru.lpNorm<Eigen::Infinity>() < tolerance &&
+        ra.lpNorm<Eigen::Infinity>() < tolerance && re.lpNorm<Eigen::Infinity>() < tolerance) break;
+    for (int q = 0; q < nu; ++q)
+      sig[q] = fr[q] ? dg[q] + zl[q] / (u[q] - m.lo[q]) + zu[q] / (m.hi[q] - u[q]) : 1.0;
+    for (int v = 0; v < na; ++v) {
+      double mv = 0.0;
+      for (int f = 0; f < 3; ++f) mv += fr[3 * v + f] ? bc[3 * v + f] * bc[3 * v + f] / sig[3 * v + f] : 0.0;
+      minv[v] = 1.0 / std::max(mv, 1e-12);  // a move with no free force: the row is exact
+    }
+    const Sparse K = Hs + Lt * minv.asDiagonal() * L;
+    chol.compute(K);
+    auto direction = [&](const Eigen::VectorXd& rcl, const Eigen::VectorXd& rcu) {
+      Eigen::VectorXd rhat(nu);
+      for (int q = 0; q < nu; ++q)
+        rhat[q] = fr[q] ? (ru[q] + rcl[q] / (u[q] - m.lo[q]) - rcu[q] / (m.hi[q] - u[q])) / sig[q] : 0.0;
+      const Eigen::VectorXd t1 = Bmul(rhat) + re;
+      dx = chol.solve(-ra - Lt * (minv.asDiagonal() * t1));
+      dlam = minv.asDiagonal() * (L * dx + t1);
+      for (int q = 0; q < nu; ++q) {
+        if (!fr[q]) { du[q] = dzl[q] = dzu[q] = 0.0; continue; }
+        du[q] = bc[q] * dlam[q / 3] / sig[q] - rhat[q];
+        dzl[q] = (-rcl[q] - zl[q] * du[q]) / (u[q] - m.lo[q]);
+        dzu[q] = (-rcu[q] + zu[q] * du[q]) / (m.hi[q] - u[q]);
+      }
+    };
+    auto max_step = [&]() {
+      double step = 1.0;
+      for (int q = 0; q < nu; ++q) {
+        if (!fr[q]) continue;
+        if (du[q] < 0) step = std::min(step, -(u[q] - m.lo[q]) / du[q]);
+        if (du[q] > 0) step = std::min(step, (m.hi[q] - u[q]) / du[q]);
+        if (dzl[q] < 0) step = std::min(step, -zl[q] / dzl[q]);
+        if (dzu[q] < 0) step = std::min(step, -zu[q] / dzu[q]);
+      }
+      return step;
+    };
+    Eigen::VectorXd rcl(nu), rcu(nu);
+    for (int q = 0; q < nu; ++q)
+      rcl[q] = fr[q] ? (u[q] - m.lo[q]) * zl[q] : 0.0, rcu[q] = fr[q] ? (m.hi[q] - u[q]) * zu[q] : 0.0;
+    direction(rcl, rcu);  // affine scaling (predictor)
+    const double a_aff = max_step();
+    double mu_aff = 0.0;
+    for (int q = 0; q < nu; ++q)
+      if (fr[q]) mu_aff += (u[q] - m.lo[q] + a_aff * du[q]) * (zl[q] + a_aff * dzl[q]) +
+                           (m.hi[q] - u[q] - a_aff * du[q]) * (zu[q] + a_aff * dzu[q]);
+    mu_aff /= 2.0 * free_count;
+    const double sigma = std::pow(mu_aff / mu, 3.0);
+    for (int q = 0; q < nu; ++q)
+      if (fr[q]) {  // Mehrotra's corrector
+        rcl[q] += du[q] * dzl[q] - sigma * mu;
+        rcu[q] += -du[q] * dzu[q] - sigma * mu;
+      }
+    direction(rcl, rcu);
+    const double step = std::min(1.0, 0.99 * max_step());
+    u += step * du, zl += step * dzl, zu += step * dzu, x += step * dx, lam += step * dlam;
+  }
+  std::vector<double> out(u.data(), u.data() + nu);
+  for (int q = 0; q < nu; ++q) {  // snap what the barrier left a hair inside its bound
+    if (out[q] - m.lo[q] < 1e-9) out[q] = m.lo[q];
+    if (m.hi[q] - out[q] < 1e-9) out[q] = m.hi[q];
+  }
+  return out;
+}
 
 }  // namespace
 
@@ -241,10 +333,6 @@ ClairvoyantResult clairvoyant(const Schedule& schedule, const Trace& trace, Simu
   if (options.downstream < 1) throw Error("downstream buses k must be at least 1");
   Model model(schedule, trace, options);
   const size_t dim = model.lo.size();
-  const std::vector<double>& lo = model.lo;
-  const std::vector<double>& hi = model.hi;
-  std::vector<double> z(dim), g(dim), zt(dim), d(dim), r(dim), q(dim), hq(dim);
-  std::vector<char> free_var(dim);
   // Start from the forces `mpc` applies on this trace (a plan without bunching, so the
   // frozen order holds and the dwell kinks are inactive from the first iteration).
   std::vector<Forces> start = solver.start;
@@ -254,85 +342,34 @@ ClairvoyantResult clairvoyant(const Schedule& schedule, const Trace& trace, Simu
       if (r.has_move) start.push_back(r.u);
   }
   if (start.size() * 3 != dim) throw Error("clairvoyant: the start plan does not fit the scenario");
+  std::vector<double> z(dim);
   for (size_t v = 0; v < start.size(); ++v) {
     const double u[3] = {start[v].hold, start[v].signal, start[v].cruise};
-    for (size_t f = 0; f < 3; ++f) z[3 * v + f] = std::clamp(u[f], lo[3 * v + f], hi[3 * v + f]);
+    for (size_t f = 0; f < 3; ++f) z[3 * v + f] = std::clamp(u[f], model.lo[3 * v + f], model.hi[3 * v + f]);
   }
   ClairvoyantResult res;
-  auto gradient_at = [&](const std::vector<double>& u) {
-    const double f = model.forward(u);
-    model.adjoint(model.e, model.dt, u, g);
-    return f;
-  };
-  double f = gradient_at(z);
+  double f = model.forward(z);
   res.initial_cost = f;
-  std::vector<double> precond(dim);
-  model.hessian_diagonal(precond);  // at the start; the pieces rarely change after
-  for (double& p : precond) p = std::max(p, 1e-12);
-  double pg = model.projected_gradient(z, g);
-  for (; res.iterations < solver.max_iterations && pg >= solver.tolerance; ++res.iterations) {
-    // Bertsekas' epsilon-active set: variables at a bound that the gradient pushes out.
-    const double eps = std::min(1e-6, pg);
-    double rz = 0.0, rr = 0.0;
-    for (size_t x = 0; x < dim; ++x) {
-      free_var[x] = lo[x] < hi[x] && !(z[x] <= lo[x] + eps && g[x] > 0.0) &&
-                    !(z[x] >= hi[x] - eps && g[x] < 0.0);
-      r[x] = free_var[x] ? -g[x] : 0.0;
-      q[x] = r[x] / precond[x];
-      d[x] = 0.0;
-      rz += r[x] * q[x];
-      rr += r[x] * r[x];
-    }
-    // Preconditioned conjugate gradients on the free variables, truncated by the
-    // Eisenstat-Walker forcing term.
-    const double stop = std::min(0.1, std::sqrt(std::sqrt(rr))) * std::sqrt(rr);
-    for (int cg = 0; cg < solver.max_cg && std::sqrt(rr) > stop; ++cg, ++res.hessian_products) {
-      model.hessian_times(q, hq);
-      double qhq = 0.0;
-      for (size_t x = 0; x < dim; ++x) {
-        if (!free_var[x]) hq[x] = 0.0;
-        qhq += q[x] * hq[x];
-      }
-      if (qhq <= 1e-14 * rz) break;  // flat direction (zero control weights)
-      const double step = rz / qhq;
-      double rz_new = 0.0;
-      rr = 0.0;
-      for (size_t x = 0; x < dim; ++x) {
-        d[x] += step * q[x];
-        r[x] -= step * hq[x];
-        rz_new += r[x] * r[x] / precond[x];
-        rr += r[x] * r[x];
-      }
-      for (size_t x = 0; x < dim; ++x) q[x] = r[x] / precond[x] + (rz_new / rz) * q[x];
-      rz = rz_new;
-    }
-    // Armijo along the projection arc; if the Newton arc fails, the gradient arc.
-    bool accepted = false;
-    double ft = f;
-    for (int attempt = 0; attempt < 2 && !accepted; ++attempt) {
-      if (attempt == 1)
-        for (size_t x = 0; x < dim; ++x) d[x] = -g[x] / precond[x];
-      double step = 1.0;
-      for (int ls = 0; ls < 50 && !accepted; ++ls, step *= 0.5) {
-        double decrease = 0.0;
-        for (size_t x = 0; x < dim; ++x) {
-          zt[x] = std::clamp(z[x] + step * d[x], lo[x], hi[x]);
-          decrease += g[x] * (zt[x] - z[x]);
-        }
-        if (decrease >= 0.0) continue;
-        ft = model.forward(zt);
-        accepted = ft <= f + 1e-4 * decrease;
-      }
-    }
-    if (!accepted) break;  // no descent left at this precision
-    z.swap(zt);
-    const double before = f;
-    f = gradient_at(z);
-    pg = model.projected_gradient(z, g);
-    if (before - f <= 1e-15 * std::fabs(f)) break;  // stalled at rounding level
+  // Solve the QP of the start's pieces; if its solution lies on other pieces (a terminal
+  // rule or a dwell kink switched), solve again there; keep the best plan.
+  std::vector<char> bind = model.bind;
+  std::vector<double> slope = model.slope;
+  for (res.pieces = 0; res.pieces < solver.max_pieces;) {
+    int its = 0;
+    std::vector<double> zn = solve_piece(model, z, solver.max_iterations, solver.tolerance, its);
+    res.iterations += its;
+    ++res.pieces;
+    const double fn = model.forward(zn);
+    const bool same = model.bind == bind && model.slope == slope;
+    if (fn < f) f = fn, z = zn;
+    if (same) break;
+    bind = model.bind, slope = model.slope;
   }
+  std::vector<double> g(dim);
+  f = model.forward(z);
+  model.adjoint(model.e, model.dt, z, g);
+  res.projected_gradient = model.projected_gradient(z, g);
   res.model_cost = f;
-  res.projected_gradient = pg;
   // Replay the plan through the simulator: the cost a clairvoyant controller gets.
   const int moves = model.moves;
   res.plan.resize(static_cast<size_t>(sc.buses) * static_cast<size_t>(moves));

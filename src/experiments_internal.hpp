@@ -20,6 +20,7 @@ struct ModelRun {
   std::vector<EpisodeReward> rewards;  // empty when reused without a rewards.csv
   bool trained = false;
   double seconds = 0.0;                // training time (trained models)
+  double cpu_seconds = -1.0;           // CPU time of the training thread (-1: unknown)
   std::filesystem::path source;        // the model file read (reused models)
 };
 

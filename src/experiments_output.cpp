@@ -1,7 +1,9 @@
 // `reproduce` (SPEC 8): the models (trained or reused), the experiments, the CSV files the
 // figures are drawn from, the figures (figures/plot.py) and the report, with timings.
 #include <fmt/format.h>
+#include <sys/resource.h>
 #include <sys/wait.h>
+#include <time.h>
 
 #include <algorithm>
 #include <atomic>
@@ -32,6 +34,32 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 double since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
+
+// User + system CPU seconds of this process and its waited-for children.
+double cpu_now() {
+  double total = 0.0;
+  for (int who : {RUSAGE_SELF, RUSAGE_CHILDREN}) {
+    rusage u{};
+    if (getrusage(who, &u) != 0) return -1.0;
+    total += static_cast<double>(u.ru_utime.tv_sec + u.ru_stime.tv_sec) +
+             1e-6 * static_cast<double>(u.ru_utime.tv_usec + u.ru_stime.tv_usec);
+  }
+  return total;
+}
+
+// CPU seconds of the calling thread.
+double thread_cpu_now() {
+  timespec t{};
+  if (clock_gettime(CLOCK_THREAD_CPUTIME_ID, &t) != 0) return -1.0;
+  return static_cast<double>(t.tv_sec) + 1e-9 * static_cast<double>(t.tv_nsec);
+}
+
+// A phase's wall and CPU time.
+struct Stopwatch {
+  Clock::time_point wall = Clock::now();
+  double cpu = cpu_now();
+  PhaseTime done(const std::string& phase) const { return {phase, since(wall), cpu_now() - cpu}; }
+};
 
 // A progress sink safe to call from several threads.
 class Reporter {
@@ -163,6 +191,7 @@ std::vector<detail::ModelRun> train_models(const Scenario& scenario, int64_t epi
         o.strategies = spec.strategies;
         o.seed = seed;
         const auto t0 = Clock::now();
+        const double c0 = thread_cpu_now();
         Trainer trainer(scenario, o);
         int64_t seen = 0;
         trainer.train([&](const TrainProgress& p) {
@@ -183,6 +212,7 @@ std::vector<detail::ModelRun> train_models(const Scenario& scenario, int64_t epi
         run.rewards = trainer.rewards();
         run.trained = true;
         run.seconds = since(t0);
+        run.cpu_seconds = per == 1 ? thread_cpu_now() - c0 : -1.0;
         trainer.write_outputs(out / "models" / spec.name);
         ++finished;
       }
@@ -366,8 +396,9 @@ std::string draw_figures(const ReproduceOptions& o, const fs::path& out) {
   }
   fs::create_directories(out / "figures");
   const fs::path log = out / "figures" / "plot.log";
-  const int status = run_command(shell_quote(python) + " " + shell_quote(o.plot_script.string()) + " " +
-                                 shell_quote(out.string()) + " >" + shell_quote(log.string()) + " 2>&1");
+  const int status = run_command(shell_quote(python) + " " + shell_quote(o.plot_script.string()) +
+                                 fmt::format(" --jobs {} ", std::max(1, o.workers)) + shell_quote(out.string()) +
+                                 " >" + shell_quote(log.string()) + " 2>&1");
   if (status != 0) {
     std::string text;
     try {
@@ -391,7 +422,7 @@ std::string draw_figures(const ReproduceOptions& o, const fs::path& out) {
 }  // namespace
 
 ReproduceResult reproduce(const ReproduceOptions& given, const ReproduceCallback& callback) {
-  const auto start = Clock::now();
+  const Stopwatch start;
   const Reporter report(callback);
   ReproduceOptions o = given;
   if (o.seeds < 0) throw Error("--seeds must be at least 1");
@@ -406,7 +437,7 @@ ReproduceResult reproduce(const ReproduceOptions& given, const ReproduceCallback
   const std::string training_hash = scenario_hash(training);
 
   // Models: reused ones are checked before anything long starts.
-  auto t = Clock::now();
+  Stopwatch t;
   std::vector<detail::ModelRun> models;
   if (!o.models.empty()) {
     report({"models", "checking the models in " + o.models.string(), 0.0, -1.0, true});
@@ -421,9 +452,9 @@ ReproduceResult reproduce(const ReproduceOptions& given, const ReproduceCallback
   } else {
     models = train_models(training, o.episodes, o.workers, o.train_seed, o.out, report);
   }
-  result.timings.push_back({"models", since(t)});
+  result.timings.push_back(t.done("models"));
   for (const auto& m : models)
-    if (m.trained) result.timings.push_back({"  train " + m.spec.name, m.seconds});
+    if (m.trained) result.timings.push_back({"  train " + m.spec.name, m.seconds, m.cpu_seconds});
   for (const auto& m : models)
     if (!m.rewards.empty()) write_file_atomic(o.out / ("rewards_" + m.spec.name + ".csv"), rewards_csv(m.rewards));
 
@@ -432,7 +463,7 @@ ReproduceResult reproduce(const ReproduceOptions& given, const ReproduceCallback
   for (int s = 0; s < o.seeds; ++s) seeds.push_back(o.first_seed + static_cast<uint64_t>(s));
   const std::vector<ExperimentSpec> specs = reproduce_experiments();
   std::vector<detail::ExperimentRun> runs;
-  t = Clock::now();
+  t = Stopwatch();
   std::atomic<int64_t> done{0};
   const int64_t total = static_cast<int64_t>(seeds.size() * specs.size());
   report({"evaluate", fmt::format("running {} experiments on {} seeds each", specs.size(), seeds.size()), 0.0,
@@ -442,7 +473,7 @@ ReproduceResult reproduce(const ReproduceOptions& given, const ReproduceCallback
     const std::string label = spec.id == "k" ? std::string("k (M1 ... M5)") : "Section " + spec.id;
     runs.push_back(detail::run_experiment(spec, models, seeds, o.workers, [&] {
       const double f = static_cast<double>(++done) / static_cast<double>(total);
-      const double el = since(t);
+      const double el = since(t.wall);
       report({"evaluate", fmt::format("evaluating {} ({}): {} controllers", label, spec.scenario, spec.entries.size()),
               f, el / f * (1.0 - f), false});
     }));
@@ -450,16 +481,18 @@ ReproduceResult reproduce(const ReproduceOptions& given, const ReproduceCallback
     report({"evaluate", fmt::format("{} done in {:.1f} s", label, runs.back().seconds),
             static_cast<double>(done) / static_cast<double>(total), -1.0, true});
   }
-  result.timings.push_back({"evaluate", since(t)});
-  for (const auto& r : runs) result.timings.push_back({"  experiment " + r.spec.id, r.seconds});
+  result.timings.push_back(t.done("evaluate"));
+  for (const auto& r : runs) result.timings.push_back({"  experiment " + r.spec.id, r.seconds, -1.0});
 
-  t = Clock::now();
+  t = Stopwatch();
   for (const auto& r : runs) write_experiment_files(r, o.out / r.spec.dir());
   write_summary_files(runs, o.out);
-  result.timings.push_back({"write CSV files", since(t)});
+  result.timings.push_back(t.done("write CSV files"));
 
-  // Figures.
-  t = Clock::now();
+  // Figures: stale ones of an earlier run in the same directory go first.
+  t = Stopwatch();
+  for (const auto& f : detail::figure_specs())
+    for (const char* ext : {".png", ".svg"}) fs::remove(o.out / "figures" / (f.stem + ext));
   if (o.figures) {
     report({"figures", "drawing the figures (figures/plot.py)", 0.0, -1.0, true});
     std::string failure;
@@ -470,7 +503,7 @@ ReproduceResult reproduce(const ReproduceOptions& given, const ReproduceCallback
       result.figures_message = "plot.py failed";
     }
     result.figures_drawn = result.figures_message.empty();
-    result.timings.push_back({"figures", since(t)});
+    result.timings.push_back(t.done("figures"));
     if (!failure.empty()) {
       // Still write the report (without figures) before failing.
       detail::ReportInput in{&o, o.seeds, o.episodes, o.workers, &models, &runs, training_hash, &result.timings,
@@ -480,30 +513,29 @@ ReproduceResult reproduce(const ReproduceOptions& given, const ReproduceCallback
     }
     report({"figures", result.figures_drawn ? "figures drawn" : "figures not drawn", 1.0, 0.0, true});
   } else {
-    result.figures_message = "figures not drawn (--no-figures)";
+    result.figures_message = "--no-figures was given";
   }
 
   // The report.
-  t = Clock::now();
+  t = Stopwatch();
   result.headline = detail::headline_table(runs);
   result.disagreements = detail::disagreements(runs, o.quick);
   std::vector<std::string> present;
   for (const auto& f : detail::figure_specs())
     if (fs::exists(o.out / "figures" / (f.stem + ".png"))) present.push_back("figures/" + f.stem + ".png");
-  const double before_report = since(start);
-  result.timings.push_back({"total", before_report});
+  result.timings.push_back(start.done("total"));
   detail::ReportInput in{&o, o.seeds, o.episodes, o.workers, &models, &runs, training_hash, &result.timings,
                          result.figures_drawn, result.figures_message, present};
   result.report = o.out / "report.md";
   write_file_atomic(result.report, detail::report_markdown(in));
   result.timings.pop_back();
-  result.timings.push_back({"report", since(t)});
-  result.timings.push_back({"total", since(start)});
-  std::string timing = "phase,seconds\n";
+  result.timings.push_back(t.done("report"));
+  result.timings.push_back(start.done("total"));
+  std::string timing = "phase,seconds,cpu_seconds\n";
   for (const auto& p : result.timings) {
     std::string name = p.phase;
     name.erase(0, name.find_first_not_of(' '));
-    timing += fmt::format("{},{:.3f}\n", name, p.seconds);
+    timing += fmt::format("{},{:.3f},{}\n", name, p.seconds, p.cpu_seconds >= 0 ? fmt::format("{:.3f}", p.cpu_seconds) : "");
   }
   write_file_atomic(o.out / "timing.csv", timing);
   return result;

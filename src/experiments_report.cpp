@@ -5,8 +5,10 @@
 #include <algorithm>
 #include <cmath>
 #include <map>
+#include <thread>
 
 #include "debunch/experiments.hpp"
+#include "debunch/disturbance.hpp"
 #include "debunch/evaluation.hpp"
 #include "debunch/scenario_io.hpp"
 #include "experiments_internal.hpp"
@@ -86,48 +88,122 @@ std::string display_name(const std::string& c) {
   return it == names.end() ? c : it->second;
 }
 
-// Why we measure something else than the paper, where we know. Keyed by experiment and
-// controller; `fails_e` / `fails_d`: which peak misses the claim.
-std::string why(const ExperimentRun& run, size_t c, bool fails_e, bool fails_d, bool quick) {
+// Facts about a corridor that the explanations quote.
+struct Corridor {
+  double mean_delay = 0.0;        // mean over segments of E[w_j], s
+  double mean_cruise_save = 0.0;  // mean over segments of c_save,j, s
+  double unavoidable = 0.0;       // max over segments of w_max - E[w_j] (bounded delays), s
+  double slack = 0.0;             // mean s_j
+};
+
+Corridor corridor(const Schedule& s) {
+  Corridor c;
+  const DisturbanceModel m(s);
+  const int n = s.stations();
+  for (int j = 0; j < n; ++j) {
+    c.mean_delay += m.delay_mean(j) / n;
+    c.mean_cruise_save += -s.ranges(j).cruise.lo / n;
+    c.slack += s.scenario().stations[static_cast<size_t>(j)].slack / n;
+    c.unavoidable = std::max(c.unavoidable, s.scenario().delay.max - m.delay_mean(j));
+  }
+  const auto d = s.scenario().delay.distribution;
+  if (d != DelayDistribution::TruncatedNormal && d != DelayDistribution::Uniform) c.unavoidable = std::nan("");
+  return c;
+}
+
+const Corridor& training_corridor() {
+  static const Corridor c = corridor(Schedule(load_scenario(kTrainingScenario)));
+  return c;
+}
+
+// Why we measure something else than the paper, where we know. `fails_e` / `fails_d`:
+// which median peak misses the claim.
+std::string why(const std::vector<ExperimentRun>& runs, const ExperimentRun& run, size_t c, bool fails_e,
+                bool fails_d, bool quick) {
   const std::string& id = run.spec.id;
-  const std::string& name = run.controllers[c].name;
-  const bool learned = !run.controllers[c].model.empty();
+  const ControllerRun& cr = run.controllers[c];
+  const std::string& name = cr.name;
+  const bool learned = !cr.model.empty();
+  const Corridor here = corridor(*run.schedule);
+  const Corridor& train = training_corridor();
   if (learned && quick) {
     return "this is a --quick run: the models were trained for a few dozen episodes only, so a learned "
            "controller is not expected to reach the paper's figures; run without --quick.";
   }
+  const Row r = row_of(run, c);
+  std::string out;
+  // A narrow miss of an upper bound: how often a single run (the paper's) would meet it.
+  const Claim& claim = cr.claim;
+  const bool upper = claim.kind == Claim::Kind::Below || claim.kind == Claim::Kind::UpTo;
+  const bool narrow = upper && (!fails_e || r.peak_e.mean <= 1.1 * claim.schedule) &&
+                      (!fails_d || r.peak_d.mean <= 1.1 * claim.headway);
+  if (narrow) {
+    out += fmt::format(
+        "The miss is narrow: the median is within 10% of the bound and the claim holds on {} of {} seeds, so a "
+        "single run like the paper's meets it {} of the time. ",
+        r.holding, run.seeds.size(), r.holding * 3 >= static_cast<int>(run.seeds.size()) * 2 ? "most" : (r.holding * 3 >= static_cast<int>(run.seeds.size()) ? "a good part" : "a small part"));
+  }
+  if (learned && narrow && !std::isnan(here.unavoidable) &&
+      std::min(claim.schedule, claim.headway) - here.unavoidable <= 15.0) {
+    out += fmt::format(
+        "The bound is close to what any causal controller can do: a decision cannot cancel the delay of "
+        "the move after it, and over 19 x 40 arrivals the largest such delay alone lies up to w_max - E[w] = "
+        "{:.1f} s above its mean, which leaves about {:.0f} s for everything else. ",
+        here.unavoidable, std::min(claim.schedule, claim.headway) - here.unavoidable);
+  }
   if (id == "4.2" && name == "headway" && fails_e && !fails_d) {
-    return "Daganzo's rule u_b = s_j + g (H - h) regulates headways, not the timetable. When the whole fleet "
-           "runs late together, every h is close to H and every bus holds about the full slack s_j, so the "
-           "mean delay of a move (about 5 s with SPEC 2.3's truncated normal) is never recovered and the "
-           "schedule deviation drifts by roughly 5 s a visit (about 200 s over 40 visits), while the headway "
-           "deviation stays small. The paper's figure 6 must come from a variant that also tracks the "
-           "schedule (or from different delays); the paper does not say which.";
+    return out + fmt::format(
+        "Daganzo's rule u_b = s_j + g (H - h) regulates headways, not the timetable: with regular headways "
+        "every bus holds about the full slack s_j = {:.0f} s, so the mean delay of a move ({:.1f} s, SPEC 2.3) "
+        "is never recovered and the whole fleet drifts late by about {:.0f} s a loop (less the {:.0f} s "
+        "layover recovered at the terminal), while the headway deviation stays small. The paper's Fig. 6 "
+        "shows both deviations below 120 s, so its headway rule or its delays differ; the paper does not "
+        "give either.",
+        here.slack, here.mean_delay, 20 * here.mean_delay, run.schedule->recovery());
   }
-  if (id == "4.2" && name == "none" && !fails_e && fails_d) {
-    return "the headway deviation without control stays below the bound on this draw.";
+  if (id == "4.4" && (name == "holding-only" || name == "schedule" || name == "headway")) {
+    double schedule_peak = std::nan("");
+    for (size_t k = 0; k < run.controllers.size(); ++k)
+      if (run.controllers[k].name == "schedule") schedule_peak = std::max(median_interval(run.column(k, 0)).mean, median_interval(run.column(k, 1)).mean);
+    return out + fmt::format(
+        "Under Table 4 the volume cost (30-100) shifts the mean delay of a move to {:.1f} s (SPEC 2.3, "
+        "kappa * rho_j; {:.1f} s on the Table 2 line), about the {:.0f} s slack, so nothing is left over "
+        "for recovery. Holding can only add time: it keeps early buses back but cannot bring a late one "
+        "forward, and a late bus gets later (longer headway, more boarding, longer dwell). Schedule-based "
+        "holding does no better here (median peak {:.1f} s), so the gap to the paper is a property of "
+        "holding on our Table 4 corridor rather than of the learned policy. The paper gives only the delay "
+        "bounds; we suspect its delays do not grow with the volume as SPEC 2.3 decides.",
+        here.mean_delay, train.mean_delay, here.slack, schedule_peak);
   }
-  if (name == "holding-only" || name == "schedule" || name == "headway") {
-    if (id == "4.4") {
-      return "under Table 4 the volume cost q_j (60-100) shifts the mean delay by kappa * rho_j (6-10 s a "
-             "move, SPEC 2.3), more than the 10 s slack plus what a non-negative hold can absorb: holding "
-             "can only wait, never catch up, so a late bus stays late.";
-    }
+  if (id == "4.4" && name == "cruise-only") {
+    return out + fmt::format(
+        "The room to speed up, c_save,j = (r_j - l_j / v_max)(1 - rho_j) (SPEC 2.5), averages {:.1f} s a "
+        "move under Table 4 against {:.1f} s on the training line, so cruise control can hardly bring a "
+        "late bus back against a mean delay of {:.1f} s a move; the single-strategy model was trained "
+        "where it had the full range and does not see q_j. The paper reports bus 9's cruise force in "
+        "-3.4 ... 1.0 s, a similar range, but smaller deviations: again its delays under Table 4 are "
+        "probably smaller than ours.",
+        here.mean_cruise_save, train.mean_cruise_save, here.mean_delay);
   }
   if (learned && (id == "4.3" || id == "4.4")) {
-    return "every model is trained on beijing-line-16-train (volume cost 1; SPEC 4), and the policy's state "
-           "[e, d-tilde, D] does not contain the volume cost. Under Tables 3 and 4 the delays are larger "
-           "(mean shifted by kappa * rho_j) and the cruise range shrinks (c_save * (1 - rho_j)); the policy "
-           "was never trained on that. The squashing u = lo + (hi - lo)(tanh(x) + 1) / 2 also moves the "
-           "action with the range: the same policy output means a slower cruise when c_save shrinks. The "
-           "paper does not say whether it retrained for Tables 3 and 4.";
+    return out + fmt::format(
+        "Every model is trained on {} (volume cost 1, SPEC 4) and its state [e, d-tilde, D] does not "
+        "contain the volume cost, so it cannot adapt its forces to q_j. Here the mean delay of a move is "
+        "{:.1f} s (training: {:.1f} s) and the room to speed up by cruising {:.1f} s (training: {:.1f} s), "
+        "conditions it never saw; and since u = lo + (hi - lo)(tanh(x) + 1) / 2 maps the same policy "
+        "output into the narrower range, a shrinking c_save also shifts the cruise action toward slowing "
+        "down. The paper does not say whether it retrained for Tables 3 and 4.",
+        kTrainingScenario, here.mean_delay, train.mean_delay, here.mean_cruise_save, train.mean_cruise_save);
   }
   if (learned) {
-    return "the learned controller does not reach the paper's bound on our simulator; the trainer's preset "
-           "and its 2000 episodes are the first suspects (see the reward curves of Fig. 3).";
+    return out.empty() ? std::string("the learned controller does not reach the paper's bound on our "
+                                     "simulator; see the reward curves of Fig. 3 for how far training got.")
+                       : out;
   }
-  return "we have no explanation beyond the modelling decisions of SPEC 2 (the paper does not give the mean "
-         "delay, the cruise bounds or the terminal rule).";
+  (void)runs;
+  (void)fails_d;
+  return out + "we have no explanation beyond the modelling decisions of SPEC 2 (the paper does not give the "
+               "mean delay, the cruise bounds or the terminal rule).";
 }
 
 }  // namespace
@@ -202,7 +278,7 @@ std::vector<std::string> disagreements(const std::vector<ExperimentRun>& runs, b
           run.seeds.size(), r.holding,
           fails_e && !fails_d ? "; only the schedule deviation misses it"
                               : (!fails_e && fails_d ? "; only the headway deviation misses it" : ""),
-          why(run, c, fails_e, fails_d, quick)));
+          why(runs, run, c, fails_e, fails_d, quick)));
     }
   }
   return out;
@@ -273,8 +349,7 @@ std::string figures_of(const ReportInput& in, const std::string& section, const 
     if (present) {
       out += fmt::format("![{}]({})\n\n*{}* ([SVG](figures/{}.svg))\n\n", f.stem, file, caption, f.stem);
     } else {
-      out += fmt::format("*{}* — figure not drawn ({}).\n\n", caption,
-                         in.figures_message.empty() ? "see the log" : in.figures_message);
+      out += fmt::format("*{}* (Not drawn: see the note at the top.)\n\n", caption);
     }
   }
   return out;
@@ -282,7 +357,177 @@ std::string figures_of(const ReportInput& in, const std::string& section, const 
 
 std::string strategies_text(const StrategyMask& m) { return format_strategies(m); }
 
+double pick(const Forces& u, int which) { return which == 0 ? u.hold : (which == 1 ? u.signal : u.cruise); }
+const char* force_name(int which) { return which == 0 ? "holding u_b" : (which == 1 ? "signal u_k" : "cruise u_c"); }
+
+size_t controller_index(const ExperimentRun& run, const std::string& name) {
+  for (size_t c = 0; c < run.controllers.size(); ++c)
+    if (run.controllers[c].name == name) return c;
+  return run.controllers.size();
+}
+
+// Median over seeds of bus 9's force at each move.
+std::vector<double> median_force(const ControllerRun& cr, int which) {
+  std::vector<double> out;
+  if (cr.bus_forces.empty() || cr.bus_forces[0].empty()) return out;
+  for (size_t p = 0; p < cr.bus_forces[0].size(); ++p) {
+    std::vector<double> v;
+    for (const auto& seed : cr.bus_forces) v.push_back(pick(seed[p], which));
+    out.push_back(quantile(v, 0.5));
+  }
+  return out;
+}
+
+double correlation(const std::vector<double>& x, const std::vector<double>& y) {
+  const size_t n = std::min(x.size(), y.size());
+  if (n < 2) return std::nan("");
+  double mx = 0, my = 0;
+  for (size_t i = 0; i < n; ++i) mx += x[i] / n, my += y[i] / n;
+  double sxy = 0, sxx = 0, syy = 0;
+  for (size_t i = 0; i < n; ++i) {
+    sxy += (x[i] - mx) * (y[i] - my);
+    sxx += (x[i] - mx) * (x[i] - mx);
+    syy += (y[i] - my) * (y[i] - my);
+  }
+  return sxx > 0 && syy > 0 ? sxy / std::sqrt(sxx * syy) : std::nan("");
+}
+
+// Section 4.3's description of Fig. 9 against bus 9's forces (median over seeds).
+std::string table3_force_patterns(const ExperimentRun& run) {
+  const size_t c = controller_index(run, "drl");
+  if (c == run.controllers.size() || run.controllers[c].bus_forces.empty()) return "";
+  const Schedule& s = *run.schedule;
+  const int n = s.stations();
+  struct Pattern {
+    int which;
+    const char* paper;
+    int sign;  // expected sign of the correlation with q_j
+  };
+  const Pattern patterns[] = {
+      {0, "larger where the volume cost is low, 0 where it is high", -1},
+      {1, "opposite to the volume cost: above 5 s where it is low, about 0 (min -2 s) at its peak", -1},
+      {2, "mostly negative (speed up, down to -8 s) where the cost is low, slowing down where it is high", +1},
+  };
+  std::string out =
+      "| force | paper (Section 4.3, bus 9) | our median over seeds: min ... max (s) | correlation with q_j | "
+      "agrees |\n|---|---|---|---|---|\n";
+  for (const Pattern& pt : patterns) {
+    const std::vector<double> f = median_force(run.controllers[c], pt.which);
+    std::vector<double> q;
+    for (size_t p = 0; p < f.size(); ++p) q.push_back(s.scenario().stations[p % static_cast<size_t>(n)].volume_cost);
+    const double r = correlation(f, q);
+    const auto [lo, hi] = std::minmax_element(f.begin(), f.end());
+    out += fmt::format("| {} | {} | {:.1f} ... {:.1f} | {} | {} |\n", force_name(pt.which), pt.paper, *lo, *hi,
+                       std::isnan(r) ? std::string("-") : fmt::format("{:+.2f}", r),
+                       std::isnan(r) ? "-" : (r * pt.sign > 0.3 ? "yes" : "**no**"));
+  }
+  out += "\nCorrelation (Pearson) over the 40 moves between bus 9's median force and the segment's volume cost; "
+         "\"agrees\" when it has the paper's sign and a magnitude above 0.3.\n";
+  return out;
+}
+
+// Section 4.4's ranges of bus 9's forces against ours.
+std::string table4_force_ranges(const ExperimentRun& run) {
+  struct Quoted {
+    const char* controller;
+    int which;
+    const char* paper;
+  };
+  const Quoted quoted[] = {{"holding-only", 0, "1.4 ... 6.5"},
+                           {"cruise-only", 2, "-3.4 ... 1.0"},
+                           {"signal-only", 1, "-2.8 ... 6.9"},
+                           {"drl", 0, "-3 ... 6 (all forces, all four cases)"},
+                           {"drl", 1, ""},
+                           {"drl", 2, ""}};
+  std::string out = fmt::format(
+      "| controller | force | paper's range for bus 9 (s) | ours, seed {}: min ... max (s) | ours, all seeds: "
+      "5% ... 95% (s) |\n|---|---|---|---|---|\n",
+      run.seeds[run.representative]);
+  for (const Quoted& q : quoted) {
+    const size_t c = controller_index(run, q.controller);
+    if (c == run.controllers.size()) continue;
+    const ControllerRun& cr = run.controllers[c];
+    if (cr.bus_forces.empty() || cr.bus_forces[0].empty()) continue;
+    std::vector<double> rep, all;
+    const int visits = run.schedule->visits_per_bus();
+    for (int p = 0; p + 1 < visits; ++p) rep.push_back(pick(cr.representative[static_cast<size_t>(kForcesBus * visits + p)].u, q.which));
+    for (const auto& seed : cr.bus_forces)
+      for (const Forces& u : seed) all.push_back(pick(u, q.which));
+    const auto [lo, hi] = std::minmax_element(rep.begin(), rep.end());
+    out += fmt::format("| {} | {} | {} | {:.1f} ... {:.1f} | {:.1f} ... {:.1f} |\n", q.controller, force_name(q.which),
+                       *q.paper ? q.paper : "\"", *lo, *hi, quantile(all, 0.05), quantile(all, 0.95));
+  }
+  return out;
+}
+
 }  // namespace
+
+// Observations beyond SPEC 8's bounds: the paper's rankings and narrative against ours.
+static std::vector<std::string> observations(const std::vector<ExperimentRun>& runs) {
+  std::vector<std::string> out;
+  auto peak = [](const ExperimentRun& run, size_t c) {
+    return std::max(median_interval(run.column(c, 0)).mean, median_interval(run.column(c, 1)).mean);
+  };
+  auto mean_of = [](const ExperimentRun& run, size_t c, size_t m) { return mean_interval(run.column(c, m)).mean; };
+  if (const ExperimentRun* run = find_run(runs, "4.4")) {
+    const size_t d = controller_index(*run, "drl");
+    for (const char* single : {"holding-only", "cruise-only", "signal-only"}) {
+      const size_t c = controller_index(*run, single);
+      if (c == run->controllers.size() || d == run->controllers.size() || peak(*run, c) > peak(*run, d)) continue;
+      const size_t cost = 12;  // total_cost
+      out.push_back(fmt::format(
+          "**4.4 ranking**: the paper finds the proposed controller better than every single force under "
+          "Table 4; on our corridor {} has the smaller median peak deviation ({:.1f} s against {:.1f} s for "
+          "drl). With volume costs of 30-100, signal priority (+-20 s whatever the volume) is the force left "
+          "with room to bring a late bus forward, and our models, trained at volume cost 1, do not weigh its "
+          "price alpha_k q_j u_k^2. By the paper's own objective, the total cost sum of c (which charges that "
+          "price), drl {} ({:.0f} against {:.0f}).",
+          single, peak(*run, c), peak(*run, d),
+          mean_of(*run, d, cost) < mean_of(*run, c, cost) ? "is the better of the two" : "is not better either",
+          mean_of(*run, d, cost), mean_of(*run, c, cost)));
+    }
+  }
+  if (const ExperimentRun* run = find_run(runs, "4.3")) {
+    const size_t c = controller_index(*run, "drl");
+    if (c < run->controllers.size() && !run->controllers[c].bus_forces.empty() &&
+        !run->controllers[c].bus_forces[0].empty()) {
+      const int n = run->schedule->stations();
+      std::vector<std::string> against;
+      for (int which : {0, 1, 2}) {
+        const std::vector<double> f = median_force(run->controllers[c], which);
+        std::vector<double> q;
+        for (size_t p = 0; p < f.size(); ++p)
+          q.push_back(run->schedule->scenario().stations[p % static_cast<size_t>(n)].volume_cost);
+        const double r = correlation(f, q);
+        const int sign = which == 2 ? 1 : -1;
+        if (!std::isnan(r) && r * sign <= 0.3) against.push_back(fmt::format("{} (correlation {:+.2f})", force_name(which), r));
+      }
+      if (!against.empty()) {
+        std::string list;
+        for (size_t i = 0; i < against.size(); ++i) list += (i == 0 ? "" : ", ") + against[i];
+        out.push_back(fmt::format(
+            "**4.3 force patterns**: the paper describes bus 9's forces following the volume cost (holding "
+            "and signal priority falling where it is high, cruise slowing down); ours do not for {}. The "
+            "policy's state [e, d-tilde, D] has no volume cost in it, so it can only follow q_j through "
+            "the deviations it causes and through the feasible ranges (the cruise range shrinks with rho_j, "
+            "which is why the cruise force does follow it).",
+            list));
+      }
+    }
+  }
+  if (const ExperimentRun* run = find_run(runs, "4.2")) {
+    const size_t c = controller_index(*run, "schedule");
+    if (c < run->controllers.size() && peak(*run, c) < 0.5 * 130) {
+      out.push_back(fmt::format(
+          "**4.2 schedule-based holding** stays far inside the paper's bound ({:.1f} s against < 130 s, which "
+          "the paper describes as only a moderate reduction): with SPEC 2.3's delays (mean {:.1f} s a move) "
+          "the {:.0f} s slack absorbs the mean delay and holding removes most of the spread. The paper's "
+          "delays must be larger or more skewed than ours; it gives only their bounds.",
+          peak(*run, c), corridor(*run->schedule).mean_delay, corridor(*run->schedule).slack));
+    }
+  }
+  return out;
+}
 
 std::string report_markdown(const ReportInput& in) {
   const ReproduceOptions& o = *in.options;
@@ -392,13 +637,27 @@ std::string report_markdown(const ReportInput& in) {
                        run->seeds[run->representative], run->peak(run->proposed, run->representative));
     out += fmt::format("### Claims and measurements\n\n{}\n", claims_table(*run));
     out += fmt::format("### Measures (SPEC 7)\n\n{}\n", measures_table(*run));
+    if (std::string(sec.id) == "4.3") {
+      out += fmt::format("### Control forces of bus 9\n\n{}\n", table3_force_patterns(*run));
+    }
+    if (std::string(sec.id) == "4.4") {
+      out += fmt::format("### Control forces of bus 9\n\n{}\n", table4_force_ranges(*run));
+    }
     out += fmt::format("### Figures\n\n{}", figures_of(in, sec.id, run));
   }
   if (const ExperimentRun* run = find_run(runs, "k")) {
     out += "## Training and the number of downstream buses k (M1 ... M5 on `beijing-line-16`)\n\n"
            "The paper trains M1 ... M5 and uses M5 (k = 5) everywhere; here each model drives the Table 2 "
            "line, to show what k changes.\n\n";
-    out += fmt::format("{}\n{}", claims_table(*run), figures_of(in, "k", run));
+    double lo = 1e300, hi = -1e300;
+    for (size_t c = 0; c < run->controllers.size(); ++c) {
+      const double p = std::max(median_interval(run->column(c, 0)).mean, median_interval(run->column(c, 1)).mean);
+      lo = std::min(lo, p);
+      hi = std::max(hi, p);
+    }
+    out += fmt::format("{}\nThe median peak deviation max(max |e|, max |d|) ranges over {:.1f} ... {:.1f} s "
+                       "from M1 to M5.\n\n{}",
+                       claims_table(*run), lo, hi, figures_of(in, "k", run));
   }
 
   // ---- Disagreements
@@ -406,20 +665,29 @@ std::string report_markdown(const ReportInput& in) {
   const auto dis = disagreements(runs, o.quick);
   if (dis.empty()) out += "Every claim of SPEC 8 holds on the median over the seeds.\n\n";
   for (const auto& d : dis) out += fmt::format("- {}\n", d);
+  const auto obs = observations(runs);
+  if (!obs.empty()) {
+    out += "\nBeyond the bounds of SPEC 8's table:\n\n";
+    for (const auto& o2 : obs) out += fmt::format("- {}\n", o2);
+  }
   out += "\nAlso note: the paper reports single runs; a bound that holds on one draw can fail on others. The "
          "\"seeds\" count in the tables says how often each claim holds on our draws.\n\n";
 
   // ---- Time
-  out += "## Time\n\n| phase | seconds |\n|---|---|\n";
+  out += "## Time\n\n| phase | wall (s) | CPU (s) |\n|---|---|---|\n";
   for (const auto& p : *in.timings) {
     const bool sub = !p.phase.empty() && p.phase[0] == ' ';
     std::string name = p.phase;
     name.erase(0, name.find_first_not_of(' '));
-    out += fmt::format("| {}{} | {:.1f} |\n", sub ? "&nbsp;&nbsp;" : "", name, p.seconds);
+    out += fmt::format("| {}{} | {:.1f} | {} |\n", sub ? "&nbsp;&nbsp;" : "", name, p.seconds,
+                       p.cpu_seconds >= 0 ? fmt::format("{:.1f}", p.cpu_seconds) : std::string("-"));
   }
-  out += fmt::format("\nWith {} worker threads; `total` is the time until this report was written (timing.csv "
-                     "has the final figures).\n\n",
-                     in.workers);
+  out += fmt::format(
+      "\nWith {} worker threads on {} hardware threads. CPU is user + system time of this process and "
+      "its children (plot.py); per model, the CPU time of its training thread. Wall time well above "
+      "CPU / threads means the machine was busy with other work. `total` is the time until this report "
+      "was written (timing.csv has the final figures).\n\n",
+      in.workers, std::max(1u, std::thread::hardware_concurrency()));
 
   out += "## Files\n\n"
          "- `exp-<id>/evaluation.csv`, `evaluation_seeds.csv`, `evaluation.md`: the measures of SPEC 7 per "

@@ -11,10 +11,11 @@
 // (Gauss-Newton is exact here) and an Armijo search along the projection arc. On one
 // piece it finds the box-QP optimum in a few iterations (it identifies the active set,
 // then one Newton step is exact); the kinks just change the piece between iterations.
-// We wrote it ourselves instead of using NLopt: the problem has 3n <= 15 variables and
-// closed-form derivatives, a dense 15x15 Cholesky costs ~1 us, there is no dependency to
-// install, and a generic derivative-free or quasi-Newton NLopt algorithm would need far
-// more cost evaluations than Newton's ~3-6. The terminal max(.) makes u_b non-convex at
+// We wrote it ourselves instead of using NLopt: the problem has 3n (15 at the default
+// n = 5) variables and closed-form derivatives, a dense 15x15 Cholesky costs ~1 us, there
+// is no dependency to install, and a generic derivative-free or quasi-Newton NLopt
+// algorithm would need far more cost evaluations than Newton's 1-4 iterations (1-2 in
+// 97% of beijing-line-16's decisions): ~3 us per decision (bench/mpc_bench.cpp). The terminal max(.) makes u_b non-convex at
 // the first stop (any hold below the gap to the scheduled departure is free of effect),
 // so there we solve both branches exactly and keep the better one.
 #include "debunch/mpc.hpp"

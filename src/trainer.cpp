@@ -212,7 +212,10 @@ Trainer::Trainer(const Scenario& scenario, std::string_view text, const std::str
   env_steps_ = rd.get<int64_t>(j, "env_steps");
   updates_ = rd.get<int64_t>(j, "updates");
   for (const auto& row : rd.at(j, "rewards")) {
-    if (!row.is_array() || row.size() != 4) rd.fail("checkpoint reward log rows must be [episode, mean, min, max]");
+    if (!row.is_array() || row.size() != 4 || !row[0].is_number_integer() || !row[1].is_number() ||
+        !row[2].is_number() || !row[3].is_number()) {
+      rd.fail("checkpoint reward log rows must be [episode, mean, min, max]");
+    }
     rewards_.push_back({row[0].get<int64_t>(), row[1].get<double>(), row[2].get<double>(), row[3].get<double>()});
   }
   if (episode_ < 0 || static_cast<int64_t>(rewards_.size()) != episode_) {

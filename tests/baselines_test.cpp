@@ -13,24 +13,11 @@
 namespace debunch {
 namespace {
 
-// The trace of tests/simulation_test.cpp's worked example: w and delta-beta per (bus, visit).
-Trace tiny_trace() {
-  Trace t(2, 3);
-  const double w[2][3] = {{2, -1, 3}, {10, 0, -2}};
-  const double db[2][3] = {{0.01, 0, -0.02}, {0, 0.02, 0}};
-  for (int i = 0; i < 2; ++i)
-    for (int p = 0; p < 3; ++p) {
-      t.delay[t.index(i, p)] = w[i][p];
-      t.demand_noise[t.index(i, p)] = db[i][p];
-    }
-  return t;
-}
-
 TEST(Backward, HandWorkedTinyLine) {
   // Tiny line: H = 100, s = 5, timetable bus 0: t = 0, 65, 150, 225; bus 1: +100.
   // u_b = s + g (b - H), g = 0.5, b = expected follower arrival - a.
   Schedule schedule(testing::tiny_line());
-  Trace trace = tiny_trace();
+  Trace trace = testing::tiny_trace();
   BackwardHolding backward(0.5);
   auto rec = simulate(schedule, trace, backward, {});
   auto at = [&](int i, int p) { return rec[static_cast<size_t>(i * 4 + p)]; };
@@ -56,7 +43,7 @@ TEST(Backward, HandWorkedTinyLine) {
 TEST(Backward, HoldIsClippedAndGainScales) {
   // Gain 10 at bus 0, visit 1: 5 + 10 (97 - 100) = -25, clipped to 0 (no early departure).
   Schedule schedule(testing::tiny_line());
-  Trace trace = tiny_trace();
+  Trace trace = testing::tiny_trace();
   BackwardHolding strong(10.0);
   auto rec = simulate(schedule, trace, strong, {});
   EXPECT_DOUBLE_EQ(rec[1].u.hold, 0.0);
@@ -65,7 +52,7 @@ TEST(Backward, HoldIsClippedAndGainScales) {
 TEST(TwoWay, HandWorkedTinyLine) {
   // u_c = g (b - h) / 2 with g = 0.4: 0.2 (b - h); no hold, no signal.
   Schedule schedule(testing::tiny_line());
-  Trace trace = tiny_trace();
+  Trace trace = testing::tiny_trace();
   TwoWayCruise two_way(0.4);
   auto rec = simulate(schedule, trace, two_way, {});
   // Bus 0, visit 0: h = 100 (dummy), b = 100: u_c = 0; departs 15, arrives 67.
@@ -87,7 +74,7 @@ TEST(TwoWay, ComputedWithinTheCruiseRange) {
   // Gain 2 at bus 0, visit 1: (98 - 102) = -4 is beyond c_save of segment 1,
   // (60 - 240 / 4.14) (1 - 0.02) = 1.988 s: the controller itself returns -1.988.
   Schedule schedule(testing::tiny_line());
-  Trace trace = tiny_trace();
+  Trace trace = testing::tiny_trace();
   TwoWayCruise two_way(2.0);
   Simulation sim(schedule);
   sim.reset(trace);

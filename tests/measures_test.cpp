@@ -14,14 +14,7 @@ namespace {
 
 TEST(Measures, HandWorkedRun) {
   Schedule schedule(testing::tiny_line());
-  Trace t(2, 3);
-  const double w[2][3] = {{2, -1, 3}, {10, 0, -2}};
-  const double db[2][3] = {{0.01, 0, -0.02}, {0, 0.02, 0}};
-  for (int i = 0; i < 2; ++i)
-    for (int p = 0; p < 3; ++p) {
-      t.delay[t.index(i, p)] = w[i][p];
-      t.demand_noise[t.index(i, p)] = db[i][p];
-    }
+  Trace t = testing::tiny_trace();
   NoControl none;
   SimulationOptions o;
   o.downstream = 2;

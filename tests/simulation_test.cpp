@@ -20,19 +20,6 @@ SimulationOptions with_k(int k) {
   return o;
 }
 
-// The hand-made trace of the worked example: w and delta-beta per (bus, visit).
-Trace tiny_trace() {
-  Trace t(2, 3);
-  const double w[2][3] = {{2, -1, 3}, {10, 0, -2}};
-  const double db[2][3] = {{0.01, 0, -0.02}, {0, 0.02, 0}};
-  for (int i = 0; i < 2; ++i)
-    for (int p = 0; p < 3; ++p) {
-      t.delay[t.index(i, p)] = w[i][p];
-      t.demand_noise[t.index(i, p)] = db[i][p];
-    }
-  return t;
-}
-
 TEST(Schedule, Equation1OnTheTinyLine) {
   // C = (10+5+50) + (20+5+60) + (0+5+70) = 225 > M H = 200, one loop: a line, R = 0.
   Schedule s(testing::tiny_line());
@@ -77,7 +64,7 @@ TEST(Schedule, ForceRangesOfSpec25) {
 
 TEST(Simulation, HandWorkedExampleNoControl) {
   Schedule schedule(testing::tiny_line());
-  Trace trace = tiny_trace();
+  Trace trace = testing::tiny_trace();
   NoControl none;
   auto rec = simulate(schedule, trace, none, with_k(2));
   auto at = [&](int i, int p) { return rec[static_cast<size_t>(i * 4 + p)]; };
@@ -138,7 +125,7 @@ TEST(Simulation, ForcesMoveTheBusAndCost) {
   Scenario sc = testing::tiny_line();
   sc.terminal = TerminalRule::Layover;  // R = 0 here: no terminal wait at all
   Schedule schedule(sc);
-  Trace trace = tiny_trace();
+  Trace trace = testing::tiny_trace();
   Fixed fixed({4.0, -3.0, 1.5});
   auto rec = simulate(schedule, trace, fixed, with_k(1));
   // Bus 0: ready 11, departs 11 + 4 = 15, arrives 15 + 50 - 3 + 1.5 + 2 = 65.5.
@@ -156,7 +143,7 @@ TEST(Simulation, ForcesMoveTheBusAndCost) {
 
 TEST(Simulation, EachForceIsClippedToItsRange) {
   Schedule schedule(testing::tiny_line());
-  Trace trace = tiny_trace();
+  Trace trace = testing::tiny_trace();
   Fixed big({100.0, -100.0, -100.0});
   auto rec = simulate(schedule, trace, big);
   for (int p = 0; p < 3; ++p) {
@@ -279,7 +266,7 @@ TEST(Simulation, WeightsOfEquation10) {
 TEST(Simulation, OvertakingKeepsEventOrder) {
   // Bus 0 is delayed so much that bus 1 passes it between stations 1 and 2.
   Schedule schedule(testing::tiny_line());
-  Trace trace = tiny_trace();
+  Trace trace = testing::tiny_trace();
   trace.delay[trace.index(0, 1)] = 200.0;  // bus 0: 67 + 20.4 + 60 + 200 = 347.4 at station 2
   NoControl none;
   auto rec = simulate(schedule, trace, none, with_k(2));
@@ -294,7 +281,7 @@ TEST(Simulation, OvertakingKeepsEventOrder) {
 
 TEST(Simulation, StepApiReportsLandedRewards) {
   Schedule schedule(testing::tiny_line());
-  Trace trace = tiny_trace();
+  Trace trace = testing::tiny_trace();
   Simulation sim(schedule);
   sim.reset(trace);
   int decisions = 0, landed = 0, last = 0;

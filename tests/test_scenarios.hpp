@@ -1,6 +1,7 @@
 // Small scenarios built in code for tests, so they do not depend on the TOML loader.
 #pragma once
 
+#include "debunch/disturbance.hpp"
 #include "debunch/scenario.hpp"
 
 namespace debunch::testing {
@@ -25,6 +26,19 @@ inline Scenario tiny_line() {
     s.stations.push_back(st);
   }
   return s;
+}
+
+// The hand-made trace of that worked example: w and delta-beta per (bus, visit).
+inline Trace tiny_trace() {
+  Trace t(2, 3);
+  const double w[2][3] = {{2, -1, 3}, {10, 0, -2}};
+  const double db[2][3] = {{0.01, 0, -0.02}, {0, 0.02, 0}};
+  for (int i = 0; i < 2; ++i)
+    for (int p = 0; p < 3; ++p) {
+      t.delay[t.index(i, p)] = w[i][p];
+      t.demand_noise[t.index(i, p)] = db[i][p];
+    }
+  return t;
 }
 
 // Beijing line 16 (paper Table 2) with `buses` buses and `loops` loops.

@@ -2,7 +2,10 @@
 // checks, outputs, and a seeded learning test on a small scenario built in code.
 #include <gtest/gtest.h>
 
+#include <sys/wait.h>
 #include <unistd.h>
+
+#include <cstdlib>
 
 #include <filesystem>
 #include <fstream>
@@ -213,6 +216,42 @@ TEST(Trainer, LearnsToBeatNoControl) {
   }
   EXPECT_GT(late, early);
 }
+
+#ifdef DEBUNCH_CLI
+// `debunch train` end to end: outputs, exit code 2 with a message on bad flags, and a run
+// resumed with --resume ending with the model of an uninterrupted one.
+TEST(TrainCli, TrainsResumesAndRefusesBadFlags) {
+  const auto dir = temp_dir("cli");
+  const std::string cli = DEBUNCH_CLI;
+  auto run_cli = [&](const std::string& args) {
+    const std::string cmd = cli + " train " + args + " > " + (dir / "stdout.txt").string() + " 2> " +
+                            (dir / "stderr.txt").string();
+    const int status = std::system(cmd.c_str());
+    return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  };
+  const std::string common = " --episodes 64 --workers 2 --hidden 16,16 --seed 5";
+  ASSERT_EQ(run_cli(common + " --out " + (dir / "full").string()), 0) << read_file(dir / "stderr.txt");
+  const PolicyModel m = load_model(dir / "full" / "model.json");
+  EXPECT_EQ(m.downstream, 5);
+  EXPECT_EQ(m.scenario_name, "beijing-line-16-train");
+  EXPECT_EQ(m.episodes, 64);
+  EXPECT_TRUE(std::filesystem::exists(dir / "full" / "rewards.csv"));
+  EXPECT_TRUE(std::filesystem::exists(dir / "full" / "checkpoint.json"));
+
+  const std::string half = " --episodes 32 --workers 1 --hidden 16,16 --seed 5 --out " + (dir / "half").string();
+  ASSERT_EQ(run_cli(half), 0) << read_file(dir / "stderr.txt");
+  ASSERT_EQ(run_cli("--resume " + (dir / "half").string() + " --episodes 64"), 0) << read_file(dir / "stderr.txt");
+  EXPECT_EQ(read_file(dir / "half" / "model.json"), read_file(dir / "full" / "model.json"));
+  EXPECT_EQ(read_file(dir / "half" / "rewards.csv"), read_file(dir / "full" / "rewards.csv"));
+
+  EXPECT_EQ(run_cli("--strategies hold,brake --out " + (dir / "bad").string()), 2);
+  EXPECT_NE(read_file(dir / "stderr.txt").find("debunch: --strategies: unknown strategy 'brake'"), std::string::npos);
+  EXPECT_EQ(run_cli("--resume " + (dir / "half").string() + " --seed 9"), 2);
+  EXPECT_NE(read_file(dir / "stderr.txt").find("--seed cannot be combined with --resume"), std::string::npos);
+  EXPECT_EQ(run_cli("--resume " + (dir / "nowhere").string()), 2);
+  EXPECT_NE(read_file(dir / "stderr.txt").find("checkpoint.json"), std::string::npos);
+}
+#endif
 
 }  // namespace
 }  // namespace debunch

@@ -18,9 +18,9 @@
 namespace debunch {
 
 struct ClairvoyantOptions {
-  int max_iterations = 500;  // projected Newton iterations
-  int max_cg = 1000;         // conjugate-gradient steps per Newton iteration
-  double tolerance = 1e-7;   // on the projected gradient (max norm), cost per s
+  int max_iterations = 100;  // interior-point iterations per piece
+  int max_pieces = 10;       // re-solves when the solution switches pieces (see bounds.cpp)
+  double tolerance = 1e-12;  // on the duality measure mu and the KKT residuals
   // Start plan at [bus * L*N + visit]; empty: the forces `mpc` applies on the trace.
   std::vector<Forces> start;
 };
@@ -30,9 +30,9 @@ struct ClairvoyantResult {
   double model_cost = 0.0;    // the frozen-order model's cost of the plan (= cost if order_kept)
   double initial_cost = 0.0;  // the model's cost at the start plan
   std::vector<Forces> plan;   // clipped forces at [bus * L*N + visit]
-  int iterations = 0;         // Newton iterations
-  int hessian_products = 0;   // conjugate-gradient steps in all
-  double projected_gradient = 0.0;  // first-order optimality left at the end
+  int iterations = 0;         // interior-point iterations in all
+  int pieces = 0;             // QPs solved
+  double projected_gradient = 0.0;  // first-order optimality left (max norm, cost per s)
   bool order_kept = false;    // the replay kept the frozen order at every station
 };
 

@@ -121,8 +121,9 @@ struct ReproduceProgress {
 using ReproduceCallback = std::function<void(const ReproduceProgress&)>;
 
 struct PhaseTime {
-  std::string phase;
-  double seconds = 0.0;
+  std::string phase;         // sub-phases start with two spaces
+  double seconds = 0.0;      // wall time
+  double cpu_seconds = -1.0; // user + system of this process and its children (-1: unknown)
 };
 
 struct ReproduceResult {

@@ -83,6 +83,11 @@ class Trainer {
 
   // Trains until `until` episodes are done (default: the run's total), an update at a
   // time; after each, `progress` is called and a checkpoint written when one is due.
+  // Updates cover fixed blocks of `episodes_per_update` episodes counted from the start of
+  // the run (the last block may be shorter), so training stops at the first block
+  // boundary at or after `until`, and a run stopped there and resumed makes exactly the
+  // updates of an uninterrupted one. Periodic checkpoints are written at the first
+  // boundary at or after each multiple of checkpoint_every.
   void train(const ProgressCallback& progress = {}, int64_t until = -1);
 
   int64_t episode() const { return episode_; }

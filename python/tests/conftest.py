@@ -32,7 +32,7 @@ def _find_cli():
 def cli():
     path = _find_cli()
     if path is None or not path.is_file():
-        pytest.skip("the debunch CLI is not built (set DEBUNCH_CLI)")
+        pytest.fail("the debunch CLI is not built (set DEBUNCH_CLI to its path)")
     return path
 
 

@@ -98,3 +98,19 @@ def test_evaluate_matches_cli_evaluate(run_cli, tmp_path):
             assert list(r.per_seed[name]) == list(values), (controller, name)
             assert (r.measures[name], r.ci_low[name], r.ci_high[name]) == \
                 means[(controller, name)], (controller, name)
+
+
+def test_learned_controller_matches_cli(run_cli, tmp_path):
+    """A model trained by `debunch train` runs the same from Python (path or model=)."""
+    run_cli("train", "--scenario", "beijing-line-16-train", "--downstream", 2, "--episodes", 2,
+            "--workers", 1, "--seed", 1, "--out", tmp_path / "model")
+    model = tmp_path / "model" / "model.json"
+    run_cli("simulate", "--controller", "drl", "--model", model, "--seed", 3, "--out",
+            tmp_path / "run")
+    expected = read_visits_csv(tmp_path / "run" / "visits.csv")
+    assert_tables_identical(debunch.simulate(str(model), "beijing-line-16", 3), expected)
+    assert_tables_identical(debunch.simulate("drl", "beijing-line-16", 3, model=str(model)),
+                            expected)
+    r = debunch.evaluate(model, "beijing-line-16", [3])  # a pathlib.Path works too
+    assert r.controller == "drl"
+    assert np.array_equal(r.visits["arrival"], expected["arrival"])

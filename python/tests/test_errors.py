@@ -59,7 +59,7 @@ def test_learned_controllers_need_a_valid_model(tmp_path):
     with pytest.raises(debunch.Error):
         debunch.evaluate(str(bad), "beijing-line-16-train", 1)
     with pytest.raises(debunch.Error):
-        debunch.evaluate("drl", "beijing-line-16-train", 1, model=str(bad))
+        debunch.evaluate("drl", "beijing-line-16-train", 1, model=bad)
     with pytest.raises(ValueError, match="model= is for"):
         debunch.evaluate("headway", "beijing-line-16-train", 1, model=str(bad))
 

@@ -279,6 +279,10 @@ class EvaluationResult:
                 f"mean reward {m['mean_reward']:.4f}>")
 
 
+def _path_arg(path):
+    return None if path is None else os.fspath(path)
+
+
 def _seeds_arg(seeds):
     if isinstance(seeds, range) or isinstance(seeds, np.ndarray):
         return list(seeds)
@@ -313,7 +317,7 @@ def evaluate(controller: Controller, scenario: ScenarioLike = "beijing-line-16",
     """
     return EvaluationResult(_core._evaluate(
         controller, scenario, _seeds_arg(seeds), downstream=downstream, strategies=strategies,
-        model=model, headway_gain=headway_gain, threads=threads, visits=visits))
+        model=_path_arg(model), headway_gain=headway_gain, threads=threads, visits=visits))
 
 
 def simulate(controller: Controller, scenario: ScenarioLike = "beijing-line-16", seed: int = 0,
@@ -328,8 +332,8 @@ def simulate(controller: Controller, scenario: ScenarioLike = "beijing-line-16",
     Arguments as :func:`evaluate`.
     """
     return _core._simulate(controller, scenario, seed, downstream=downstream,
-                           strategies=strategies, model=model, headway_gain=headway_gain,
-                           trace=trace)
+                           strategies=strategies, model=_path_arg(model),
+                           headway_gain=headway_gain, trace=trace)
 
 
 def as_structured(table: Mapping[str, np.ndarray]) -> np.ndarray:

@@ -1,0 +1,255 @@
+// `debunch train` (SPEC 4, 6): DPPO training of the multi-strategy controller, writing
+// DIR/model.json, DIR/rewards.csv and DIR/checkpoint.json; --resume DIR continues a run.
+#include <CLI/CLI.hpp>
+#include <fmt/format.h>
+
+#include <unistd.h>
+
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <memory>
+#include <optional>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "debunch/error.hpp"
+#include "debunch/io.hpp"
+#include "debunch/policy.hpp"
+#include "debunch/ppo.hpp"
+#include "debunch/scenario_io.hpp"
+#include "debunch/trainer.hpp"
+
+namespace fs = std::filesystem;
+
+namespace {
+
+struct TrainArgs {
+  std::string scenario = "beijing-line-16-train";
+  int downstream = 5;
+  int64_t episodes = 2000;
+  int workers = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  std::string strategies = "hold,signal,cruise";
+  std::string preset = "default";
+  uint64_t seed = 1;
+  std::string out = "out/train";
+  int64_t checkpoint_every = 100;
+  std::string resume;
+  std::string hidden = "64,64";
+  bool quiet = false;
+  // PPO overrides on top of the preset (SPEC 4: each a flag).
+  double gamma = 0, gae_lambda = 0, clip = 0, actor_lr = 0, critic_lr = 0, lr = 0, entropy = 0,
+         max_grad_norm = 0, reward_scale = 0, initial_log_std = 0;
+  int horizon = 0, epochs = 0, minibatch = 0, episodes_per_update = 0;
+  bool gae = true, normalize = true, anneal = false;
+};
+
+std::vector<int> parse_sizes(const std::string& text) {
+  std::vector<int> sizes;
+  size_t start = 0;
+  while (start <= text.size()) {
+    const size_t comma = std::min(text.find(',', start), text.size());
+    const std::string item = text.substr(start, comma - start);
+    try {
+      size_t used = 0;
+      const int v = std::stoi(item, &used);
+      if (used != item.size() || v < 1 || v > 4096) throw std::invalid_argument(item);
+      sizes.push_back(v);
+    } catch (const std::exception&) {
+      throw debunch::Error("--hidden: '" + item + "' is not a layer size (expected e.g. 64,64)");
+    }
+    start = comma + 1;
+  }
+  return sizes;
+}
+
+std::string clock_text(double seconds) {
+  if (!(seconds >= 0.0) || seconds > 1e7) return "--:--";
+  const auto s = static_cast<long>(seconds + 0.5);
+  return s >= 3600 ? fmt::format("{}:{:02d}:{:02d}", s / 3600, (s / 60) % 60, s % 60)
+                   : fmt::format("{}:{:02d}", s / 60, s % 60);
+}
+
+// A progress bar redrawn in place on a terminal (at most ~10 times a second), plain lines
+// every 10% of the run otherwise.
+class ProgressReporter {
+ public:
+  explicit ProgressReporter(bool quiet) : quiet_(quiet), tty_(::isatty(::fileno(stderr)) != 0) {}
+
+  void operator()(const debunch::TrainProgress& p) {
+    if (quiet_) return;
+    const double share = static_cast<double>(p.episode) / static_cast<double>(p.episodes);
+    const std::string stats = fmt::format("episode {}/{}  reward {:.4f}  {:.0f} steps/s  ETA {}", p.episode,
+                                          p.episodes, p.mean_reward, p.steps_per_second, clock_text(p.eta_seconds));
+    if (tty_) {
+      const auto now = std::chrono::steady_clock::now();
+      if (p.episode < p.episodes && now - last_ < std::chrono::milliseconds(100)) return;
+      last_ = now;
+      const int width = 24, filled = static_cast<int>(share * width);
+      std::fprintf(stderr, "\rtrain [%s%s] %3.0f%%  %s\x1b[K", std::string(static_cast<size_t>(filled), '#').c_str(),
+                   std::string(static_cast<size_t>(width - filled), '.').c_str(), 100.0 * share, stats.c_str());
+      if (p.episode >= p.episodes) std::fputc('\n', stderr);
+      std::fflush(stderr);
+    } else {
+      const int decile = static_cast<int>(share * 10.0 + 1e-9);
+      if (decile <= last_decile_ && p.episode < p.episodes) return;
+      last_decile_ = decile;
+      std::fprintf(stderr, "train: %s\n", stats.c_str());
+    }
+  }
+
+ private:
+  bool quiet_, tty_;
+  std::chrono::steady_clock::time_point last_{};
+  int last_decile_ = 0;
+};
+
+void run_train(const TrainArgs& a, const CLI::App& cmd) {
+  auto given = [&](const char* flag) { return cmd.get_option(flag)->count() > 0; };
+  ProgressReporter report(a.quiet);
+  std::unique_ptr<debunch::Trainer> trainer;
+  fs::path out = a.out;
+
+  if (!a.resume.empty()) {
+    // The run's settings come from its checkpoint; only length, speed and place may change.
+    for (const char* flag : {"--downstream", "--strategies", "--preset", "--seed", "--hidden", "--gamma", "--horizon",
+                             "--gae-lambda", "--clip", "--lr", "--actor-lr", "--critic-lr", "--epochs", "--minibatch",
+                             "--episodes-per-update", "--entropy", "--max-grad-norm", "--reward-scale",
+                             "--initial-log-std", "--gae", "--normalize-advantages", "--anneal-lr"}) {
+      if (given(flag)) {
+        throw debunch::Error(std::string(flag) + " cannot be combined with --resume: the run's settings come from " +
+                             "its checkpoint");
+      }
+    }
+    const fs::path file = fs::path(a.resume) / "checkpoint.json";
+    const std::string text = debunch::read_file(file);
+    const debunch::TrainOptions stored = debunch::checkpoint_options(text, file.string());
+    const debunch::Scenario scenario = debunch::load_scenario(given("--scenario") ? a.scenario : stored.scenario_source);
+    if (!given("--out")) out = a.resume;
+    trainer = std::make_unique<debunch::Trainer>(scenario, text, file.string(), a.workers,
+                                                 given("--episodes") ? a.episodes : 0);
+    if (trainer->episode() >= trainer->options().episodes && !a.quiet) {
+      std::fprintf(stderr, "train: the checkpoint has all %lld episodes already; writing the outputs\n",
+                   static_cast<long long>(trainer->episode()));
+    }
+  } else {
+    debunch::TrainOptions o;
+    o.scenario_source = a.scenario;
+    o.downstream = a.downstream;
+    o.episodes = a.episodes;
+    o.workers = a.workers;
+    o.strategies = debunch::parse_strategies(a.strategies);
+    o.ppo = debunch::ppo_preset(a.preset);
+    debunch::PpoConfig& p = o.ppo;
+    if (given("--gamma")) p.gamma = a.gamma;
+    if (given("--horizon")) p.horizon = a.horizon;
+    if (given("--gae")) p.use_gae = a.gae;
+    if (given("--gae-lambda")) p.gae_lambda = a.gae_lambda;
+    if (given("--normalize-advantages")) p.normalize_advantages = a.normalize;
+    if (given("--clip")) p.clip_epsilon = a.clip;
+    if (given("--lr")) p.actor_lr = p.critic_lr = a.lr;
+    if (given("--actor-lr")) p.actor_lr = a.actor_lr;
+    if (given("--critic-lr")) p.critic_lr = a.critic_lr;
+    if (given("--anneal-lr")) p.anneal_lr = a.anneal;
+    if (given("--epochs")) p.epochs = a.epochs;
+    if (given("--minibatch")) p.minibatch_size = a.minibatch;
+    if (given("--episodes-per-update")) p.episodes_per_update = a.episodes_per_update;
+    if (given("--entropy")) p.entropy_coef = a.entropy;
+    if (given("--max-grad-norm")) p.max_grad_norm = a.max_grad_norm;
+    if (given("--reward-scale")) p.reward_scale = a.reward_scale;
+    if (given("--initial-log-std")) p.initial_log_std = a.initial_log_std;
+    o.hidden = parse_sizes(a.hidden);
+    o.seed = a.seed;
+    const debunch::Scenario scenario = debunch::load_scenario(a.scenario);
+    trainer = std::make_unique<debunch::Trainer>(scenario, o);
+  }
+  // Periodic checkpoints go beside the outputs; a resumed run keeps its interval unless
+  // the flag is given.
+  if (a.resume.empty() || given("--checkpoint-every")) trainer->set_checkpoint_every(a.checkpoint_every);
+  trainer->set_checkpoint_file(out / "checkpoint.json");
+
+  const auto start = std::chrono::steady_clock::now();
+  const int64_t steps_before = trainer->env_steps();
+  trainer->train([&](const debunch::TrainProgress& p) { report(p); });
+  trainer->write_outputs(out);
+  const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  if (!a.quiet) {
+    const auto steps = trainer->env_steps() - steps_before;
+    std::fprintf(stderr, "train: %lld episodes, %lld steps in %.1f s (%.0f steps/s, %d workers); wrote %s\n",
+                 static_cast<long long>(trainer->episode()), static_cast<long long>(trainer->env_steps()), secs,
+                 secs > 0 ? static_cast<double>(steps) / secs : 0.0, trainer->options().workers,
+                 (out / "model.json").string().c_str());
+  }
+}
+
+}  // namespace
+
+void register_train(CLI::App& app) {
+  auto args = std::make_shared<TrainArgs>();
+  CLI::App* cmd = app.add_subcommand(
+      "train",
+      "Train the multi-strategy controller with synchronous DPPO (SPEC 4) and write DIR/model.json, "
+      "DIR/rewards.csv (episode,mean_reward,min_reward,max_reward) and DIR/checkpoint.json");
+  TrainArgs& a = *args;
+  cmd->add_option("--scenario", a.scenario, "Training scenario: built-in name or TOML file")->capture_default_str();
+  cmd->add_option("--downstream,-k", a.downstream, "Downstream buses k of Eq. 7-10 (model M_k)")
+      ->capture_default_str()
+      ->check(CLI::Range(1, 1000));
+  cmd->add_option("--episodes", a.episodes, "Episodes to train (paper: 2000)")
+      ->capture_default_str()
+      ->check(CLI::PositiveNumber);
+  cmd->add_option("--workers", a.workers,
+                  "Worker threads collecting episodes (changes speed only: the model depends on the seed alone)")
+      ->capture_default_str()
+      ->check(CLI::Range(1, 1024));
+  cmd->add_option("--strategies", a.strategies, "Control forces the policy may use: any of hold,signal,cruise")
+      ->capture_default_str();
+  cmd->add_option("--preset", a.preset,
+                  "PPO settings: default (tuned: GAE 0.95, normalized advantages, lr 3e-4) or paper "
+                  "(Section 3.3: T = 256 returns, lr 1e-5)")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"default", "paper"}));
+  cmd->add_option("--seed", a.seed, "Run seed: initialization, episodes' draws and action noise")->capture_default_str();
+  cmd->add_option("--out", a.out, "Output directory")->capture_default_str();
+  cmd->add_option("--checkpoint-every", a.checkpoint_every,
+                  "Write DIR/checkpoint.json every N episodes (at the end in any case; 0: only at the end)")
+      ->capture_default_str()
+      ->check(CLI::NonNegativeNumber);
+  cmd->add_option("--resume", a.resume, "Continue the run whose checkpoint.json is in this directory");
+  cmd->add_option("--hidden", a.hidden, "Hidden layer sizes of actor and critic")->capture_default_str();
+  cmd->add_flag("--quiet,-q", a.quiet, "No progress output");
+
+  auto* ppo = "PPO (override the preset)";
+  cmd->add_option("--gamma", a.gamma, "Discount gamma (Eq. 25)")->group(ppo)->check(CLI::Range(0.0, 1.0));
+  cmd->add_option("--horizon", a.horizon, "T of the bootstrapped returns (Eq. 25), without GAE")
+      ->group(ppo)
+      ->check(CLI::PositiveNumber);
+  cmd->add_flag("--gae,!--no-gae", a.gae, "GAE(lambda) advantages instead of Eq. 24-25")->group(ppo);
+  cmd->add_option("--gae-lambda", a.gae_lambda, "lambda of GAE")->group(ppo)->check(CLI::Range(0.0, 1.0));
+  cmd->add_flag("--normalize-advantages,!--no-normalize-advantages", a.normalize,
+                "Normalize advantages over each batch")
+      ->group(ppo);
+  cmd->add_option("--clip", a.clip, "Clip epsilon (Eq. 23)")->group(ppo)->check(CLI::PositiveNumber);
+  cmd->add_option("--lr", a.lr, "Adam learning rate of both networks")->group(ppo)->check(CLI::PositiveNumber);
+  cmd->add_option("--actor-lr", a.actor_lr, "Adam learning rate of the actor")->group(ppo)->check(CLI::PositiveNumber);
+  cmd->add_option("--critic-lr", a.critic_lr, "Adam learning rate of the critic")->group(ppo)->check(CLI::PositiveNumber);
+  cmd->add_flag("--anneal-lr,!--no-anneal-lr", a.anneal, "Decay the learning rates linearly to 0")->group(ppo);
+  cmd->add_option("--epochs", a.epochs, "Passes over each batch")->group(ppo)->check(CLI::PositiveNumber);
+  cmd->add_option("--minibatch", a.minibatch, "Minibatch size (0: the whole batch)")
+      ->group(ppo)
+      ->check(CLI::NonNegativeNumber);
+  cmd->add_option("--episodes-per-update", a.episodes_per_update, "Episodes collected per global update")
+      ->group(ppo)
+      ->check(CLI::PositiveNumber);
+  cmd->add_option("--entropy", a.entropy, "Entropy bonus coefficient")->group(ppo)->check(CLI::NonNegativeNumber);
+  cmd->add_option("--max-grad-norm", a.max_grad_norm, "Global gradient-norm clip (0: off)")
+      ->group(ppo)
+      ->check(CLI::NonNegativeNumber);
+  cmd->add_option("--reward-scale", a.reward_scale, "Factor on rewards before returns")
+      ->group(ppo)
+      ->check(CLI::PositiveNumber);
+  cmd->add_option("--initial-log-std", a.initial_log_std, "Initial log standard deviation of the pre-squash Gaussian")
+      ->group(ppo);
+  cmd->callback([args, cmd] { run_train(*args, *cmd); });
+}

@@ -1,2 +1,0 @@
-#include <CLI/CLI.hpp>
-void register_train(CLI::App&) {}
