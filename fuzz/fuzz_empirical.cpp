@@ -1,6 +1,7 @@
 // libFuzzer target: empirical delay CSV (SPEC 2.3) for 3 segments, then validated and
 // run as the tiny line's delay source.
-// Run: fuzz/run.sh empirical SECONDS (builds build-fuzz). Findings become tests/bad_inputs files.
+// Run: fuzz/run.sh empirical SECONDS (builds build-fuzz).
+// Every finding becomes a file in tests/bad_inputs/.
 #include <cstdint>
 #include <cstdio>
 #include <cstdlib>

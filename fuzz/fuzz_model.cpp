@@ -1,6 +1,7 @@
 // libFuzzer target: model JSON (SPEC 4), its round trip and its decisions on the tiny
 // line.
-// Run: fuzz/run.sh model SECONDS (builds build-fuzz). Findings become tests/bad_inputs files.
+// Run: fuzz/run.sh model SECONDS (builds build-fuzz).
+// Every finding becomes a file in tests/bad_inputs/.
 #include <cstdint>
 #include <cstdio>
 #include <cstdlib>

@@ -1,6 +1,7 @@
 // libFuzzer target: scenario TOML (SPEC 5), through parse_scenario and, when it
 // validates, a run under each classic controller.
-// Run: fuzz/run.sh scenario SECONDS (builds build-fuzz). Findings become tests/bad_inputs files.
+// Run: fuzz/run.sh scenario SECONDS (builds build-fuzz).
+// Every finding becomes a file in tests/bad_inputs/.
 #include <cstdint>
 #include <cstdio>
 #include <cstdlib>

@@ -6,8 +6,9 @@
 //   - any other exception escaping a parser (the CLI reports those as "internal error"),
 //   - an accepted input that breaks what the rest of the program relies on: a scenario
 //     that validated but whose run has a move of zero or negative length, a non-finite
-//     time or a force outside its range; a trace whose replay does the same; a model that
-//     does not survive its own round trip or decides non-finite forces.
+//     time or a force outside its range; a trace whose replay does the same; a model or a
+//     checkpoint that does not survive its own round trip; a model that decides non-finite
+//     or infeasible forces.
 // Sanitizer reports (ASan, UBSan) and hangs are findings too; libFuzzer sees those itself.
 //
 // Environment knobs, for local fuzzing only: to get past a finding that is known and
@@ -22,6 +23,7 @@
 #include <cstdlib>
 #include <exception>
 #include <filesystem>
+#include <memory>
 #include <stdexcept>
 #include <string>
 #include <string_view>
@@ -39,6 +41,7 @@
 #include "debunch/scenario_io.hpp"
 #include "debunch/schedule.hpp"
 #include "debunch/simulation.hpp"
+#include "debunch/trainer.hpp"
 
 namespace debunch::fuzz {
 
@@ -203,7 +206,7 @@ bool accepted(const char* what, F&& parse) {
   }
 }
 
-// --- the four formats ------------------------------------------------------------------
+// --- the formats -------------------------------------------------------------------------
 
 inline void check_scenario(std::string_view text) {
   Scenario s;
@@ -295,6 +298,27 @@ inline void check_model(std::string_view text) {
   const Trace trace = DisturbanceModel(schedule).sample(7);
   PolicyController controller(m, "drl");
   check_run(schedule, trace, controller);
+}
+
+// A training checkpoint (SPEC 4, trainer.hpp) of a run on the tiny line. Worker count and
+// episode total are overridden (1 worker, as stored) so that one input stays cheap; the
+// stored worker count is checked by tests/bad_inputs/checkpoint-huge-workers.json.
+inline void check_checkpoint(std::string_view text) {
+  if (!accepted("checkpoint_options", [&] { (void)checkpoint_options(text, "fuzz.json"); })) return;
+  std::unique_ptr<Trainer> trainer;
+  if (!accepted("Trainer (resume)", [&] {
+        trainer = std::make_unique<Trainer>(tiny_scenario(), text, "fuzz.json", 1, 0);
+      }))
+    return;
+  // Round trip: the checkpoint it writes resumes to the same state.
+  const std::string once = trainer->checkpoint_json();
+  std::unique_ptr<Trainer> again;
+  try {
+    again = std::make_unique<Trainer>(tiny_scenario(), once, "again.json", 1, 0);
+  } catch (const std::exception& e) {
+    violation(std::string("checkpoint_json output is refused on resume: ") + e.what());
+  }
+  if (again->checkpoint_json() != once) violation("checkpoint changed in a write/resume round trip");
 }
 
 }  // namespace debunch::fuzz

@@ -54,6 +54,14 @@ void write_file_atomic(const fs::path& path, const std::string& content) {
 std::string read_file(const fs::path& path) {
   std::error_code ec;
   if (fs::is_directory(path, ec)) throw Error(path.string() + ": cannot read file: is a directory");
+  // A FIFO or device would block or never end: only regular files are read, and not
+  // beyond a size no input of this tool needs.
+  const fs::file_status st = fs::status(path, ec);
+  if (!ec && fs::exists(st) && !fs::is_regular_file(st))
+    throw Error(path.string() + ": cannot read file: not a regular file");
+  constexpr std::uintmax_t kMaxFileBytes = 256u << 20;
+  if (!ec && fs::exists(st) && fs::file_size(path, ec) > kMaxFileBytes)
+    throw Error(path.string() + ": cannot read file: larger than 256 MiB");
   std::ifstream in(path, std::ios::binary);
   if (!in) throw Error(path.string() + ": cannot open file: " + std::strerror(errno));
   std::ostringstream text;

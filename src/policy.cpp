@@ -3,6 +3,8 @@
 
 #include <nlohmann/json.hpp>
 
+#include "strict_json.hpp"
+
 #include <cmath>
 #include <numbers>
 
@@ -231,6 +233,12 @@ struct Reader {
       if (s < 1 || s > 4096) fail("'" + name + ".sizes' has an invalid layer size " + std::to_string(s));
       sizes.push_back(static_cast<int>(s));
     }
+    // A network this tool could have written: refuse a file that would allocate gigabytes.
+    if (sizes.size() > 17) fail("'" + name + ".sizes' has " + std::to_string(sizes.size()) + " layers (at most 17)");
+    long long parameters = 0;
+    for (size_t l = 1; l < sizes.size(); ++l) parameters += (sizes[l - 1] + 1LL) * sizes[l];
+    if (parameters > 1000000)
+      fail("'" + name + ".sizes' makes " + std::to_string(parameters) + " parameters (at most 1000000)");
     if (sizes.front() != inputs || sizes.back() != outputs) {
       fail("'" + name + ".sizes' must start with " + std::to_string(inputs) + " inputs and end with " +
            std::to_string(outputs) + " outputs (wrong network size)");
@@ -304,12 +312,7 @@ std::string format_model(const PolicyModel& m) {
 PolicyModel parse_model(std::string_view text, const std::string& source) {
   const Reader rd{source};
   if (text.find_first_not_of(" \t\r\n") == std::string_view::npos) rd.fail("empty model file");
-  Json j;
-  try {
-    j = Json::parse(text.begin(), text.end());
-  } catch (const nlohmann::json::parse_error& e) {
-    rd.fail(std::string("truncated or corrupted model file (not valid JSON: ") + e.what() + ")");
-  }
+  Json j = parse_json_strict(text, source, "model file");
   if (!j.is_object()) rd.fail("not a debunch model file (expected a JSON object)");
   if (!j.contains("format") || !j["format"].is_string() || j["format"].get<std::string>() != "debunch-model") {
     rd.fail("not a debunch model file (\"format\" is not \"debunch-model\")");

@@ -3,6 +3,8 @@
 
 #include <nlohmann/json.hpp>
 
+#include "strict_json.hpp"
+
 #include <algorithm>
 #include <cmath>
 #include <exception>
@@ -95,12 +97,7 @@ std::string ppo_config_json(const PpoConfig& c) {
 }
 
 PpoConfig parse_ppo_config(std::string_view text, const std::string& source) {
-  Json j;
-  try {
-    j = Json::parse(text.begin(), text.end());
-  } catch (const nlohmann::json::parse_error& e) {
-    throw Error(source + ": PPO settings are not valid JSON: " + e.what());
-  }
+  Json j = parse_json_strict(text, source, "PPO settings");
   if (!j.is_object()) throw Error(source + ": PPO settings must be a JSON object");
   PpoConfig c;
   auto get = [&](const char* key, auto& field) {

@@ -88,6 +88,12 @@ class Checker {
     finite(key, v);
     if (!(v >= 0)) fail(key, "must be >= 0, got " + num(v));
   }
+  // |v| <= limit (the limits of scenario.hpp).
+  void bounded(const std::string& key, double v, double limit, const char* unit = "s") const {
+    finite(key, v);
+    if (std::fabs(v) > limit)
+      fail(key, "must be at most " + num(limit) + " " + unit + " in magnitude, got " + num(v));
+  }
 
  private:
   std::string source_;
@@ -146,6 +152,13 @@ std::string scenario_hash(const Scenario& s) {
   return hex;
 }
 
+double shortest_move_before_delay(const Scenario& s, int station) {
+  const Station& st = s.stations[static_cast<size_t>(station)];
+  const double rho = std::min(1.0, st.volume_cost / s.control.volume_saturation);
+  const double c_save = (st.run_time - st.length / st.speed_max) * (1 - rho);  // SPEC 2.5
+  return st.run_time - st.signals * s.control.signal_max - c_save;
+}
+
 void validate(const Scenario& s, const std::string& source) {
   const Checker chk(source);
 
@@ -157,12 +170,19 @@ void validate(const Scenario& s, const std::string& source) {
   // [stations] (SPEC 2.1)
   const size_t n = s.stations.size();
   if (n < 2) chk.fail("[stations]", "a loop needs at least 2 stations, got " + std::to_string(n));
+  if (n > static_cast<size_t>(kMaxStations))
+    chk.fail("[stations]", "at most " + std::to_string(kMaxStations) + " stations, got " + std::to_string(n));
+  chk.bounded("[service].headway", s.headway, kMaxSeconds);
   const long long visits = static_cast<long long>(s.buses) * (static_cast<long long>(s.loops) * static_cast<long long>(n) + 1);
-  if (visits > INT_MAX)
-    chk.fail("[service]", "buses x (loops x stations + 1) = " + std::to_string(visits) + " visits is too many");
+  if (visits > kMaxVisits)
+    chk.fail("[service]", "buses x (loops x stations + 1) = " + std::to_string(visits) +
+                              " visits per run; the limit is " + std::to_string(kMaxVisits));
   for (size_t j = 0; j < n; ++j) {
     const Station& st = s.stations[j];
     chk.positive(station_key("run_time", j), st.run_time);
+    chk.bounded(station_key("run_time", j), st.run_time, kMaxSeconds);
+    chk.bounded(station_key("slack", j), st.slack, kMaxSeconds);
+    chk.bounded(station_key("length", j), st.length, kMaxLength, "m");
     chk.non_negative(station_key("demand_rate", j), st.demand_rate);
     if (st.demand_rate >= 1)
       chk.fail(station_key("demand_rate", j), "must be < 1 (dwell would exceed the headway), got " + num(st.demand_rate));
@@ -188,6 +208,8 @@ void validate(const Scenario& s, const std::string& source) {
   // [control] (SPEC 2.5)
   chk.non_negative("[control].hold_max", s.control.hold_max);
   chk.non_negative("[control].signal_max", s.control.signal_max);
+  chk.bounded("[control].hold_max", s.control.hold_max, kMaxSeconds);
+  chk.bounded("[control].signal_max", s.control.signal_max, kMaxSeconds);
   chk.positive("[control].volume_saturation", s.control.volume_saturation);
 
   // [reward] (SPEC 2.6)
@@ -205,6 +227,9 @@ void validate(const Scenario& s, const std::string& source) {
   chk.finite(dk + "min", d.min);
   chk.finite(dk + "max", d.max);
   chk.finite(dk + "volume_shift", d.volume_shift);
+  for (const auto& [key, v] : {std::pair{"mean", d.mean}, {"std", d.std}, {"min", d.min}, {"max", d.max},
+                               {"volume_shift", d.volume_shift}})
+    chk.bounded(dk + key, v, kMaxSeconds);
   std::vector<double> w_min(n, 0.0);
   switch (d.distribution) {
     case DelayDistribution::TruncatedNormal:
@@ -233,7 +258,7 @@ void validate(const Scenario& s, const std::string& source) {
                                   std::to_string(n));
       for (size_t j = 0; j < n; ++j) {
         if (d.samples[j].empty()) chk.fail(dk + "file", "no delays for segment " + std::to_string(j));
-        for (double w : d.samples[j]) chk.finite(dk + "file", w);
+        for (double w : d.samples[j]) chk.bounded(dk + "file", w, kMaxSeconds);
         w_min[j] = *std::min_element(d.samples[j].begin(), d.samples[j].end());
       }
       break;
@@ -266,13 +291,15 @@ void validate(const Scenario& s, const std::string& source) {
     const Station& st = s.stations[j];
     const double rho = std::min(1.0, st.volume_cost / s.control.volume_saturation);
     const double c_save = (st.run_time - st.length / st.speed_max) * (1 - rho);
-    const double shortest = st.run_time - st.signals * s.control.signal_max - c_save + w_min[j];
+    const double shortest = shortest_move_before_delay(s, static_cast<int>(j)) + w_min[j];
     if (!(shortest > 0))
       chk.fail("segment " + std::to_string(j),
                "the bounds allow a move of " + approx(shortest, 6) + " s (run_time " + approx(st.run_time, 6) +
                    " - signals " + std::to_string(st.signals) + " x [control].signal_max " +
                    approx(s.control.signal_max, 6) + " - cruise saving " + approx(c_save, 6) +
-                   " + lowest delay " + approx(w_min[j], 6) + "); a move must take > 0 s");
+                   " + lowest delay " + approx(w_min[j], 6) +
+                   (d.distribution == DelayDistribution::Empirical ? " in " + d.file : std::string()) +
+                   "); a move must take > 0 s");
   }
 }
 

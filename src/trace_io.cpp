@@ -105,7 +105,10 @@ std::vector<std::vector<double>> parse_empirical_delays(std::string_view csv_tex
     const long long j = csv.integer(f[0], "segment");
     if (j < 0 || j >= segments)
       csv.fail("segment " + std::to_string(j) + " out of range 0.." + std::to_string(segments - 1));
-    samples[static_cast<size_t>(j)].push_back(csv.real(f[1], "delay"));
+    const double w = csv.real(f[1], "delay");
+    if (std::fabs(w) > kMaxSeconds)
+      csv.fail("delay must be at most " + format_double(kMaxSeconds) + " s in magnitude, got " + std::string(f[1]));
+    samples[static_cast<size_t>(j)].push_back(w);
   }
   for (size_t j = 0; j < samples.size(); ++j)
     if (samples[j].empty())
@@ -137,8 +140,20 @@ Trace parse_trace(std::string_view csv_text, const std::string& source, const Sc
     if (seen_on[k])
       csv.fail("repeated row for (bus " + std::to_string(bus) + ", visit " + std::to_string(visit) +
                "), first given on line " + std::to_string(seen_on[k]));
-    trace.delay[k] = csv.real(f[2], "delay");
-    trace.demand_noise[k] = csv.real(f[3], "demand_noise");
+    // Values are used as given (SPEC 2.7), but one that makes the move last no time, or a
+    // demand rate outside (-1, 1), is out of range.
+    const double w = csv.real(f[2], "delay"), db = csv.real(f[3], "demand_noise");
+    const int station = static_cast<int>(visit % scenario.station_count());
+    const double shortest = shortest_move_before_delay(scenario, station);
+    if (std::fabs(w) > kMaxSeconds)
+      csv.fail("delay must be at most " + format_double(kMaxSeconds) + " s in magnitude, got " + std::string(f[2]));
+    if (!(shortest + w > 0))
+      csv.fail("delay " + std::string(f[2]) + " lets the move from station " + std::to_string(station) +
+               " take " + format_double(shortest + w) + " s (at least " + format_double(shortest) +
+               " s before the delay); a move must take > 0 s");
+    if (!(db > -1 && db < 1)) csv.fail("demand_noise must be in (-1, 1), got " + std::string(f[3]));
+    trace.delay[k] = w;
+    trace.demand_noise[k] = db;
     seen_on[k] = csv.line();
   }
   size_t missing = 0, first = 0;

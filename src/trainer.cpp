@@ -3,6 +3,8 @@
 
 #include <nlohmann/json.hpp>
 
+#include "strict_json.hpp"
+
 #include <algorithm>
 #include <atomic>
 #include <chrono>
@@ -86,12 +88,7 @@ struct CheckpointReader {
 };
 
 Json parse_checkpoint(std::string_view text, const std::string& source) {
-  Json j;
-  try {
-    j = Json::parse(text.begin(), text.end());
-  } catch (const nlohmann::json::parse_error& e) {
-    throw Error(source + ": truncated or corrupted checkpoint (not valid JSON: " + e.what() + ")");
-  }
+  Json j = parse_json_strict(text, source, "checkpoint");
   const CheckpointReader rd{source};
   if (!j.is_object() || !j.contains("format") || j["format"] != "debunch-checkpoint") {
     rd.fail("not a debunch checkpoint (\"format\" is not \"debunch-checkpoint\")");
@@ -112,6 +109,8 @@ TrainOptions read_options(const Json& j, const std::string& source) {
   t.downstream = rd.get<int>(o, "downstream");
   t.episodes = rd.get<int64_t>(o, "episodes");
   t.workers = rd.get<int>(o, "workers");
+  if (t.workers < 1 || t.workers > 1024)
+    rd.fail("checkpoint entry 'workers' must be in 1 ... 1024, got " + std::to_string(t.workers));
   t.strategies = parse_strategies(rd.get<std::string>(o, "strategies"), source + ": strategies");
   t.hidden = rd.get<std::vector<int>>(o, "hidden");
   const Json& sc = rd.at(o, "state_scaling");

@@ -4,7 +4,7 @@
 //     not a sanitizer report, not a hang),
 //   - print a message naming the file and the key or line,
 //   - leave nothing behind in the --out directory.
-// Then every file (and the fuzz seed corpus) goes through the fuzz harness's in-process
+// Then every file (and the fuzz seed corpus) goes through the fuzz harnesses' in-process
 // checks (fuzz/fuzz_support.hpp), which turn each fuzzer finding into a regression test.
 //
 // Companion files that are valid on purpose live in tests/bad_inputs/valid/. Every other
@@ -12,6 +12,7 @@
 // cannot be dropped in without saying what its error must name.
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
+#include <sys/stat.h>
 #include <sys/wait.h>
 
 #include <algorithm>
@@ -36,6 +37,8 @@ enum class Kind {
   Empirical,  // a valid scenario whose [disturbance.delay].file is FILE
   Trace,      // simulate --scenario valid/tiny.toml --trace FILE
   Model,      // simulate --scenario valid/tiny.toml --controller drl --model FILE
+  Checkpoint, // train --resume DIR, with FILE copied to DIR/checkpoint.json (so the
+              // message names DIR/checkpoint.json); made on beijing-line-16-train
 };
 
 struct Case {
@@ -149,6 +152,17 @@ const std::vector<Case> kCases = {
     // Two 4096-wide layers: 134 MB of parameters allocated before the layers are checked
     // (100 such layers in a 1 kB file: 13 GB); needs a parameter-count limit on actor.sizes.
     {"model-huge-network.json", Kind::Model, {"actor.sizes"}},
+
+    // --- training checkpoint JSON (SPEC 4, train --resume) ---
+    {"checkpoint-truncated.json", Kind::Checkpoint, {"truncated"}},
+    {"checkpoint-wrong-version.json", Kind::Checkpoint, {"version 7"}},
+    {"checkpoint-wrong-sizes.json", Kind::Checkpoint, {"wrong sizes"}},
+    {"checkpoint-missing-reward-row.json", Kind::Checkpoint, {"reward log"}},
+    // Same nlohmann out_of_range as model-number-overflow.json (parse_checkpoint).
+    {"checkpoint-number-overflow.json", Kind::Checkpoint, {"adam"}},
+    // 5000 stored workers are accepted and each gets a simulation; the CLI itself allows at
+    // most 1024 (--workers), and so should the checkpoint.
+    {"checkpoint-huge-workers.json", Kind::Checkpoint, {"workers"}},
 };
 
 const fs::path kInputs = fs::path(DEBUNCH_SOURCE_DIR) / "tests" / "bad_inputs";
@@ -213,6 +227,12 @@ std::vector<std::string> commands(const Case& c, const fs::path& work, const fs:
     }
     case Kind::Trace:
       return {"simulate --scenario " + quote(tiny) + " --trace " + quote(file) + o};
+    case Kind::Checkpoint: {
+      const fs::path dir = work / "resume";
+      fs::create_directories(dir);
+      fs::copy_file(file, dir / "checkpoint.json");
+      return {"train --quiet --resume " + quote(dir) + o};
+    }
     case Kind::Model:
       if (!c.evaluate_too)
         return {"simulate --scenario " + quote(tiny) + " --controller drl --model " + quote(file) + o};
@@ -245,7 +265,8 @@ TEST_P(BadInput, RefusedWithAMessageAndNoOutput) {
     EXPECT_EQ(r.status, 2) << "expected exit 2 (a refused input); 3 is an internal error, 124 a "
                               "hang, >= 128 a signal. Output:\n"
                            << r.output;
-    EXPECT_THAT(r.output, ::testing::HasSubstr(c.file)) << "the message must name the file";
+    const std::string named = c.kind == Kind::Checkpoint ? "checkpoint.json" : c.file;
+    EXPECT_THAT(r.output, ::testing::HasSubstr(named)) << "the message must name the file";
     for (const char* e : c.expect) EXPECT_THAT(r.output, ::testing::HasSubstr(e));
     EXPECT_THAT(r.output, ::testing::Not(::testing::HasSubstr("internal error")));
     EXPECT_THAT(r.output, ::testing::Not(::testing::HasSubstr("Sanitizer")));
@@ -269,6 +290,22 @@ TEST(BadInputs, EveryFileHasACaseAndEveryCaseAFile) {
   for (const std::string& f : files_in(kInputs))
     EXPECT_TRUE(listed.count(f)) << "tests/bad_inputs/" << f << " has no row in kCases";
   EXPECT_GE(listed.size(), 30U);
+}
+
+// A path that is not a regular file (a FIFO here; /dev/zero, /dev/stdin alike) must be
+// refused before reading: read_file() would block on a FIFO and read /dev/zero until the
+// memory is gone. (A FIFO cannot be checked in, so it is made here.)
+TEST(BadInputs, NonRegularFilesAreRefused) {
+  const fs::path work = fs::temp_directory_path() / "debunch-bad-input-fifo";
+  fs::remove_all(work);
+  fs::create_directories(work);
+  const fs::path fifo = work / "scenario-fifo.toml";
+  ASSERT_EQ(mkfifo(fifo.c_str(), 0600), 0);
+  const CliRun r = run_cli("simulate --scenario " + quote(fifo) + " --out " + quote(work / "out"));
+  EXPECT_EQ(r.status, 2) << "124 is a hang. Output:\n" << r.output;
+  EXPECT_THAT(r.output, ::testing::HasSubstr("scenario-fifo.toml"));
+  EXPECT_FALSE(fs::exists(work / "out"));
+  fs::remove_all(work);
 }
 
 TEST(BadInputs, TinyScenarioFileMatchesTheFuzzHarness) {
@@ -304,6 +341,11 @@ TEST(FuzzRegression, Scenario) { check_all("scenario", "scenario-", debunch::fuz
 TEST(FuzzRegression, Trace) { check_all("trace", "trace-", debunch::fuzz::check_trace); }
 TEST(FuzzRegression, Empirical) { check_all("empirical", "empirical-", debunch::fuzz::check_empirical); }
 TEST(FuzzRegression, Model) { check_all("model", "model-", debunch::fuzz::check_model); }
+// The bad checkpoints are for beijing-line-16-train, so here they stop at the scenario hash
+// unless a parser bug comes first: still worth running.
+TEST(FuzzRegression, Checkpoint) {
+  check_all("checkpoint", "checkpoint-", debunch::fuzz::check_checkpoint);
+}
 
 // The seeds must stay valid inputs (else the fuzzer starts from nothing): every seed parses.
 TEST(FuzzRegression, SeedsAreValidInputs) {
@@ -319,6 +361,11 @@ TEST(FuzzRegression, SeedsAreValidInputs) {
   for (const std::string& f : files_in(root / "model"))
     EXPECT_NO_THROW(debunch::parse_model(read(root / "model" / f), f))
         << f << " (regenerate the seed when the model format changes)";
+  // Made by `debunch train --scenario tests/bad_inputs/valid/tiny.toml --episodes 4
+  // --workers 1 --hidden 2 --out DIR` (DIR/checkpoint.json).
+  for (const std::string& f : files_in(root / "checkpoint"))
+    EXPECT_NO_THROW(debunch::Trainer(tiny, read(root / "checkpoint" / f), f, 1, 0))
+        << f << " (regenerate the seed when the checkpoint format changes)";
 }
 
 }  // namespace

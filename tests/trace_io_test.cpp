@@ -80,8 +80,9 @@ TEST(TraceIo, ParsesRowsInAnyOrder) {
 
 TEST(TraceIo, RoundTripIsExact) {
   Trace t(2, 3);
-  const double values[] = {0.1, 1.0 / 3.0, -0.0, 1e-300, 123456789.123456789, -5.0,
-                           std::nextafter(30.0, 31.0), 2.0 / 7.0, -1e22, 4.9e-324, 0.02, -0.019999999999999997};
+  // Delays, then demand noise: awkward doubles within the trace's ranges (SPEC 2.7).
+  const double values[] = {0.1, 1.0 / 3.0, -0.0, 1e-300, 12345.678901234567, -5.0,
+                           std::nextafter(0.03, 1.0), 2.0 / 70.0, -1e-22, 4.9e-324, 0.02, -0.019999999999999997};
   for (size_t k = 0; k < t.delay.size(); ++k) {
     t.delay[k] = values[k];
     t.demand_noise[k] = values[k + 6];

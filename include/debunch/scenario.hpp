@@ -77,6 +77,17 @@ struct Scenario {
   int visits_per_bus() const { return loops * station_count() + 1; }
 };
 
+// Limits that keep a bad file from exhausting the machine or the clock's precision
+// (refused with an error naming the key or line; scenarios/README.md lists them).
+inline constexpr double kMaxSeconds = 1e5;      // any time, bound or delay magnitude (s)
+inline constexpr double kMaxLength = 1e7;       // segment length (m)
+inline constexpr int kMaxStations = 10000;      // stations on the loop
+inline constexpr long long kMaxVisits = 1000000;  // visits per run: M (L N + 1)
+
+// r_j - n_j g_max - c_save_j: the least time the move from station j can take before its
+// delay is added (SPEC 2.4, 2.5); a move with delay w takes at least this + w.
+double shortest_move_before_delay(const Scenario& s, int station);
+
 // A stable 64-bit fingerprint of every field that changes the model (not name or
 // description), written as 16 hex digits. Two files that parse to the same scenario
 // have the same hash.
