@@ -15,7 +15,9 @@
 // reported but not fixed yet, DEBUNCH_FUZZ_ALLOW (comma-separated) can hold
 //   records            skip the checks on a run's records (finite numbers, forces in range,
 //                      moves of positive length): unbounded input values break them,
-//   foreign-exception  count a non-debunch exception from a parser as a refusal.
+//   foreign-exception  count a non-debunch exception from a parser as a refusal,
+//   float-cast         skip JSON inputs with a number beyond +-9.2e18 (a float read as an
+//                      integer is undefined behaviour that UBSan stops at).
 // Leave it unset in CI and in the tests.
 #pragma once
 
@@ -73,6 +75,21 @@ volume_cost = [1.0, 2.0, 0.0]
 inline bool allowed(std::string_view what) {
   const char* env = std::getenv("DEBUNCH_FUZZ_ALLOW");
   return env != nullptr && std::string_view(env).find(what) != std::string_view::npos;
+}
+
+// Whether a JSON text holds a number that no 64-bit integer can hold (knob float-cast).
+inline bool has_huge_number(std::string_view text) {
+  const nlohmann::json j = nlohmann::json::parse(text.begin(), text.end(), nullptr, false);
+  if (j.is_discarded()) return false;
+  std::vector<const nlohmann::json*> todo{&j};
+  while (!todo.empty()) {
+    const nlohmann::json* v = todo.back();
+    todo.pop_back();
+    if (v->is_number_float() && std::fabs(v->get<double>()) > 9.2e18) return true;
+    if (v->is_structured())
+      for (const auto& child : *v) todo.push_back(&child);
+  }
+  return false;
 }
 
 [[noreturn]] inline void violation(const std::string& what) { throw Violation(what); }
@@ -266,6 +283,7 @@ inline bool repair_checksum(std::string_view text, const std::string& message, s
 }
 
 inline void check_model(std::string_view text) {
+  if (allowed("float-cast") && has_huge_number(text)) return;
   PolicyModel m;
   std::string message;
   auto parse = [&](std::string_view t) {
@@ -304,6 +322,7 @@ inline void check_model(std::string_view text) {
 // episode total are overridden (1 worker, as stored) so that one input stays cheap; the
 // stored worker count is checked by tests/bad_inputs/checkpoint-huge-workers.json.
 inline void check_checkpoint(std::string_view text) {
+  if (allowed("float-cast") && has_huge_number(text)) return;
   if (!accepted("checkpoint_options", [&] { (void)checkpoint_options(text, "fuzz.json"); })) return;
   std::unique_ptr<Trainer> trainer;
   if (!accepted("Trainer (resume)", [&] {

@@ -1,6 +1,8 @@
 // Synchronous DPPO (paper Section 3.3; SPEC 4), see trainer.hpp.
 #include "debunch/trainer.hpp"
 
+#include <type_traits>
+
 #include <nlohmann/json.hpp>
 
 #include "strict_json.hpp"
@@ -71,6 +73,11 @@ struct CheckpointReader {
   template <class T>
   T get(const Json& j, const char* key) const {
     const Json& v = at(j, key);
+    // nlohmann converts a float to an integer type unchecked (undefined behaviour when it
+    // does not fit): integers must be written as integers.
+    if constexpr (std::is_integral_v<T> && !std::is_same_v<T, bool>) {
+      if (!v.is_number_integer()) fail("checkpoint entry '" + std::string(key) + "' must be an integer");
+    }
     try {
       return v.get<T>();
     } catch (const nlohmann::json::exception&) {

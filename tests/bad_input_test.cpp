@@ -163,11 +163,19 @@ const std::vector<Case> kCases = {
     // 5000 stored workers are accepted and each gets a simulation; the CLI itself allows at
     // most 1024 (--workers), and so should the checkpoint.
     {"checkpoint-huge-workers.json", Kind::Checkpoint, {"workers"}},
+    // Found by fuzz_checkpoint: a float where an integer belongs (1.9e60 as the seed) was
+    // converted by nlohmann unchecked (undefined behaviour).
+    {"checkpoint-float-seed.json", Kind::Checkpoint, {"seed", "integer"}},
 };
 
 const fs::path kInputs = fs::path(DEBUNCH_SOURCE_DIR) / "tests" / "bad_inputs";
 
-std::string quote(const fs::path& p) { return "'" + p.string() + "'"; }
+std::string quote(const fs::path& p) {
+  std::string q = "'";  // (not "'" + s: GCC 12 warns falsely, -Wrestrict, on that form)
+  q += p.string();
+  q += '\'';
+  return q;
+}
 
 struct CliRun {
   int status = 0;       // exit status, or 128 + signal
