@@ -321,19 +321,19 @@ inline void check_model(std::string_view text) {
 // A training checkpoint (SPEC 4, trainer.hpp) of a run on the tiny line. Worker count and
 // episode total are overridden (1 worker, as stored) so that one input stays cheap; the
 // stored worker count is checked by tests/bad_inputs/checkpoint-huge-workers.json.
-inline void check_checkpoint(std::string_view text) {
+inline void check_checkpoint(std::string_view text, const Scenario& scenario = tiny_scenario()) {
   if (allowed("float-cast") && has_huge_number(text)) return;
   if (!accepted("checkpoint_options", [&] { (void)checkpoint_options(text, "fuzz.json"); })) return;
   std::unique_ptr<Trainer> trainer;
   if (!accepted("Trainer (resume)", [&] {
-        trainer = std::make_unique<Trainer>(tiny_scenario(), text, "fuzz.json", 1, 0);
+        trainer = std::make_unique<Trainer>(scenario, text, "fuzz.json", 1, 0);
       }))
     return;
   // Round trip: the checkpoint it writes resumes to the same state.
   const std::string once = trainer->checkpoint_json();
   std::unique_ptr<Trainer> again;
   try {
-    again = std::make_unique<Trainer>(tiny_scenario(), once, "again.json", 1, 0);
+    again = std::make_unique<Trainer>(scenario, once, "again.json", 1, 0);
   } catch (const std::exception& e) {
     violation(std::string("checkpoint_json output is refused on resume: ") + e.what());
   }

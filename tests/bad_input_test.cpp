@@ -89,9 +89,9 @@ const std::vector<Case> kCases = {
     // toml++ 3.3.0 reaches __builtin_unreachable() on U+00A1-U+0499 where it expects
     // whitespace (undefined behaviour in the library); the error must name the line.
     {"scenario-latin1-after-number.toml", Kind::Scenario, {":8:"}},
-    // Limits (issue 7, item 4). These need upper bounds that the validator does not have
-    // yet: times far beyond a day lose every digit of a second in the clock; more than 10^6
-    // visits per run; more than 10^4 stations.
+    // Limits (issue 7, item 4; scenario.hpp): times beyond kMaxSeconds lose every digit of
+    // a second in the clock (the fuzzer's first finding); at most kMaxVisits visits per run
+    // and kMaxStations stations.
     {"scenario-huge-run-time.toml", Kind::Scenario, {"[stations].run_time[1]"}},
     {"scenario-too-many-visits.toml", Kind::Scenario, {"[service]", "visits"}},
     {"scenario-huge-array.toml", Kind::Scenario, {"[stations]", "stations"}},
@@ -107,7 +107,7 @@ const std::vector<Case> kCases = {
     {"empirical-binary.csv", Kind::Empirical, {":1:", "header"}},
     // The move-length rule of validate() must say where the lowest delay came from.
     {"empirical-negative-move.csv", Kind::Empirical, {"segment 1", "> 0 s"}},
-    // Needs an upper bound on delays (see scenario-huge-run-time.toml).
+    // Delays are bounded like every time (fuzz finding: 7.9e20 s made a move of length 0).
     {"empirical-huge-delay.csv", Kind::Empirical, {":3:", "delay"}},
 
     // --- disturbance trace CSV (SPEC 2.7) for valid/tiny.toml ---
@@ -126,7 +126,8 @@ const std::vector<Case> kCases = {
     {"trace-extra-column.csv", Kind::Trace, {":4:", "columns"}},
     {"trace-binary.csv", Kind::Trace, {":2:"}},
     // "Out-of-range row" (SPEC 2.7): values that make a move of zero or negative length, or
-    // a dwell of more than the headway, must be refused on their line like a bad number.
+    // a demand rate outside (-1, 1), are refused on their line like a bad number (fuzz
+    // findings: demand noise 9.2e19 and delay 1e308 were replayed into a broken run).
     {"trace-negative-move.csv", Kind::Trace, {":3:", "delay"}},
     {"trace-huge-delay.csv", Kind::Trace, {":3:", "delay"}},
     {"trace-huge-demand-noise.csv", Kind::Trace, {":3:", "demand_noise"}},
@@ -142,15 +143,16 @@ const std::vector<Case> kCases = {
     {"model-wrong-type.json", Kind::Model, {"downstream"}},
     {"model-checksum-mismatch.json", Kind::Model, {"checksum"}, true},
     {"model-nan.json", Kind::Model, {"not valid JSON"}},
-    // nlohmann::json throws out_of_range (not parse_error) for 1e400: it must still be a
-    // refusal naming the file, not an "internal error".
+    // Fuzz finding: nlohmann::json throws out_of_range (not parse_error) for 1e400, which
+    // reached main() as an "internal error"; it is a refusal naming the file.
     {"model-number-overflow.json", Kind::Model, {"log_std"}},
-    // A duplicated key is ambiguous (nlohmann keeps the last one silently).
+    // A duplicated key is ambiguous (nlohmann would keep the last one silently).
     {"model-duplicate-key.json", Kind::Model, {"downstream", "duplicate"}},
-    // 100000 nested arrays: nlohmann's dump() recurses once per level (stack overflow).
+    // 100000 nested arrays: nlohmann's dump() recursed once per level (stack overflow);
+    // nesting is limited (strict_json.hpp).
     {"model-deep-nesting.json", Kind::Model, {"hyperparameters"}},
-    // Two 4096-wide layers: 134 MB of parameters allocated before the layers are checked
-    // (100 such layers in a 1 kB file: 13 GB); needs a parameter-count limit on actor.sizes.
+    // Two 4096-wide layers: 134 MB of parameters were allocated before the layers were
+    // checked (100 such layers in a 1 kB file: 13 GB); now a parameter-count limit.
     {"model-huge-network.json", Kind::Model, {"actor.sizes"}},
 
     // --- training checkpoint JSON (SPEC 4, train --resume) ---
@@ -160,8 +162,11 @@ const std::vector<Case> kCases = {
     {"checkpoint-missing-reward-row.json", Kind::Checkpoint, {"reward log"}},
     // Same nlohmann out_of_range as model-number-overflow.json (parse_checkpoint).
     {"checkpoint-number-overflow.json", Kind::Checkpoint, {"adam"}},
-    // 5000 stored workers are accepted and each gets a simulation; the CLI itself allows at
-    // most 1024 (--workers), and so should the checkpoint.
+    // Found by fuzz_checkpoint: an RNG state beyond 2^64 was read as a double and converted
+    // to uint64_t (undefined behaviour; UBSan stopped there). Integers must be integers.
+    {"checkpoint-float-rng-state.json", Kind::Checkpoint, {"update_rng"}},
+    // 5000 stored workers were accepted, each with its own simulation; the CLI allows at
+    // most 1024 (--workers), and so does the checkpoint.
     {"checkpoint-huge-workers.json", Kind::Checkpoint, {"workers"}},
     // Found by fuzz_checkpoint: a float where an integer belongs (1.9e60 as the seed) was
     // converted by nlohmann unchecked (undefined behaviour).
@@ -329,12 +334,8 @@ void check_all(const char* target, const std::string& prefix, void (*check)(std:
   for (const std::string& f : files_in(corpus)) inputs.push_back(corpus / f);
   for (const std::string& f : files_in(kInputs))
     if (f.rfind(prefix, 0) == 0) inputs.push_back(kInputs / f);
-  EXPECT_FALSE(inputs.empty()) << target;
+  EXPECT_FALSE(inputs.empty()) << target << " " << prefix;
   for (const fs::path& p : inputs) {
-    // Known open findings (see the kCases comments) are skipped here so that the rest keeps
-    // guarding; the CLI-level case of the same file still fails until it is fixed.
-    const std::string name = p.filename().string();
-    if (name == "model-deep-nesting.json") continue;  // stack overflow would end the binary
     try {
       check(read(p));
     } catch (const debunch::fuzz::Violation& v) {
@@ -349,10 +350,11 @@ TEST(FuzzRegression, Scenario) { check_all("scenario", "scenario-", debunch::fuz
 TEST(FuzzRegression, Trace) { check_all("trace", "trace-", debunch::fuzz::check_trace); }
 TEST(FuzzRegression, Empirical) { check_all("empirical", "empirical-", debunch::fuzz::check_empirical); }
 TEST(FuzzRegression, Model) { check_all("model", "model-", debunch::fuzz::check_model); }
-// The bad checkpoints are for beijing-line-16-train, so here they stop at the scenario hash
-// unless a parser bug comes first: still worth running.
 TEST(FuzzRegression, Checkpoint) {
-  check_all("checkpoint", "checkpoint-", debunch::fuzz::check_checkpoint);
+  // The seeds are for the tiny line, the bad checkpoints for beijing-line-16-train.
+  check_all("checkpoint", "-", [](std::string_view t) { debunch::fuzz::check_checkpoint(t); });
+  static const debunch::Scenario train = debunch::load_scenario("beijing-line-16-train");
+  check_all("-", "checkpoint-", [](std::string_view t) { debunch::fuzz::check_checkpoint(t, train); });
 }
 
 // The seeds must stay valid inputs (else the fuzzer starts from nothing): every seed parses.
