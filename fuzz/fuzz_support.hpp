@@ -120,6 +120,23 @@ inline const std::filesystem::path& fixture_dir() {
   return dir;
 }
 
+// Wraps a parser call: debunch::Error is a refusal (returns false), any other exception a
+// violation.
+template <class F>
+bool accepted(const char* what, F&& parse) {
+  try {
+    parse();
+    return true;
+  } catch (const Error&) {
+    return false;
+  } catch (const Violation&) {
+    throw;
+  } catch (const std::exception& e) {
+    if (allowed("foreign-exception")) return false;
+    violation(std::string(what) + " threw a non-debunch exception: " + e.what());
+  }
+}
+
 inline std::string where(int bus, int visit) {
   return " (bus " + std::to_string(bus) + ", visit " + std::to_string(visit) + ")";
 }
@@ -170,8 +187,11 @@ inline void check_records(const Schedule& schedule, const Trace& trace,
 }
 
 inline void check_run(const Schedule& schedule, const Trace& trace, Controller& controller) {
-  const std::vector<VisitRecord> records =
-      simulate(schedule, trace, controller, options_for(controller, {}));
+  std::vector<VisitRecord> records;
+  // A run may refuse with a debunch::Error (a diverging line, kMaxClock); it must not
+  // write non-finite numbers instead.
+  if (!accepted("simulate", [&] { records = simulate(schedule, trace, controller, options_for(controller, {})); }))
+    return;
   if (!allowed("records")) check_records(schedule, trace, records);
   (void)measure(schedule, records);  // must not crash; values may be NaN for odd lines
 }
@@ -204,23 +224,6 @@ inline void check_valid_scenario(const Scenario& s) {
   check_run(schedule, trace, none);
   check_run(schedule, trace, schedule_holding);
   check_run(schedule, trace, headway_holding);
-}
-
-// Wraps a parser call: debunch::Error is a refusal (returns false), any other exception a
-// violation.
-template <class F>
-bool accepted(const char* what, F&& parse) {
-  try {
-    parse();
-    return true;
-  } catch (const Error&) {
-    return false;
-  } catch (const Violation&) {
-    throw;
-  } catch (const std::exception& e) {
-    if (allowed("foreign-exception")) return false;
-    violation(std::string(what) + " threw a non-debunch exception: " + e.what());
-  }
 }
 
 // --- the formats -------------------------------------------------------------------------

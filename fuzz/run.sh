@@ -61,14 +61,14 @@ for t in "${targets[@]}"; do
     -print_final_stats=1 "${extra[@]}" > "$log" 2>&1
   rc=$?
   took=$(( $(date +%s) - start ))
-  execs=$(grep -o 'stat::number_of_executed_units: *[0-9]*' "$log" | tail -n 1 | grep -o '[0-9]*$')
-  cov=$(grep -o 'cov: [0-9]*' "$log" | tail -n 1 | grep -o '[0-9]*$')
+  execs=$(grep -ao 'stat::number_of_executed_units: *[0-9]*' "$log" | tail -n 1 | grep -o '[0-9]*$')
+  cov=$(grep -ao 'cov: [0-9]*' "$log" | tail -n 1 | grep -o '[0-9]*$')
   if [ $rc -eq 0 ]; then
     summary+=("  $t: ok, ${took}s, ${execs:-?} inputs, coverage ${cov:-?} edges, corpus $(ls "$work" | wc -l) files")
   else
     status=1
     summary+=("  $t: FAILED after ${took}s (exit $rc), see $log and $findings/")
-    grep -E 'ERROR:|invariant violated|runtime error|SUMMARY|Test unit written' "$log" | head -n 8 | sed 's/^/    /'
+    grep -aE 'ERROR:|invariant violated|runtime error|SUMMARY|Test unit written' "$log" | head -n 8 | sed 's/^/    /'
   fi
 done
 echo "fuzz summary:"

@@ -326,7 +326,7 @@ std::vector<double> solve_piece(Model& m, const std::vector<double>& start, int 
 }  // namespace
 
 ClairvoyantResult clairvoyant(const Schedule& schedule, const Trace& trace, SimulationOptions options,
-                              ClairvoyantOptions solver) {
+                              const ClairvoyantOptions& solver) {
   const Scenario& sc = schedule.scenario();
   if (trace.buses != sc.buses || trace.moves != schedule.visits_per_bus() - 1)
     throw Error("clairvoyant: the trace does not fit the scenario");

@@ -58,12 +58,12 @@ void check_model(const PolicyModel& model, const ModelSpec& spec, const std::str
       training_hash, kTrainingScenario, spec.downstream, format_strategies(want), spec.name));
 }
 
-bool Claim::holds_one(double x, double bound) const {
+bool Claim::holds_one(double peak, double bound) const {
   switch (kind) {
-    case Kind::Above: return x > bound;
-    case Kind::Below: return x < bound;
-    case Kind::UpTo: return x <= bound;
-    case Kind::About: return std::fabs(x - bound) <= 0.3 * bound;
+    case Kind::Above: return peak > bound;
+    case Kind::Below: return peak < bound;
+    case Kind::UpTo: return peak <= bound;
+    case Kind::About: return std::fabs(peak - bound) <= 0.3 * bound;
   }
   return false;
 }
@@ -218,7 +218,7 @@ ExperimentRun run_experiment(const ExperimentSpec& spec, const std::vector<Model
             auto& f = out.bus_forces[s];
             f.resize(static_cast<size_t>(visits - 1));
             for (int p = 0; p + 1 < visits; ++p)
-              f[static_cast<size_t>(p)] = rec[static_cast<size_t>(kForcesBus * visits + p)].u;
+              f[static_cast<size_t>(p)] = rec[static_cast<size_t>(kForcesBus) * static_cast<size_t>(visits) + static_cast<size_t>(p)].u;
           }
         }
         if (tick) tick();

@@ -73,8 +73,8 @@ ExperimentRun run_experiment(const ExperimentSpec& spec, const std::vector<Model
                              const std::function<void()>& tick);
 
 // The report and its parts (experiments_report.cpp).
-std::string headline_table(const std::vector<ExperimentRun>& experiments);
-std::vector<std::string> disagreements(const std::vector<ExperimentRun>& experiments, bool quick);
+std::string headline_table(const std::vector<ExperimentRun>& runs);
+std::vector<std::string> disagreements(const std::vector<ExperimentRun>& runs, bool quick);
 std::string report_markdown(const ReportInput& input);
 
 // The figures plot.py draws: file stem (under figures/) and caption, in report order.

@@ -3,7 +3,7 @@
 #include <fmt/format.h>
 #include <sys/resource.h>
 #include <sys/wait.h>
-#include <time.h>
+#include <ctime>
 
 #include <algorithm>
 #include <atomic>
@@ -65,7 +65,7 @@ struct Stopwatch {
 class Reporter {
  public:
   explicit Reporter(const ReproduceCallback& cb) : cb_(cb) {}
-  void operator()(ReproduceProgress p) const {
+  void operator()(const ReproduceProgress& p) const {
     if (!cb_) return;
     std::lock_guard lock(mutex_);
     cb_(p);
@@ -148,7 +148,7 @@ std::vector<detail::ModelRun> reuse_models(const fs::path& dir, const std::strin
       if (fs::exists(rewards)) run.rewards = parse_rewards(read_file(rewards), rewards.string());
       out.push_back(std::move(run));
     } catch (const Error& e) {
-      problems.push_back(e.what());
+      problems.emplace_back(e.what());
     }
   }
   if (!problems.empty()) {
@@ -260,7 +260,7 @@ void write_experiment_files(const detail::ExperimentRun& run, const fs::path& di
         for (const auto& seed : series) {
           double peak = 0.0;
           for (int i = 0; i < buses; ++i) {
-            const double x = seed[static_cast<size_t>(i * visits + p)];
+            const double x = seed[static_cast<size_t>(i) * static_cast<size_t>(visits) + static_cast<size_t>(p)];
             all.push_back(x);
             peak = std::max(peak, std::fabs(x));
           }
@@ -288,7 +288,7 @@ void write_experiment_files(const detail::ExperimentRun& run, const fs::path& di
     for (int p = 0; p + 1 < visits; ++p) {
       const int j = p % n;
       const SegmentRanges& r = schedule.ranges(j);
-      const Forces& rep = c.representative[static_cast<size_t>(kForcesBus * visits + p)].u;
+      const Forces& rep = c.representative[static_cast<size_t>(kForcesBus) * static_cast<size_t>(visits) + static_cast<size_t>(p)].u;
       for (int which = 0; which < 3; ++which) {
         auto pick = [which](const Forces& u) { return which == 0 ? u.hold : (which == 1 ? u.signal : u.cruise); };
         const Range& range = which == 0 ? r.hold : (which == 1 ? r.signal : r.cruise);
@@ -421,10 +421,10 @@ std::string draw_figures(const ReproduceOptions& o, const fs::path& out) {
 
 }  // namespace
 
-ReproduceResult reproduce(const ReproduceOptions& given, const ReproduceCallback& callback) {
+ReproduceResult reproduce(const ReproduceOptions& options, const ReproduceCallback& progress) {
   const Stopwatch start;
-  const Reporter report(callback);
-  ReproduceOptions o = given;
+  const Reporter report(progress);
+  ReproduceOptions o = options;
   if (o.seeds < 0) throw Error("--seeds must be at least 1");
   if (o.episodes < 0) throw Error("--episodes must be at least 1");
   if (o.workers < 0) throw Error("--workers must not be negative");
@@ -460,6 +460,7 @@ ReproduceResult reproduce(const ReproduceOptions& given, const ReproduceCallback
 
   // Experiments, every controller on the same draws.
   std::vector<uint64_t> seeds;
+  seeds.reserve(static_cast<size_t>(std::max(o.seeds, 0)));
   for (int s = 0; s < o.seeds; ++s) seeds.push_back(o.first_seed + static_cast<uint64_t>(s));
   const std::vector<ExperimentSpec> specs = reproduce_experiments();
   std::vector<detail::ExperimentRun> runs;

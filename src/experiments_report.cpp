@@ -39,7 +39,7 @@ const MeasureLabel kLabels[] = {
     {"mean trip time (one loop)", "s"},
 };
 
-std::string esc(std::string s) {  // for Markdown table cells
+std::string esc(const std::string& s) {  // for Markdown table cells
   std::string out;
   for (char c : s) out += c == '|' ? std::string("\\|") : std::string(1, c);
   return out;
@@ -450,7 +450,7 @@ std::string table4_force_ranges(const ExperimentRun& run) {
     if (cr.bus_forces.empty() || cr.bus_forces[0].empty()) continue;
     std::vector<double> rep, all;
     const int visits = run.schedule->visits_per_bus();
-    for (int p = 0; p + 1 < visits; ++p) rep.push_back(pick(cr.representative[static_cast<size_t>(kForcesBus * visits + p)].u, q.which));
+    for (int p = 0; p + 1 < visits; ++p) rep.push_back(pick(cr.representative[static_cast<size_t>(kForcesBus) * static_cast<size_t>(visits) + static_cast<size_t>(p)].u, q.which));
     for (const auto& seed : cr.bus_forces)
       for (const Forces& u : seed) all.push_back(pick(u, q.which));
     const auto [lo, hi] = std::minmax_element(rep.begin(), rep.end());
@@ -558,7 +558,7 @@ std::string report_markdown(const ReportInput& in) {
     for (const auto& r : runs) {
       auto it = std::find_if(used.begin(), used.end(), [&](const auto& u) { return u.first == r.spec.scenario; });
       const std::string label = r.spec.id == "k" ? "k" : r.spec.id;
-      if (it == used.end()) used.push_back({r.spec.scenario, label});
+      if (it == used.end()) used.emplace_back(r.spec.scenario, label);
       else it->second += ", " + label;
     }
     for (const auto& [name, where] : used) {

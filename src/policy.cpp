@@ -78,9 +78,10 @@ void GaussianPolicy::initialize(Rng& rng) {
   actor_.initialize_orthogonal(rng, std::numbers::sqrt2, 0.01);
 }
 
-State GaussianPolicy::normalize(double e, double d_tilde, double dwell) const {
-  return {e / scaling_.schedule_deviation, d_tilde / scaling_.weighted_headway_deviation,
-          dwell / scaling_.dwell};
+State GaussianPolicy::normalize(double schedule_deviation, double weighted_headway_deviation,
+                                double dwell) const {
+  return {schedule_deviation / scaling_.schedule_deviation,
+          weighted_headway_deviation / scaling_.weighted_headway_deviation, dwell / scaling_.dwell};
 }
 
 ActiveForces GaussianPolicy::active(const SegmentRanges& ranges) const {

@@ -91,8 +91,11 @@ class Checker {
   // |v| <= limit (the limits of scenario.hpp).
   void bounded(const std::string& key, double v, double limit, const char* unit = "s") const {
     finite(key, v);
-    if (std::fabs(v) > limit)
-      fail(key, "must be at most " + num(limit) + " " + unit + " in magnitude, got " + num(v));
+    if (std::fabs(v) > limit) {
+      std::string reason = "must be at most " + num(limit);
+      if (*unit != '\0') reason.append(" ").append(unit);
+      fail(key, reason + " in magnitude, got " + num(v));
+    }
   }
 
  private:
@@ -188,6 +191,7 @@ void validate(const Scenario& s, const std::string& source) {
       chk.fail(station_key("demand_rate", j), "must be < 1 (dwell would exceed the headway), got " + num(st.demand_rate));
     chk.non_negative(station_key("slack", j), st.slack);
     chk.non_negative(station_key("volume_cost", j), st.volume_cost);
+    chk.bounded(station_key("volume_cost", j), st.volume_cost, kMaxWeight, "");
     chk.positive(station_key("length", j), st.length);
     chk.positive(station_key("speed_min", j), st.speed_min);
     chk.positive(station_key("speed_max", j), st.speed_max);
@@ -218,6 +222,10 @@ void validate(const Scenario& s, const std::string& source) {
   chk.non_negative("[reward].hold", s.reward.hold);
   chk.non_negative("[reward].signal", s.reward.signal);
   chk.non_negative("[reward].cruise", s.reward.cruise);
+  for (const auto& [key, v] : {std::pair{"[reward].schedule", s.reward.schedule}, {"[reward].headway", s.reward.headway},
+                               {"[reward].hold", s.reward.hold}, {"[reward].signal", s.reward.signal},
+                               {"[reward].cruise", s.reward.cruise}})
+    chk.bounded(key, v, kMaxWeight, "");
 
   // [disturbance.delay] (SPEC 2.3); w_min is the lowest delay the source can produce.
   const DelayModel& d = s.delay;

@@ -346,6 +346,7 @@ Scenario parse_scenario(std::string_view toml_text, const std::string& source, c
   rd.check_keys(root, "", "", {"name", "description"}, {"service", "stations", "disturbance", "control", "reward"});
 
   Scenario s;
+  s.source = source;
   // Decision: without `name`, the scenario is named after its file (or built-in) stem.
   const std::string builtin = "builtin:";
   s.name = source.rfind(builtin, 0) == 0 ? source.substr(builtin.size()) : fs::path(source).stem().string();

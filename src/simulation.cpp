@@ -1,5 +1,7 @@
 #include "debunch/simulation.hpp"
 
+#include <fmt/format.h>
+
 #include <algorithm>
 #include <cmath>
 #include <stdexcept>
@@ -13,6 +15,19 @@ namespace {
 bool later(const auto& x, const auto& y) {
   return x.time > y.time || (x.time == y.time && x.bus > y.bus);
 }
+
+// The clock passed kMaxClock: the dwell beta~ h (SPEC 2.4) fed the headway without bound.
+[[noreturn]] void diverged(const Scenario& s, int bus, int visit, double time) {
+  double load = 0.0;  // sum_j beta_j: seconds of dwell per second of headway, per loop
+  for (const Station& st : s.stations) load += st.demand_rate;
+  throw Error((s.source.empty() ? s.name : s.source) + ": the run diverged: bus " + std::to_string(bus) + " would reach visit " +
+              std::to_string(visit) + " at " + fmt::format("{:.3g}", time) + " s, past the limit of " +
+              fmt::format("{:g}", kMaxClock) +
+              " s. Dwell grows with the headway faster than the loop absorbs it (sum of "
+              "[stations].demand_rate " +
+              fmt::format("{:.4g}", load) + " with " + std::to_string(s.buses) +
+              " buses); lower demand_rate or the demand noise, or add buses");
+}
 }  // namespace
 
 Simulation::Simulation(const Schedule& schedule, SimulationOptions options)
@@ -25,7 +40,7 @@ Simulation::Simulation(const Schedule& schedule, SimulationOptions options)
   next_visit_.resize(static_cast<size_t>(s.buses));
   last_visit_.resize(static_cast<size_t>(s.buses));
   arrivals_.resize(static_cast<size_t>(n_) + 1);
-  for (auto& list : arrivals_) list.reserve(static_cast<size_t>(s.buses * s.loops + 1));
+  for (auto& list : arrivals_) list.reserve(static_cast<size_t>(s.buses) * static_cast<size_t>(s.loops) + 1);
   heap_.reserve(static_cast<size_t>(s.buses));
   landed_.reserve(static_cast<size_t>(s.buses));
 }
@@ -184,6 +199,7 @@ void Simulation::act(const Forces& u) {
   // Eq. 3-4: a_{p+1} = dep + r_j + u_k + u_c + w.
   const double next =
       dep + s.stations[static_cast<size_t>(j)].run_time + c.signal + c.cruise + r.delay;
+  if (!(next <= kMaxClock)) diverged(s, i, p + 1, next);
   next_visit_[static_cast<size_t>(i)] = p + 1;
   push({next, i});
 }

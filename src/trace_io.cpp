@@ -35,7 +35,7 @@ class CsvReader {
       size_t start = 0;
       for (;;) {
         const size_t comma = line.find(',', start);
-        fields.push_back(trim(line.substr(start, comma == std::string_view::npos ? line.npos : comma - start)));
+        fields.push_back(trim(line.substr(start, comma == std::string_view::npos ? std::string_view::npos : comma - start)));
         if (comma == std::string_view::npos) break;
         start = comma + 1;
       }

@@ -178,10 +178,10 @@ Trainer::Trainer(const Scenario& scenario, TrainOptions options)
   setup_workers();
 }
 
-Trainer::Trainer(const Scenario& scenario, std::string_view text, const std::string& source,
+Trainer::Trainer(const Scenario& scenario, std::string_view checkpoint_json, const std::string& source,
                  int workers, int64_t episodes)
     : scenario_(scenario), scenario_hash_(scenario_hash(scenario)) {
-  const Json j = parse_checkpoint(text, source);
+  const Json j = parse_checkpoint(checkpoint_json, source);
   const CheckpointReader rd{source};
   options_ = read_options(j, source);
   if (workers > 0) options_.workers = workers;
@@ -435,8 +435,8 @@ void Trainer::write_outputs(const std::filesystem::path& dir) const {
   write_file_atomic(dir / "checkpoint.json", checkpoint_json());
 }
 
-TrainOptions checkpoint_options(std::string_view text, const std::string& source) {
-  return read_options(parse_checkpoint(text, source), source);
+TrainOptions checkpoint_options(std::string_view checkpoint_json, const std::string& source) {
+  return read_options(parse_checkpoint(checkpoint_json, source), source);
 }
 
 }  // namespace debunch

@@ -78,6 +78,10 @@ const std::vector<Case> kCases = {
     {"scenario-bad-terminal.toml", Kind::Scenario, {"[service].terminal", "\"loop\""}},
     {"scenario-count-overflow.toml", Kind::Scenario, {"[stations].signals", "out of range"}},
     {"scenario-negative-signals.toml", Kind::Scenario, {"[stations].signals[1]", ">= 0"}},
+    {"scenario-huge-reward-weight.toml", Kind::Scenario, {"[reward].headway", "at most 1e+06"}},
+    {"scenario-huge-volume-cost.toml", Kind::Scenario, {"[stations].volume_cost[1]", "at most 1e+06"}},
+    // valid key by key; the run diverges (dwell feeding on headway) and must say so
+    {"scenario-diverges.toml", Kind::Scenario, {"the run diverged", "bus 0 would reach visit 34", "demand_rate"}, true},
     {"scenario-demand-rate-one.toml", Kind::Scenario, {"[stations].demand_rate[1]", "< 1"}},
     {"scenario-vc-zero-major.toml", Kind::Scenario, {"[stations].volume_vc[1]", "major"}},
     {"scenario-both-volume-keys.toml", Kind::Scenario, {"[stations].volume_vc", "not both"}},

@@ -7,8 +7,11 @@
 #include <algorithm>
 #include <cmath>
 #include <map>
+#include <string>
 
 #include "debunch/controller.hpp"
+#include "debunch/error.hpp"
+#include "debunch/scenario_io.hpp"
 #include "test_scenarios.hpp"
 
 namespace debunch {
@@ -325,6 +328,53 @@ TEST(Simulation, ControllersSeeTheSameDraws) {
     EXPECT_EQ(a[x].demand_noise, b[x].demand_noise);
   }
   EXPECT_NE(a[100].arrival, b[100].arrival);
+}
+
+TEST(Simulation, DivergingDwellIsAnErrorNotInfinity) {
+  // One bus, one loop of 60 stops: r = 50 s, beta = 0.5, no slack, H = 100 s, and demand
+  // noise +0.4 at every stop, so the dwell is 0.9 h. A lone bus's headway is H + e (the
+  // dummy bus on schedule, SPEC 2.4), so with no delay
+  //   e_{p+1} = e_p + 0.9 (H + e_p) - 0.5 H = 1.9 e_p + 40,  e_0 = 0
+  // (visit 0 leaves at 90 s, after its scheduled departure 50 s), i.e.
+  //   e_p = 40 (1.9^p - 1) / 0.9,  and the scheduled arrival is t_p = 100 p.
+  std::string text = "name = \"runaway\"\n[service]\nbuses = 1\nheadway = 100.0\nloops = 1\n"
+                     "[stations]\nslack = 0.0\nrun_time = [50.0";
+  for (int j = 1; j < 60; ++j) text += ", 50.0";
+  text += "]\ndemand_rate = 0.5\n";
+  const Scenario sc = parse_scenario(text, "runaway.toml");
+  const Schedule schedule(sc);
+  Trace trace(1, 60);
+  std::fill(trace.demand_noise.begin(), trace.demand_noise.end(), 0.4);
+  auto e_closed = [](int p) { return 40.0 * (std::pow(1.9, p) - 1.0) / 0.9; };
+  int first_past = 0;  // the first visit whose arrival passes kMaxClock
+  while (100.0 * first_past + e_closed(first_past) <= kMaxClock) ++first_past;
+  ASSERT_EQ(first_past, 38);  // 1.9^p > 2.25e10 first at p = 38 (1.9^37 = 2.0e10)
+
+  Simulation sim(schedule);
+  sim.reset(trace);
+  std::string message;
+  try {
+    while (const DecisionContext* ctx = sim.next()) {
+      EXPECT_NEAR(ctx->schedule_deviation, e_closed(ctx->visit), 1e-9 * (1.0 + e_closed(ctx->visit)));
+      sim.act(Forces{});
+    }
+  } catch (const Error& err) {
+    message = err.what();
+  }
+  EXPECT_NE(message.find("runaway.toml: the run diverged: bus 0 would reach visit 38 at"), std::string::npos)
+      << message;
+  EXPECT_EQ(sim.last_visit(0), 37);
+
+  // The whole-run entry point refuses the same way; a shorter line runs to the end.
+  NoControl none;
+  EXPECT_THROW(simulate(schedule, trace, none), Error);
+  Scenario short_line = sc;
+  short_line.stations.resize(20);
+  const Schedule short_schedule(short_line);
+  Trace short_trace(1, 20);
+  std::fill(short_trace.demand_noise.begin(), short_trace.demand_noise.end(), 0.4);
+  const auto rec = simulate(short_schedule, short_trace, none);
+  EXPECT_NEAR(rec.back().schedule_deviation, e_closed(20), 1e-9 * e_closed(20));
 }
 
 }  // namespace

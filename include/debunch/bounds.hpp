@@ -38,7 +38,7 @@ struct ClairvoyantResult {
 
 // The clairvoyant plan for `trace` (which must fit the schedule, as for Simulation).
 ClairvoyantResult clairvoyant(const Schedule& schedule, const Trace& trace,
-                              SimulationOptions options = {}, ClairvoyantOptions solver = {});
+                              SimulationOptions options = {}, const ClairvoyantOptions& solver = {});
 // Its replayed total cost.
 double clairvoyant_cost(const Schedule& schedule, const Trace& trace, SimulationOptions options = {});
 

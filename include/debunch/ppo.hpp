@@ -57,7 +57,7 @@ PpoConfig ppo_preset(std::string_view name);
 // The config as a JSON object (every field, fixed order), for model and checkpoint files.
 std::string ppo_config_json(const PpoConfig& config);
 // Reads what ppo_config_json wrote; `source` names the file in errors.
-PpoConfig parse_ppo_config(std::string_view json, const std::string& source);
+PpoConfig parse_ppo_config(std::string_view text, const std::string& source);
 
 // A batch of complete bus trajectories, each a run of consecutive columns in time order,
 // ending at the bus's last visit (terminal: no bootstrap after it).

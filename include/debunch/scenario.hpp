@@ -62,6 +62,7 @@ struct RewardWeights {  // SPEC 2.6, alpha_1, alpha_2, alpha_b, alpha_k, alpha_c
 struct Scenario {
   std::string name;
   std::string description;
+  std::string source;     // where it was read from (file path or built-in name), for messages
   int buses = 0;          // M
   double headway = 0.0;   // H, s
   int loops = 1;          // L
@@ -83,6 +84,12 @@ inline constexpr double kMaxSeconds = 1e5;      // any time, bound or delay magn
 inline constexpr double kMaxLength = 1e7;       // segment length (m)
 inline constexpr int kMaxStations = 10000;      // stations on the loop
 inline constexpr long long kMaxVisits = 1000000;  // visits per run: M (L N + 1)
+inline constexpr double kMaxWeight = 1e6;       // reward weights alpha and volume costs q_j
+// A run whose clock passes this has diverged: everything but the dwell adds at most a few
+// kMaxSeconds per visit (< 10^12 s over kMaxVisits), so only dwell feeding on headway
+// (beta~ h, SPEC 2.4) gets here. Simulation reports it as an error instead of writing
+// infinities.
+inline constexpr double kMaxClock = 1e12;       // s
 
 // r_j - n_j g_max - c_save_j: the least time the move from station j can take before its
 // delay is added (SPEC 2.4, 2.5); a move with delay w takes at least this + w.

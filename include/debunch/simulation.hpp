@@ -80,6 +80,8 @@ class Simulation {
   // every bus has made its last arrival. Must be followed by act() before calling again.
   const DecisionContext* next();
   // Applies the decision for the context last returned by next() (forces are clipped).
+  // Throws debunch::Error when the run diverges (the next arrival would pass kMaxClock,
+  // scenario.hpp); reset() before using the simulation again.
   void act(const Forces& u);
   // Moves whose rewards landed during the last next().
   const std::vector<LandedMove>& landed() const { return landed_; }

@@ -113,3 +113,18 @@ def test_scenario_accessors_check_indices():
         s.scheduled_departure(0, 40)
     assert "beijing-line-16" in debunch.scenarios()
     assert {"none", "schedule", "headway", "drl"} <= set(debunch.controllers())
+
+
+def test_diverging_run_raises_instead_of_infinity(tmp_path):
+    # Dwell 0.95..1.85 x headway at 40 stops of one loop: the clock passes 10^12 s.
+    p = tmp_path / "runaway.toml"
+    p.write_text('name = "runaway"\n[service]\nbuses = 2\nheadway = 100.0\nloops = 1\n'
+                 '[stations]\nrun_time = [' + ", ".join(["50.0"] * 40) + ']\ndemand_rate = 0.95\n'
+                 'slack = 0.0\n[disturbance.demand]\ndistribution = "uniform"\nmin = 0.5\nmax = 0.9\n')
+    with pytest.raises(debunch.Error, match="runaway.toml: the run diverged"):
+        debunch.simulate("none", p)
+    env = debunch.Env(p)
+    env.reset(seed=0)
+    with pytest.raises(debunch.Error, match="the run diverged"):
+        for _ in range(env.steps_per_episode):
+            env.step([0.0, 0.0, 0.0])
