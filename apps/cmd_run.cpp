@@ -28,6 +28,7 @@ struct Common {
   double two_way_gain = 1.0;
   int horizon = 5;
   std::vector<std::string> models;
+  long long max_visits = kMaxVisits;
 };
 
 void add_common(CLI::App* cmd, Common& c) {
@@ -37,6 +38,7 @@ void add_common(CLI::App* cmd, Common& c) {
       ->capture_default_str();
   cmd->add_option("--seed", c.seed, "Random seed (draws depend on seed, bus and visit only)")
       ->capture_default_str();
+  add_max_visits_option(*cmd, c.max_visits);
   cmd->add_option("--out", c.out, "Output directory")->capture_default_str();
   cmd->add_option("--downstream,-k", c.downstream,
                   "Downstream buses k in the weighted headway deviation (Eq. 9-10); a drl "
@@ -91,6 +93,15 @@ std::vector<std::string> split(const std::string& s) {
 
 }  // namespace
 
+void add_max_visits_option(CLI::App& cmd, long long& max_visits) {
+  cmd.add_option("--max-visits", max_visits,
+                 "Refuse scenarios with more visits per run, buses x (loops x stations + 1); a visit "
+                 "takes about 150 bytes of memory (the limit stops bad files; raise it for big "
+                 "lines)")
+      ->capture_default_str()
+      ->check(CLI::Range(1LL, kMaxVisitsAllowed));
+}
+
 void register_simulate(CLI::App& app) {
   auto c = std::make_shared<Common>();
   c->out = "out/simulate";
@@ -106,7 +117,7 @@ void register_simulate(CLI::App& app) {
                   "Replay this disturbance trace (CSV bus,visit,delay,demand_noise) instead of "
                   "drawing from the seed");
   cmd->callback([c, controller, trace_file] {
-    const Scenario scenario = load_scenario(c->scenario);
+    const Scenario scenario = load_scenario(c->scenario, ScenarioLimits{c->max_visits});
     const Schedule schedule(scenario);
     const NamedController named = make_controller(*controller, controller_options(*c));
     const Trace trace = trace_file->empty() ? DisturbanceModel(schedule).sample(c->seed)
@@ -148,7 +159,7 @@ void register_evaluate(CLI::App& app) {
   cmd->add_option("--threads", *threads, "Worker threads (0: all hardware threads)")
       ->capture_default_str();
   cmd->callback([c, list, seeds, threads] {
-    const Scenario scenario = load_scenario(c->scenario);
+    const Scenario scenario = load_scenario(c->scenario, ScenarioLimits{c->max_visits});
     const Schedule schedule(scenario);
     const ControllerOptions options = controller_options(*c);
     std::vector<NamedController> controllers;
@@ -182,7 +193,7 @@ void register_bound(CLI::App& app) {
   cmd->add_option("--controllers,-c", *list, "Causal controllers to compare: " + controller_list())
       ->capture_default_str();
   cmd->callback([c, list] {
-    const Scenario scenario = load_scenario(c->scenario);
+    const Scenario scenario = load_scenario(c->scenario, ScenarioLimits{c->max_visits});
     const Schedule schedule(scenario);
     const ControllerOptions options = controller_options(*c);
     const Trace trace = DisturbanceModel(schedule).sample(c->seed);

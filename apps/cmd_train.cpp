@@ -14,6 +14,7 @@
 #include <thread>
 #include <vector>
 
+#include "commands.hpp"
 #include "debunch/error.hpp"
 #include "debunch/io.hpp"
 #include "debunch/policy.hpp"
@@ -27,6 +28,7 @@ namespace {
 
 struct TrainArgs {
   std::string scenario = "beijing-line-16-train";
+  long long max_visits = debunch::kMaxVisits;
   int downstream = 5;
   int64_t episodes = 2000;
   int workers = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
@@ -125,7 +127,8 @@ void run_train(const TrainArgs& a, const CLI::App& cmd) {
     const fs::path file = fs::path(a.resume) / "checkpoint.json";
     const std::string text = debunch::read_file(file);
     const debunch::TrainOptions stored = debunch::checkpoint_options(text, file.string());
-    const debunch::Scenario scenario = debunch::load_scenario(given("--scenario") ? a.scenario : stored.scenario_source);
+    const debunch::Scenario scenario = debunch::load_scenario(given("--scenario") ? a.scenario : stored.scenario_source,
+                                                                   debunch::ScenarioLimits{a.max_visits});
     if (!given("--out")) out = a.resume;
     trainer = std::make_unique<debunch::Trainer>(scenario, text, file.string(), a.workers,
                                                  given("--episodes") ? a.episodes : 0);
@@ -161,7 +164,7 @@ void run_train(const TrainArgs& a, const CLI::App& cmd) {
     if (given("--initial-log-std")) p.initial_log_std = a.initial_log_std;
     o.hidden = parse_sizes(a.hidden);
     o.seed = a.seed;
-    const debunch::Scenario scenario = debunch::load_scenario(a.scenario);
+    const debunch::Scenario scenario = debunch::load_scenario(a.scenario, debunch::ScenarioLimits{a.max_visits});
     trainer = std::make_unique<debunch::Trainer>(scenario, o);
   }
   // Periodic checkpoints go beside the outputs; a resumed run keeps its interval unless
@@ -193,6 +196,7 @@ void register_train(CLI::App& app) {
       "DIR/rewards.csv (episode,mean_reward,min_reward,max_reward) and DIR/checkpoint.json");
   TrainArgs& a = *args;
   cmd->add_option("--scenario", a.scenario, "Training scenario: built-in name or TOML file")->capture_default_str();
+  debunch::cli::add_max_visits_option(*cmd, a.max_visits);
   cmd->add_option("--downstream,-k", a.downstream, "Downstream buses k of Eq. 7-10 (model M_k)")
       ->capture_default_str()
       ->check(CLI::Range(1, 1000));

@@ -11,8 +11,8 @@ void register_simulate(CLI::App& app);
 void register_evaluate(CLI::App& app);
 void register_bound(CLI::App& app);
 
-// Adds --model NAME=FILE / --model FILE (repeatable) and returns its storage.
-std::vector<std::string>& add_model_option(CLI::App& cmd);
+// Adds --max-visits N: the scenario's visit limit (ScenarioLimits), stored in `max_visits`.
+void add_max_visits_option(CLI::App& cmd, long long& max_visits);
 
 }  // namespace debunch::cli
 

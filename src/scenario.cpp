@@ -162,8 +162,11 @@ double shortest_move_before_delay(const Scenario& s, int station) {
   return st.run_time - st.signals * s.control.signal_max - c_save;
 }
 
-void validate(const Scenario& s, const std::string& source) {
+void validate(const Scenario& s, const std::string& source, const ScenarioLimits& limits) {
   const Checker chk(source);
+  if (limits.max_visits < 1 || limits.max_visits > kMaxVisitsAllowed)
+    throw Error("the visit limit must be in [1, " + std::to_string(kMaxVisitsAllowed) + "], got " +
+                std::to_string(limits.max_visits));
 
   // [service] (SPEC 2.1, 5)
   if (s.buses < 1) chk.fail("[service].buses", "must be >= 1, got " + std::to_string(s.buses));
@@ -177,9 +180,10 @@ void validate(const Scenario& s, const std::string& source) {
     chk.fail("[stations]", "at most " + std::to_string(kMaxStations) + " stations, got " + std::to_string(n));
   chk.bounded("[service].headway", s.headway, kMaxSeconds);
   const long long visits = static_cast<long long>(s.buses) * (static_cast<long long>(s.loops) * static_cast<long long>(n) + 1);
-  if (visits > kMaxVisits)
+  if (visits > limits.max_visits)
     chk.fail("[service]", "buses x (loops x stations + 1) = " + std::to_string(visits) +
-                              " visits per run; the limit is " + std::to_string(kMaxVisits));
+                              " visits per run; the limit is " + std::to_string(limits.max_visits) +
+                              (limits.max_visits < kMaxVisitsAllowed ? " (--max-visits raises it)" : ""));
   for (size_t j = 0; j < n; ++j) {
     const Station& st = s.stations[j];
     chk.positive(station_key("run_time", j), st.run_time);

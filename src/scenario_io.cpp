@@ -333,7 +333,8 @@ void read_control_and_reward(const Reader& rd, const toml::table& root, Scenario
 
 }  // namespace
 
-Scenario parse_scenario(std::string_view toml_text, const std::string& source, const fs::path& base_dir) {
+Scenario parse_scenario(std::string_view toml_text, const std::string& source, const fs::path& base_dir,
+                        const ScenarioLimits& limits) {
   toml::table root;
   try {
     root = toml::parse(toml_text, source);
@@ -357,7 +358,7 @@ Scenario parse_scenario(std::string_view toml_text, const std::string& source, c
   read_stations(rd, root, s);
   read_disturbance(rd, root, s, base_dir);
   read_control_and_reward(rd, root, s);
-  validate(s, source);
+  validate(s, source, limits);
   return s;
 }
 
@@ -368,14 +369,14 @@ std::vector<std::string> builtin_scenario_names() {
   return names;
 }
 
-Scenario load_scenario(const std::string& name_or_path) {
+Scenario load_scenario(const std::string& name_or_path, const ScenarioLimits& limits) {
   for (const BuiltinScenario& b : builtin_scenarios())
-    if (name_or_path == b.name) return parse_scenario(b.toml, "builtin:" + name_or_path, {});
+    if (name_or_path == b.name) return parse_scenario(b.toml, "builtin:" + name_or_path, {}, limits);
   const fs::path path(name_or_path);
   std::error_code ec;
   if (!name_or_path.empty() && fs::exists(path, ec)) {
     const std::string text = read_file(path);
-    return parse_scenario(text, name_or_path, path.parent_path());
+    return parse_scenario(text, name_or_path, path.parent_path(), limits);
   }
   std::string names;
   for (const std::string& n : builtin_scenario_names()) names += (names.empty() ? "" : ", ") + n;

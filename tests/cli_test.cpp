@@ -2,6 +2,8 @@
 #include <gtest/gtest.h>
 #include <gmock/gmock.h>
 
+#include <algorithm>
+
 #include "cli_support.hpp"
 #include "debunch/io.hpp"
 #include "debunch/output.hpp"
@@ -83,6 +85,32 @@ TEST(Cli, BadScenarioFileNamesTheKey) {
   EXPECT_THAT(r.output, HasSubstr("bad.toml"));
   EXPECT_THAT(r.output, HasSubstr("run_time"));
   EXPECT_FALSE(std::filesystem::exists(dir / "out"));
+}
+
+TEST(Cli, MaxVisitsIsTheLimitOfARun) {
+  // 2 buses x (1 loop x 3 stations + 1) = 8 visits.
+  const auto dir = temp_dir("maxvisits");
+  write_file_atomic(dir / "tiny.toml",
+                    "[service]\nbuses = 2\nheadway = 100.0\nloops = 1\n"
+                    "[stations]\nrun_time = [50.0, 60.0, 70.0]\ndemand_rate = 0.1\n");
+  const std::string scenario = "--scenario " + (dir / "tiny.toml").string();
+  auto r = run_cli("simulate " + scenario + " --max-visits 7 --out " + (dir / "refused").string());
+  EXPECT_EQ(r.status, 2) << r.output;
+  EXPECT_THAT(r.output, HasSubstr("tiny.toml: [service]: buses x (loops x stations + 1) = 8 visits per run; "
+                                  "the limit is 7 (--max-visits raises it)"));
+  EXPECT_FALSE(std::filesystem::exists(dir / "refused"));
+  r = run_cli("train " + scenario + " --max-visits 7 --episodes 1 -q --out " + (dir / "train").string());
+  EXPECT_EQ(r.status, 2) << r.output;
+  EXPECT_THAT(r.output, HasSubstr("the limit is 7"));
+  EXPECT_FALSE(std::filesystem::exists(dir / "train"));
+
+  r = run_cli("simulate " + scenario + " --max-visits 8 --out " + (dir / "ok").string());
+  ASSERT_EQ(r.status, 0) << r.output;
+  const std::string csv = read_file(dir / "ok" / "visits.csv");
+  EXPECT_EQ(std::count(csv.begin(), csv.end(), '\n'), 1 + 8);  // header + 8 visits
+  r = run_cli("simulate --max-visits 0 --out " + (dir / "zero").string());
+  EXPECT_NE(r.status, 0);
+  EXPECT_THAT(r.output, HasSubstr("--max-visits"));
 }
 
 }  // namespace

@@ -363,6 +363,22 @@ TEST(ScenarioErrors, MoveOfNegativeLength) {
   EXPECT_EQ(error_of(tiny("", "signals = 0", "[disturbance.delay]\nmin = -29")), "");
 }
 
+TEST(ScenarioErrors, VisitLimitAndItsRange) {
+  // 3 buses x (1 loop x 3 stations + 1) = 12 visits.
+  const std::string text = tiny("loops = 1");
+  EXPECT_NO_THROW(debunch::parse_scenario(text, "s.toml", {}, debunch::ScenarioLimits{12}));
+  try {
+    debunch::parse_scenario(text, "s.toml", {}, debunch::ScenarioLimits{11});
+    ADD_FAILURE() << "11 visits accepted";
+  } catch (const debunch::Error& e) {
+    EXPECT_THAT(e.what(), HasSubstr("s.toml: [service]: buses x (loops x stations + 1) = 12 visits per run; "
+                                    "the limit is 11"));
+  }
+  EXPECT_THROW(debunch::parse_scenario(text, "s.toml", {}, debunch::ScenarioLimits{0}), debunch::Error);
+  EXPECT_THROW(debunch::parse_scenario(text, "s.toml", {}, debunch::ScenarioLimits{debunch::kMaxVisitsAllowed + 1}), debunch::Error);
+  EXPECT_NO_THROW(debunch::parse_scenario(text, "s.toml", {}, debunch::ScenarioLimits{debunch::kMaxVisitsAllowed}));
+}
+
 TEST(ScenarioErrors, CountsMustBeWhole) {
   EXPECT_THAT(error_of(replace(tiny(), "buses = 3", "buses = 2.5")),
               HasSubstr("[service].buses: must be a whole number, got 2.5"));

@@ -83,12 +83,14 @@ struct Scenario {
 inline constexpr double kMaxSeconds = 1e5;      // any time, bound or delay magnitude (s)
 inline constexpr double kMaxLength = 1e7;       // segment length (m)
 inline constexpr int kMaxStations = 10000;      // stations on the loop
-inline constexpr long long kMaxVisits = 1000000;  // visits per run: M (L N + 1)
+inline constexpr long long kMaxVisits = 1000000;  // visits per run: M (L N + 1), by default
+inline constexpr long long kMaxVisitsAllowed = 100000000;  // what --max-visits may raise it to
 inline constexpr double kMaxWeight = 1e6;       // reward weights alpha and volume costs q_j
 // A run whose clock passes this has diverged: everything but the dwell adds at most a few
 // kMaxSeconds per visit (< 10^12 s over kMaxVisits), so only dwell feeding on headway
-// (beta~ h, SPEC 2.4) gets here. Simulation reports it as an error instead of writing
-// infinities.
+// (beta~ h, SPEC 2.4) gets there in a run of the default size; 10^12 s is 31,700 years of
+// service, and a double still resolves 0.1 ms there. Simulation reports it as an error
+// instead of writing infinities.
 inline constexpr double kMaxClock = 1e12;       // s
 
 // r_j - n_j g_max - c_save_j: the least time the move from station j can take before its
@@ -100,9 +102,14 @@ double shortest_move_before_delay(const Scenario& s, int station);
 // have the same hash.
 std::string scenario_hash(const Scenario& s);
 
+// The limits a caller may raise on purpose (the CLI's --max-visits).
+struct ScenarioLimits {
+  long long max_visits = kMaxVisits;  // in [1, kMaxVisitsAllowed]
+};
+
 // Checks the cross-field rules of SPEC 2 and 5 that a parsed scenario must satisfy
 // (positive times, ordered bounds, moves of positive length, enough buses for the loop).
 // Throws debunch::Error naming `source` and the offending key.
-void validate(const Scenario& s, const std::string& source);
+void validate(const Scenario& s, const std::string& source, const ScenarioLimits& limits = {});
 
 }  // namespace debunch

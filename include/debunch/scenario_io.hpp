@@ -15,11 +15,12 @@ namespace debunch {
 
 // Parses and validates a scenario from TOML text. `source` names the file in messages;
 // relative paths inside it (the empirical delay file) are resolved against `base_dir`.
+// `limits`: see validate().
 Scenario parse_scenario(std::string_view toml_text, const std::string& source,
-                        const std::filesystem::path& base_dir = {});
+                        const std::filesystem::path& base_dir = {}, const ScenarioLimits& limits = {});
 
 // A built-in scenario by name, or else a TOML file by path.
-Scenario load_scenario(const std::string& name_or_path);
+Scenario load_scenario(const std::string& name_or_path, const ScenarioLimits& limits = {});
 
 // Names of the built-in scenarios, sorted.
 std::vector<std::string> builtin_scenario_names();
