@@ -102,8 +102,9 @@ struct ScenarioHandle {
   const Scenario& scenario() const { return schedule->scenario(); }
 };
 
-std::shared_ptr<const Schedule> load_schedule(const std::string& name_or_path) {
-  Scenario s = load_scenario(name_or_path);  // parses and validates, or throws debunch::Error
+std::shared_ptr<const Schedule> load_schedule(const std::string& name_or_path,
+                                              const ScenarioLimits& limits = {}) {
+  Scenario s = load_scenario(name_or_path, limits);  // parses and validates, or throws debunch::Error
   return std::make_shared<const Schedule>(std::move(s));
 }
 
@@ -1122,16 +1123,18 @@ PYBIND11_MODULE(_core, m) {
     return py::tuple(l);
   }();
   m.attr("VISITS_HEADER") = std::string(kVisitsHeader);
+  m.attr("MAX_VISITS") = kMaxVisits;  // default visit limit of a run (ScenarioLimits)
 
   py::class_<ScenarioHandle>(m, "Scenario",
                              "A validated scenario (SPEC 5) and its timetable (SPEC 2.2).")
-      .def(py::init([](py::object name_or_path) {
+      .def(py::init([](py::object name_or_path, long long max_visits) {
              if (!is_pathlike(name_or_path))
                throw py::type_error("Scenario() takes a built-in scenario name or a TOML file "
                                     "path, not " + type_name(name_or_path));
-             return ScenarioHandle{load_schedule(fspath(name_or_path, "scenario"))};
+             return ScenarioHandle{load_schedule(fspath(name_or_path, "scenario"), ScenarioLimits{max_visits})};
            }),
-           py::arg("name_or_path"))
+           py::arg("name_or_path"), py::arg("max_visits") = kMaxVisits,
+           "max_visits: refuse runs of more visits, buses x (loops x stations + 1) (at most 1e8).")
       .def_property_readonly("name", [](const ScenarioHandle& h) { return h.scenario().name; })
       .def_property_readonly("description", [](const ScenarioHandle& h) { return h.scenario().description; })
       .def_property_readonly("hash", [](const ScenarioHandle& h) { return scenario_hash(h.scenario()); })

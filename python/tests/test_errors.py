@@ -128,3 +128,16 @@ def test_diverging_run_raises_instead_of_infinity(tmp_path):
     with pytest.raises(debunch.Error, match="the run diverged"):
         for _ in range(env.steps_per_episode):
             env.step([0.0, 0.0, 0.0])
+
+
+def test_max_visits(tmp_path):
+    # 2 buses x (1 loop x 3 stations + 1) = 8 visits.
+    p = tmp_path / "tiny.toml"
+    p.write_text('[service]\nbuses = 2\nheadway = 100.0\nloops = 1\n'
+                 '[stations]\nrun_time = [50.0, 60.0, 70.0]\ndemand_rate = 0.1\n')
+    with pytest.raises(debunch.Error, match="8 visits per run; the limit is 7"):
+        debunch.load_scenario(p, max_visits=7)
+    s = debunch.load_scenario(p, max_visits=8)
+    assert len(debunch.simulate("none", s)["bus"]) == 8
+    with pytest.raises(debunch.Error, match="visit limit"):
+        debunch.Scenario(p, 0)

@@ -59,9 +59,13 @@ def controllers() -> list:
     return _core.controllers()
 
 
-def load_scenario(name_or_path: Union[str, "os.PathLike[str]"]) -> Scenario:
-    """A built-in scenario by name, or a TOML scenario file (SPEC 5), validated."""
-    return Scenario(name_or_path)
+def load_scenario(name_or_path: Union[str, "os.PathLike[str]"], max_visits: int = _core.MAX_VISITS) -> Scenario:
+    """A built-in scenario by name, or a TOML scenario file (SPEC 5), validated.
+
+    ``max_visits`` is the largest run accepted, ``buses * (loops * stations + 1)`` visits
+    (the CLI's ``--max-visits``; at most 10**8).
+    """
+    return Scenario(name_or_path, max_visits)
 
 
 class Box:
