@@ -58,6 +58,8 @@ void add_common(CLI::App* cmd, Common& c) {
                   "(repeatable)");
 }
 
+Scenario load_scenario(const Common& c) { return debunch::load_scenario(c.scenario, ScenarioLimits{c.max_visits}); }
+
 ControllerOptions controller_options(const Common& c) {
   ControllerOptions o;
   o.headway_gain = c.gain;
@@ -117,7 +119,7 @@ void register_simulate(CLI::App& app) {
                   "Replay this disturbance trace (CSV bus,visit,delay,demand_noise) instead of "
                   "drawing from the seed");
   cmd->callback([c, controller, trace_file] {
-    const Scenario scenario = load_scenario(c->scenario, ScenarioLimits{c->max_visits});
+    const Scenario scenario = load_scenario(*c);
     const Schedule schedule(scenario);
     const NamedController named = make_controller(*controller, controller_options(*c));
     const Trace trace = trace_file->empty() ? DisturbanceModel(schedule).sample(c->seed)
@@ -159,7 +161,7 @@ void register_evaluate(CLI::App& app) {
   cmd->add_option("--threads", *threads, "Worker threads (0: all hardware threads)")
       ->capture_default_str();
   cmd->callback([c, list, seeds, threads] {
-    const Scenario scenario = load_scenario(c->scenario, ScenarioLimits{c->max_visits});
+    const Scenario scenario = load_scenario(*c);
     const Schedule schedule(scenario);
     const ControllerOptions options = controller_options(*c);
     std::vector<NamedController> controllers;
@@ -193,7 +195,7 @@ void register_bound(CLI::App& app) {
   cmd->add_option("--controllers,-c", *list, "Causal controllers to compare: " + controller_list())
       ->capture_default_str();
   cmd->callback([c, list] {
-    const Scenario scenario = load_scenario(c->scenario, ScenarioLimits{c->max_visits});
+    const Scenario scenario = load_scenario(*c);
     const Schedule schedule(scenario);
     const ControllerOptions options = controller_options(*c);
     const Trace trace = DisturbanceModel(schedule).sample(c->seed);

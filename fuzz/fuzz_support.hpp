@@ -22,6 +22,8 @@
 #pragma once
 
 #include <cmath>
+#include <cstdint>
+#include <cstdio>
 #include <cstdlib>
 #include <exception>
 #include <filesystem>
@@ -227,6 +229,7 @@ inline void check_valid_scenario(const Scenario& s) {
 }
 
 // --- the formats -------------------------------------------------------------------------
+// (each target's LLVMFuzzerTestOneInput is run_target with one of these checks)
 
 inline void check_scenario(std::string_view text) {
   Scenario s;
@@ -341,6 +344,18 @@ inline void check_checkpoint(std::string_view text, const Scenario& scenario = t
     violation(std::string("checkpoint_json output is refused on resume: ") + e.what());
   }
   if (again->checkpoint_json() != once) violation("checkpoint changed in a write/resume round trip");
+}
+
+// One fuzz input through `check`: a Violation is printed and aborts (libFuzzer keeps the
+// input as a finding); a refusal or an accepted input returns 0.
+inline int run_target(const char* target, void (*check)(std::string_view), const uint8_t* data, size_t size) {
+  try {
+    check(std::string_view(reinterpret_cast<const char*>(data), size));
+  } catch (const Violation& v) {
+    std::fprintf(stderr, "%s: invariant violated: %s\n", target, v.what());
+    std::abort();
+  }
+  return 0;
 }
 
 }  // namespace debunch::fuzz

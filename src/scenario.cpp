@@ -221,15 +221,12 @@ void validate(const Scenario& s, const std::string& source, const ScenarioLimits
   chk.positive("[control].volume_saturation", s.control.volume_saturation);
 
   // [reward] (SPEC 2.6)
-  chk.non_negative("[reward].schedule", s.reward.schedule);
-  chk.non_negative("[reward].headway", s.reward.headway);
-  chk.non_negative("[reward].hold", s.reward.hold);
-  chk.non_negative("[reward].signal", s.reward.signal);
-  chk.non_negative("[reward].cruise", s.reward.cruise);
   for (const auto& [key, v] : {std::pair{"[reward].schedule", s.reward.schedule}, {"[reward].headway", s.reward.headway},
                                {"[reward].hold", s.reward.hold}, {"[reward].signal", s.reward.signal},
-                               {"[reward].cruise", s.reward.cruise}})
+                               {"[reward].cruise", s.reward.cruise}}) {
+    chk.non_negative(key, v);
     chk.bounded(key, v, kMaxWeight, "");
+  }
 
   // [disturbance.delay] (SPEC 2.3); w_min is the lowest delay the source can produce.
   const DelayModel& d = s.delay;
