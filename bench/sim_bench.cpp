@@ -1,6 +1,7 @@
 // Visits simulated per second on one core (issue target: >= 5 million/s for `none`).
 #include <benchmark/benchmark.h>
 
+#include "debunch/baselines.hpp"
 #include "debunch/controller.hpp"
 #include "debunch/scenario_io.hpp"
 
@@ -29,6 +30,8 @@ void BM_Simulate(benchmark::State& state) {
 
 BENCHMARK_TEMPLATE(BM_Simulate, NoControl)->Arg(0)->Arg(1)->ArgName("sample");
 BENCHMARK_TEMPLATE(BM_Simulate, HeadwayHolding)->Arg(0)->Arg(1)->ArgName("sample");
+// Reads the causal history (every bus's last arrival) at each decision.
+BENCHMARK_TEMPLATE(BM_Simulate, BackwardHolding)->Arg(0)->ArgName("sample");
 
 }  // namespace
 

@@ -1,34 +1,48 @@
 #include "debunch/baselines.hpp"
 
 #include <algorithm>
+#include <span>
 
 namespace debunch {
 
-double predicted_arrival(const Simulation& sim, int bus, int visit) {
-  const Schedule& s = sim.schedule();
-  const int q = sim.last_visit(bus);
+namespace {
+// The two rules below for a bus whose last known arrival is a_q at visit q (q = -1: none).
+double predicted(const Schedule& s, int bus, int q, double a_q, int visit) {
   if (q < 0) return s.arrival(bus, visit);  // not dispatched yet: on schedule
   // Last known arrival plus the scheduled stop and running times in between.
-  return sim.record(bus, q).arrival + (s.arrival(bus, visit) - s.arrival(bus, q));
+  return a_q + (s.arrival(bus, visit) - s.arrival(bus, q));
 }
 
-int next_service_visit(const Simulation& sim, int bus, int station) {
-  const int n = sim.schedule().stations();
-  const int last = sim.schedule().visits_per_bus() - 1;  // L*N: no service after it
-  const int q = sim.last_visit(bus);
+int next_service(const Schedule& s, int q, int station) {
+  const int n = s.stations();
+  const int last = s.visits_per_bus() - 1;  // L*N: no service after it
   // Smallest v > q with v mod N = station (q = -1: the first visit to the station).
   const int v = q + 1 + ((station - (q + 1) % n) % n + n) % n;
   return v < last ? v : -1;
 }
+}  // namespace
+
+double predicted_arrival(const CorridorHistory& sim, int bus, int visit) {
+  const int q = sim.last_visit(bus);
+  return predicted(sim.schedule(), bus, q, q < 0 ? 0.0 : sim.arrival(bus, q), visit);
+}
+
+int next_service_visit(const CorridorHistory& sim, int bus, int station) {
+  return next_service(sim.schedule(), sim.last_visit(bus), station);
+}
 
 Follower expected_follower(const DecisionContext& c) {
-  const Simulation& sim = *c.simulation;
+  // One look at the history for every bus (two virtual calls per decision).
+  const std::span<const int> last = c.history->last_visits();
+  const std::span<const double> at = c.history->last_arrivals();
+  const Schedule& s = *c.schedule;
   Follower best;
-  const int buses = c.schedule->scenario().buses;
+  const int buses = s.scenario().buses;
   for (int b = 0; b < buses; ++b) {
-    const int v = next_service_visit(sim, b, c.station);
+    const int q = last[static_cast<size_t>(b)];
+    const int v = next_service(s, q, c.station);
     if (v < 0) continue;
-    const double t = predicted_arrival(sim, b, v);
+    const double t = predicted(s, b, q, at[static_cast<size_t>(b)], v);
     // Earliest expected next arrival; ties to the lower bus index (SPEC 2.4 event order).
     if (best.bus < 0 || t < best.arrival) best = {b, v, t};
   }

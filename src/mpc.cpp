@@ -22,6 +22,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <span>
 
 #include "debunch/baselines.hpp"
 #include "debunch/disturbance.hpp"
@@ -216,14 +217,15 @@ namespace {
 // `v` when it arrives there around `nominal`: those already recorded, and the other
 // buses' next arrivals there predicted from their last known ones (not before `now`:
 // they have not happened yet). Returns how many earlier arrivals exist in all (for k').
-int leaders_at(const Simulation& sim, int self, int v, double nominal, double now, int k,
+int leaders_at(const CorridorHistory& sim, int self, int v, double nominal, double now, int k,
                std::vector<double>& out) {
   const Schedule& sch = sim.schedule();
   const int n = sch.stations(), last = sch.visits_per_bus() - 1, j = v % n;
+  const std::span<const int> last_visits = sim.last_visits();
   out.clear();
   for (int b = 0; b < sch.scenario().buses; ++b) {
     if (b == self) continue;
-    const int q = sim.last_visit(b);
+    const int q = last_visits[static_cast<size_t>(b)];
     int vb = q + 1 + ((j - (q + 1) % n) % n + n) % n;  // next visit to station j
     if (j == 0 && vb == 0) vb = n;                       // returns are kept apart (SPEC 2.4)
     if (vb > last) continue;
@@ -241,7 +243,7 @@ int leaders_at(const Simulation& sim, int self, int v, double nominal, double no
 }  // namespace
 
 MpcProblem mpc_problem(const DecisionContext& c, int horizon, const std::vector<double>& expected_delay) {
-  const Simulation& sim = *c.simulation;
+  const CorridorHistory& sim = *c.history;
   const Schedule& sch = *c.schedule;
   const Scenario& s = sch.scenario();
   const int n = sch.stations(), last = sch.visits_per_bus() - 1;

@@ -39,6 +39,7 @@ Simulation::Simulation(const Schedule& schedule, SimulationOptions options)
   records_.resize(static_cast<size_t>(s.buses) * static_cast<size_t>(visits_));
   next_visit_.resize(static_cast<size_t>(s.buses));
   last_visit_.resize(static_cast<size_t>(s.buses));
+  last_arrival_.resize(static_cast<size_t>(s.buses));
   arrivals_.resize(static_cast<size_t>(n_) + 1);
   for (auto& list : arrivals_) list.reserve(static_cast<size_t>(s.buses) * static_cast<size_t>(s.loops) + 1);
   heap_.reserve(static_cast<size_t>(s.buses));
@@ -51,6 +52,20 @@ int Simulation::group(int visit) const {
   const int j = visit % n_;
   if (j != 0) return j;
   return visit == 0 ? 0 : n_;
+}
+
+double Simulation::arrival(int bus, int visit) const {
+  const Scenario& s = schedule_->scenario();
+  if (bus < 0 || bus >= s.buses) {
+    throw Error("bus " + std::to_string(bus) + " is not in 0 ... " + std::to_string(s.buses - 1));
+  }
+  const int last = last_visit_[static_cast<size_t>(bus)];
+  if (visit < 0 || visit > last) {
+    throw Error("bus " + std::to_string(bus) + " has not arrived at visit " +
+                std::to_string(visit) + " yet (its last visit so far is " +
+                std::to_string(last) + "); controllers see only the past");
+  }
+  return record(bus, visit).arrival;
 }
 
 const std::vector<double>& Simulation::arrivals_at(int visit) const {
@@ -84,6 +99,7 @@ void Simulation::reset(const Trace& trace) {
   for (int i = 0; i < s.buses; ++i) {
     next_visit_[static_cast<size_t>(i)] = 0;
     last_visit_[static_cast<size_t>(i)] = -1;
+    last_arrival_[static_cast<size_t>(i)] = 0.0;
     push({schedule_->arrival(i, 0), i});  // a_0^i = i H, on schedule (SPEC 2.1)
   }
   pending_ = false;
@@ -123,6 +139,7 @@ const DecisionContext* Simulation::next() {
     }
     prev.push_back(a);
     last_visit_[static_cast<size_t>(i)] = p;
+    last_arrival_[static_cast<size_t>(i)] = a;
     r.scheduled_arrival = t;
     r.arrival = a;
     r.headway = h;
@@ -153,8 +170,7 @@ const DecisionContext* Simulation::next() {
     const bool terminal = j == 0;
     const double layover =
         terminal && s.terminal == TerminalRule::Layover ? schedule_->recovery() : 0.0;
-    r.dwell = dwell;
-    r.delay = trace_->delay[k];
+    r.dwell = dwell;  // the delay w of the move is recorded in act(), when it happens
     r.demand_noise = demand_noise;
     r.has_move = true;
 
@@ -174,7 +190,7 @@ const DecisionContext* Simulation::next() {
     ctx_.dwell = dwell;
     ctx_.ranges = &schedule_->ranges(j);
     ctx_.schedule = schedule_;
-    ctx_.simulation = this;
+    ctx_.history = this;
     pending_ = true;
     return &ctx_;
   }
@@ -196,6 +212,7 @@ void Simulation::act(const Forces& u) {
     dep = std::max(dep, ctx_.scheduled_departure);  // the terminal rule, whatever the controller
   }
   r.departure = dep;
+  r.delay = trace_->delay[trace_->index(i, p)];  // w, drawn for this move (SPEC 2.3)
   // Eq. 3-4: a_{p+1} = dep + r_j + u_k + u_c + w.
   const double next =
       dep + s.stations[static_cast<size_t>(j)].run_time + c.signal + c.cruise + r.delay;

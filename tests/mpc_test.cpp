@@ -145,7 +145,7 @@ class RangeChecked final : public Controller {
   explicit RangeChecked(MpcOptions o) : mpc_(o) {}
   Forces decide(const DecisionContext& c) override {
     const Forces u = mpc_.decide(c);
-    const StrategyMask& m = c.simulation->options().mask;
+    const StrategyMask& m = c.history->options().mask;
     check(u, *c.ranges, m);
     const auto& plan = mpc_.last_solution().plan;
     for (size_t s = 0; s < plan.size(); ++s)

@@ -8,6 +8,8 @@
 #include <cmath>
 #include <map>
 #include <string>
+#include <type_traits>
+#include <vector>
 
 #include "debunch/controller.hpp"
 #include "debunch/error.hpp"
@@ -311,6 +313,58 @@ TEST(Simulation, StepApiReportsLandedRewards) {
   for (const auto& r : sim.records()) expected += r.has_move ? r.reward : 0.0;
   EXPECT_NEAR(reward_sum, expected, 1e-12);
   EXPECT_THROW(sim.act({}), std::logic_error);
+}
+
+// SPEC 2.4: controllers are causal. The context offers only a CorridorHistory (arrivals
+// so far): no whole Simulation, no records, no trace.
+template <class C>
+concept ExposesSimulation = requires(const C& c) { c.simulation; };
+template <class H>
+concept ExposesRecords = requires(const H& h) { h.record(0, 0); };
+template <class H>
+concept ExposesRecordList = requires(const H& h) { h.records(); };
+static_assert(!ExposesSimulation<DecisionContext>, "the context must not hand out the simulation");
+static_assert(!ExposesRecords<CorridorHistory> && !ExposesRecordList<CorridorHistory>,
+              "the history must not hand out records (they hold the delays)");
+static_assert(ExposesRecords<Simulation>, "the concepts above would detect a record accessor");
+static_assert(std::is_same_v<decltype(DecisionContext::history), const CorridorHistory*>);
+
+// A controller that does its worst with what it is given: it casts the history back to
+// the simulation and reads the record of the move it is deciding. It must see no delay.
+class Peeker final : public Controller {
+ public:
+  Forces decide(const DecisionContext& c) override {
+    const auto* sim = dynamic_cast<const Simulation*>(c.history);
+    if (sim == nullptr) throw std::logic_error("the history is not a Simulation");
+    seen.push_back(sim->record(c.bus, c.visit).delay);
+    // Arrivals so far are readable; the next one is not.
+    EXPECT_DOUBLE_EQ(c.history->arrival(c.bus, c.visit), c.time);
+    EXPECT_EQ(c.history->last_visits()[static_cast<size_t>(c.bus)], c.visit);
+    EXPECT_EQ(c.history->last_arrivals()[static_cast<size_t>(c.bus)], c.time);
+    EXPECT_THROW(c.history->arrival(c.bus, c.visit + 1), Error);
+    EXPECT_THROW(c.history->arrival(c.schedule->scenario().buses, 0), Error);
+    return {};
+  }
+  std::string name() const override { return "peeker"; }
+  std::vector<double> seen;
+};
+
+TEST(Simulation, ControllersCannotReadTheComingDelay) {
+  // The tiny trace's delays are all non-zero but two; whatever the peeker reads at a
+  // decision is 0, the record's value before the move happens.
+  Schedule schedule(testing::tiny_line());
+  const Trace trace = testing::tiny_trace();
+  Peeker peeker;
+  Simulation sim(schedule);
+  run(sim, trace, peeker);
+  ASSERT_EQ(peeker.seen.size(), 6U);  // 2 buses x 3 moves
+  for (double w : peeker.seen) EXPECT_EQ(w, 0.0);
+  // Once the moves happened the records hold the trace's delays (outputs unchanged):
+  // w of the worked example, bus-major.
+  const double w[2][3] = {{2, -1, 3}, {10, 0, -2}};
+  for (int i = 0; i < 2; ++i)
+    for (int p = 0; p < 3; ++p) EXPECT_EQ(sim.record(i, p).delay, w[i][p]);
+  EXPECT_EQ(sim.record(0, 3).delay, 0.0);  // the last visit has no move
 }
 
 TEST(Simulation, ControllersSeeTheSameDraws) {

@@ -2,7 +2,7 @@
 // Eisenstein (2012) backward-headway holding and Daganzo & Pilachowski (2011) two-way
 // cruise-speed control; and the causal predictions of other buses that they (and `mpc`)
 // share. Everything here uses only the history a DecisionContext exposes: each bus's
-// last arrival (Simulation::last_visit / record) plus the timetable.
+// last arrival (CorridorHistory::last_visit / arrival) plus the timetable.
 #pragma once
 
 #include <string>
@@ -15,11 +15,11 @@ namespace debunch {
 // (SPEC 2.4 history) with the scheduled stop and running times: it keeps its current
 // schedule deviation, a_q + (t_visit - t_q). Before its first arrival it is on schedule.
 // Requires visit > last_visit(bus).
-double predicted_arrival(const Simulation& simulation, int bus, int visit);
+double predicted_arrival(const CorridorHistory& history, int bus, int visit);
 
 // The next visit of `bus` to `station` after its last known one that is followed by a
 // move (a bus that serves the station), or -1 if it has none left.
-int next_service_visit(const Simulation& simulation, int bus, int station);
+int next_service_visit(const CorridorHistory& history, int bus, int station);
 
 // The follower at the decision `c`: the bus whose next service of c.station is expected
 // earliest (this bus's own next loop included). With overtaking this is not bus i + 1.

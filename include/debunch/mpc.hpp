@@ -51,7 +51,7 @@ struct MpcSolution {
   int iterations = 0;
 };
 
-// The horizon problem at decision `c` (causal: c.simulation's history and the
+// The horizon problem at decision `c` (causal: c.history's arrivals and the
 // timetable). `expected_delay[j]` is E[w] on segment j (DisturbanceModel::delay_mean).
 MpcProblem mpc_problem(const DecisionContext& c, int horizon,
                        const std::vector<double>& expected_delay);

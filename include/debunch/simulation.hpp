@@ -5,8 +5,10 @@
 #pragma once
 
 #include <cstdint>
+#include <span>
 #include <vector>
 
+#include "debunch/corridor.hpp"
 #include "debunch/disturbance.hpp"
 #include "debunch/schedule.hpp"
 
@@ -31,8 +33,6 @@ struct VisitRecord {
   bool has_move = false;                    // false at the last visit L*N
 };
 
-class Simulation;
-
 // Everything a controller may see at a decision (SPEC 3): this bus's arrival, the
 // deviations, the feasible ranges, and what is known of the other buses so far.
 struct DecisionContext {
@@ -52,7 +52,7 @@ struct DecisionContext {
   double dwell = 0.0;                 // D
   const SegmentRanges* ranges = nullptr;
   const Schedule* schedule = nullptr;
-  const Simulation* simulation = nullptr;  // for the history accessors below only
+  const CorridorHistory* history = nullptr;  // arrivals so far only (causal, corridor.hpp)
 };
 
 // A move whose reward became known (the bus arrived at visit + 1).
@@ -69,7 +69,7 @@ struct SimulationOptions {
   StrategyMask mask;    // forces switched off are forced to 0
 };
 
-class Simulation {
+class Simulation final : public Corridor {
  public:
   Simulation(const Schedule& schedule, SimulationOptions options = {});
 
@@ -78,28 +78,31 @@ class Simulation {
 
   // Processes arrivals until a bus must decide and returns its context, or nullptr when
   // every bus has made its last arrival. Must be followed by act() before calling again.
-  const DecisionContext* next();
+  // The delay w of the move is read from the trace only here, once the bus moves.
+  const DecisionContext* next() override;
   // Applies the decision for the context last returned by next() (forces are clipped).
   // Throws debunch::Error when the run diverges (the next arrival would pass kMaxClock,
   // scenario.hpp); reset() before using the simulation again.
-  void act(const Forces& u);
+  void act(const Forces& u) override;
   // Moves whose rewards landed during the last next().
-  const std::vector<LandedMove>& landed() const { return landed_; }
+  const std::vector<LandedMove>& landed() const override { return landed_; }
 
-  bool finished() const { return finished_; }
-  const Schedule& schedule() const { return *schedule_; }
-  const SimulationOptions& options() const { return options_; }
+  bool finished() const override { return finished_; }
+  const Schedule& schedule() const override { return *schedule_; }
+  const SimulationOptions& options() const override { return options_; }
+  // The records, for whoever runs the simulation (not for controllers: they get the
+  // causal CorridorHistory). A move's delay is recorded when it happens (act()).
   const VisitRecord& record(int bus, int visit) const {
     return records_[static_cast<size_t>(bus) * static_cast<size_t>(visits_) + static_cast<size_t>(visit)];
   }
   const std::vector<VisitRecord>& records() const { return records_; }
 
-  // History, causal: only arrivals processed so far.
-  // The last visit bus `bus` has arrived at (-1 before its first arrival).
+  // History, causal: only arrivals processed so far (CorridorHistory).
   int last_visit(int bus) const { return last_visit_[static_cast<size_t>(bus)]; }
-  // Arrival times at the station of `visit` (kept apart at the terminal for visit 0 and
-  // returns, SPEC 2.4), oldest first.
-  const std::vector<double>& arrivals_at(int visit) const;
+  std::span<const int> last_visits() const override { return last_visit_; }
+  std::span<const double> last_arrivals() const override { return last_arrival_; }
+  double arrival(int bus, int visit) const override;
+  const std::vector<double>& arrivals_at(int visit) const override;
 
  private:
   struct Event {
@@ -116,6 +119,7 @@ class Simulation {
   int n_ = 0, visits_ = 0;
   std::vector<VisitRecord> records_;
   std::vector<int> next_visit_, last_visit_;
+  std::vector<double> last_arrival_;
   std::vector<std::vector<double>> arrivals_;  // by group: N + 1 lists
   std::vector<Event> heap_;
   std::vector<LandedMove> landed_;

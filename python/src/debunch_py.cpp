@@ -301,9 +301,9 @@ struct ContextView {
   DecisionContext c;
   std::shared_ptr<const Schedule> schedule;
   SegmentRanges ranges;  // effective: switched-off forces at [0, 0]
-  const Simulation* sim = nullptr;  // valid during the call only
+  const CorridorHistory* sim = nullptr;  // valid during the call only
 
-  const Simulation& live() const {
+  const CorridorHistory& live() const {
     if (!sim)
       throw py::value_error("this DecisionContext has expired: its history can only be read "
                             "during the controller call that received it");
@@ -327,13 +327,13 @@ class PyController final : public Controller {
     if (!PyCallable_Check(fn_.ptr())) fn_ = fn_.attr("decide");
   }
   Forces decide(const DecisionContext& c) override {
-    py::object obj = py::cast(ContextView{c, schedule_, effective(*c.ranges, mask_), c.simulation});
+    py::object obj = py::cast(ContextView{c, schedule_, effective(*c.ranges, mask_), c.history});
     ContextView& ctx = obj.cast<ContextView&>();
     struct Expire {  // whatever happens, the context forgets the simulation after the call
       ContextView& ctx;
       ~Expire() {
         ctx.sim = nullptr;
-        ctx.c.simulation = nullptr;
+        ctx.c.history = nullptr;
       }
     } expire{ctx};
     py::object r = fn_(obj);
@@ -1241,20 +1241,20 @@ PYBIND11_MODULE(_core, m) {
       }, "Arrival times at this station so far, oldest first, this arrival last (the terminal "
          "keeps first departures and returns apart, SPEC 2.4).")
       .def("last_visit", [](const ContextView& c, int bus) {
-        const Simulation& s = c.live();
+        const CorridorHistory& s = c.live();
         if (bus < 0 || bus >= c.schedule->scenario().buses)
           throw py::index_error("bus must be in 0 ... " + std::to_string(c.schedule->scenario().buses - 1));
         return s.last_visit(bus);
       }, py::arg("bus"), "The last visit `bus` has arrived at (-1 before its first arrival).")
       .def("arrival", [](const ContextView& c, int bus, int visit) {
-        const Simulation& s = c.live();
+        const CorridorHistory& s = c.live();
         if (bus < 0 || bus >= c.schedule->scenario().buses)
           throw py::index_error("bus must be in 0 ... " + std::to_string(c.schedule->scenario().buses - 1));
         if (visit < 0 || visit > s.last_visit(bus))
           throw py::value_error("bus " + std::to_string(bus) + " has not arrived at visit " +
                                 std::to_string(visit) + " yet (its last visit so far is " +
                                 std::to_string(s.last_visit(bus)) + "); controllers see only the past");
-        return s.record(bus, visit).arrival;
+        return s.arrival(bus, visit);
       }, py::arg("bus"), py::arg("visit"), "Arrival time of `bus` at `visit`, if it happened already.")
       .def("as_dict", [](py::object self) {
         py::dict d;
