@@ -101,7 +101,8 @@ void register_reproduce(CLI::App& app) {
   cmd->add_option("--seeds,-S", f->options.seeds, "Number of evaluation seeds (default 100; --quick: 5)")
       ->check(CLI::Range(1, 1000000));
   cmd->add_option("--seed", f->options.first_seed, "First evaluation seed: seeds SEED ... SEED+S-1")
-      ->capture_default_str();
+      ->capture_default_str()
+      ->check(debunch::cli::non_negative_seed());
   cmd->add_flag("--quick", f->options.quick,
                 "A fast check of the whole pipeline: 60 training episodes per model and 5 seeds (each "
                 "can be overridden)");
@@ -111,7 +112,9 @@ void register_reproduce(CLI::App& app) {
       ->check(CLI::Range(0, 1024));
   cmd->add_option("--episodes", f->options.episodes, "Training episodes per model (default 2000; --quick: 60)")
       ->check(CLI::Range(int64_t{1}, int64_t{100000000}));
-  cmd->add_option("--train-seed", f->options.train_seed, "Seed of every training run")->capture_default_str();
+  cmd->add_option("--train-seed", f->options.train_seed, "Seed of every training run")
+      ->capture_default_str()
+      ->check(debunch::cli::non_negative_seed());
   cmd->add_flag("--no-figures", f->no_figures, "Write the CSV files and the report, but draw no figures");
   cmd->add_option("--python", f->options.python,
                   "Python interpreter with matplotlib (default /usr/bin/python3, else python3)");

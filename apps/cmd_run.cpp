@@ -3,6 +3,7 @@
 
 #include <filesystem>
 #include <memory>
+#include <utility>
 
 #include "commands.hpp"
 #include "debunch/bounds.hpp"
@@ -37,7 +38,8 @@ void add_common(CLI::App* cmd, Common& c) {
   cmd->add_option("--scenario", c.scenario, "Built-in scenario name or TOML file (built in: " + names + ")")
       ->capture_default_str();
   cmd->add_option("--seed", c.seed, "Random seed (draws depend on seed, bus and visit only)")
-      ->capture_default_str();
+      ->capture_default_str()
+      ->check(debunch::cli::non_negative_seed());
   add_max_visits_option(*cmd, c.max_visits);
   cmd->add_option("--out", c.out, "Output directory")->capture_default_str();
   cmd->add_option("--downstream,-k", c.downstream,
@@ -80,16 +82,11 @@ std::string controller_list() {
   return names;
 }
 
+// The names of a --controllers list; empty items are skipped ("none,,headway").
 std::vector<std::string> split(const std::string& s) {
   std::vector<std::string> out;
-  size_t start = 0;
-  while (start <= s.size()) {
-    const size_t comma = s.find(',', start);
-    const std::string item = s.substr(start, comma == std::string::npos ? std::string::npos : comma - start);
-    if (!item.empty()) out.push_back(item);
-    if (comma == std::string::npos) break;
-    start = comma + 1;
-  }
+  for (std::string& item : split_list(s))
+    if (!item.empty()) out.push_back(std::move(item));
   return out;
 }
 
@@ -121,6 +118,7 @@ void register_simulate(CLI::App& app) {
   cmd->callback([c, controller, trace_file] {
     const Scenario scenario = load_scenario(*c);
     const Schedule schedule(scenario);
+    check_model_files({*controller}, controller_options(*c));
     const NamedController named = make_controller(*controller, controller_options(*c));
     const Trace trace = trace_file->empty() ? DisturbanceModel(schedule).sample(c->seed)
                                             : load_trace(*trace_file, scenario);
@@ -137,7 +135,9 @@ void register_simulate(CLI::App& app) {
     write_file_atomic(dir / "summary.json", summary_json(info, m));
     fmt::print("{} on {} (seed {}): max |e| {:.1f} s, max |d| {:.1f} s, RMS e {:.1f} s, "
                "RMS d {:.1f} s, total cost {:.1f}\nwrote {} and {}\n",
-               named.name, scenario.name, c->seed, m[0], m[1], m[2], m[3], m[12],
+               named.name, scenario.name, c->seed, m[measure_index("max_abs_schedule_deviation")],
+               m[measure_index("max_abs_headway_deviation")], m[measure_index("rms_schedule_deviation")],
+               m[measure_index("rms_headway_deviation")], m[measure_index("total_cost")],
                (dir / "visits.csv").string(), (dir / "summary.json").string());
   });
 }
@@ -165,6 +165,7 @@ void register_evaluate(CLI::App& app) {
     const Schedule schedule(scenario);
     const ControllerOptions options = controller_options(*c);
     std::vector<NamedController> controllers;
+    check_model_files(split(*list), options);
     for (const auto& name : split(*list)) controllers.push_back(make_controller(name, options));
     if (controllers.empty()) throw Error("--controllers: give at least one controller");
     std::vector<uint64_t> seed_list;
@@ -198,23 +199,20 @@ void register_bound(CLI::App& app) {
     const Scenario scenario = load_scenario(*c);
     const Schedule schedule(scenario);
     const ControllerOptions options = controller_options(*c);
+    check_model_files(split(*list), options);
     const Trace trace = DisturbanceModel(schedule).sample(c->seed);
     SimulationOptions base;
     base.downstream = c->downstream;
-    std::string csv = "controller,total_cost\n";
+    std::vector<NamedController> controllers;
+    for (const auto& name : split(*list)) controllers.push_back(make_controller(name, options));
+    const std::vector<BoundRow> rows = bound_table(schedule, trace, controllers, base);
     fmt::print("{}, seed {}, k = {}: total cost (SPEC 2.6)\n", scenario.name, c->seed,
                c->downstream);
-    for (const auto& name : split(*list)) {
-      const NamedController named = make_controller(name, options);
-      auto ctl = named.make();
-      const Measures m = measure(schedule, simulate(schedule, trace, *ctl, base));
-      csv += fmt::format("{},{}\n", name, format_double(m[12]));
-      fmt::print("  {:<14} {:>12.1f}\n", name, m[12]);
+    for (const BoundRow& r : rows) {
+      fmt::print("  {:<14} {:>12.1f}{}\n", r.controller, r.total_cost,
+                 &r == &rows.back() ? "  (knows every delay; bus order fixed)" : "");
     }
-    const double bound = clairvoyant_cost(schedule, trace, base);
-    csv += fmt::format("clairvoyant,{}\n", format_double(bound));
-    fmt::print("  {:<14} {:>12.1f}  (knows every delay; bus order fixed)\n", "clairvoyant", bound);
-    write_file_atomic(fs::path(c->out) / "bound.csv", csv);
+    write_file_atomic(fs::path(c->out) / "bound.csv", bound_csv(rows));
   });
 }
 

@@ -49,10 +49,7 @@ struct TrainArgs {
 
 std::vector<int> parse_sizes(const std::string& text) {
   std::vector<int> sizes;
-  size_t start = 0;
-  while (start <= text.size()) {
-    const size_t comma = std::min(text.find(',', start), text.size());
-    const std::string item = text.substr(start, comma - start);
+  for (const std::string& item : debunch::split_list(text)) {
     try {
       size_t used = 0;
       const int v = std::stoi(item, &used);
@@ -61,7 +58,6 @@ std::vector<int> parse_sizes(const std::string& text) {
     } catch (const std::exception&) {
       throw debunch::Error("--hidden: '" + item + "' is not a layer size (expected e.g. 64,64)");
     }
-    start = comma + 1;
   }
   return sizes;
 }
@@ -107,6 +103,10 @@ class ProgressReporter {
   int last_decile_ = 0;
 };
 
+// The options a checkpoint fixes: refused with --resume.
+constexpr const char* kRunSettings = "Run settings (stored in the checkpoint; not with --resume)";
+constexpr const char* kPpoSettings = "PPO (override the preset; not with --resume)";
+
 void run_train(const TrainArgs& a, const CLI::App& cmd) {
   auto given = [&](const char* flag) { return cmd.get_option(flag)->count() > 0; };
   ProgressReporter report(a.quiet);
@@ -115,12 +115,10 @@ void run_train(const TrainArgs& a, const CLI::App& cmd) {
 
   if (!a.resume.empty()) {
     // The run's settings come from its checkpoint; only length, speed and place may change.
-    for (const char* flag : {"--downstream", "--strategies", "--preset", "--seed", "--hidden", "--gamma", "--horizon",
-                             "--gae-lambda", "--clip", "--lr", "--actor-lr", "--critic-lr", "--epochs", "--minibatch",
-                             "--episodes-per-update", "--entropy", "--max-grad-norm", "--reward-scale",
-                             "--initial-log-std", "--gae", "--normalize-advantages", "--anneal-lr"}) {
-      if (given(flag)) {
-        throw debunch::Error(std::string(flag) + " cannot be combined with --resume: the run's settings come from " +
+    // Every option registered in the two settings groups (register_train), and only those.
+    for (const CLI::Option* opt : cmd.get_options()) {
+      if ((opt->get_group() == kRunSettings || opt->get_group() == kPpoSettings) && opt->count() > 0) {
+        throw debunch::Error(opt->get_name() + " cannot be combined with --resume: the run's settings come from " +
                              "its checkpoint");
       }
     }
@@ -198,6 +196,7 @@ void register_train(CLI::App& app) {
   cmd->add_option("--scenario", a.scenario, "Training scenario: built-in name or TOML file")->capture_default_str();
   debunch::cli::add_max_visits_option(*cmd, a.max_visits);
   cmd->add_option("--downstream,-k", a.downstream, "Downstream buses k of Eq. 7-10 (model M_k)")
+      ->group(kRunSettings)
       ->capture_default_str()
       ->check(CLI::Range(1, 1000));
   cmd->add_option("--episodes", a.episodes, "Episodes to train (paper: 2000)")
@@ -208,23 +207,30 @@ void register_train(CLI::App& app) {
       ->capture_default_str()
       ->check(CLI::Range(1, 1024));
   cmd->add_option("--strategies", a.strategies, "Control forces the policy may use: any of hold,signal,cruise")
+      ->group(kRunSettings)
       ->capture_default_str();
   cmd->add_option("--preset", a.preset,
                   "PPO settings: default (tuned: GAE 0.95, normalized advantages, lr 3e-4) or paper "
                   "(Section 3.3: T = 256 returns, lr 1e-5)")
+      ->group(kRunSettings)
       ->capture_default_str()
       ->check(CLI::IsMember({"default", "paper"}));
-  cmd->add_option("--seed", a.seed, "Run seed: initialization, episodes' draws and action noise")->capture_default_str();
+  cmd->add_option("--seed", a.seed, "Run seed: initialization, episodes' draws and action noise")
+      ->group(kRunSettings)
+      ->capture_default_str()
+      ->check(debunch::cli::non_negative_seed());
   cmd->add_option("--out", a.out, "Output directory")->capture_default_str();
   cmd->add_option("--checkpoint-every", a.checkpoint_every,
                   "Write DIR/checkpoint.json every N episodes (at the end in any case; 0: only at the end)")
       ->capture_default_str()
       ->check(CLI::NonNegativeNumber);
   cmd->add_option("--resume", a.resume, "Continue the run whose checkpoint.json is in this directory");
-  cmd->add_option("--hidden", a.hidden, "Hidden layer sizes of actor and critic")->capture_default_str();
+  cmd->add_option("--hidden", a.hidden, "Hidden layer sizes of actor and critic")
+      ->group(kRunSettings)
+      ->capture_default_str();
   cmd->add_flag("--quiet,-q", a.quiet, "No progress output");
 
-  auto* ppo = "PPO (override the preset)";
+  const auto* ppo = kPpoSettings;
   cmd->add_option("--gamma", a.gamma, "Discount gamma (Eq. 25)")->group(ppo)->check(CLI::Range(0.0, 1.0));
   cmd->add_option("--horizon", a.horizon, "T of the bootstrapped returns (Eq. 25), without GAE")
       ->group(ppo)

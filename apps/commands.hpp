@@ -11,6 +11,16 @@ void register_simulate(CLI::App& app);
 void register_evaluate(CLI::App& app);
 void register_bound(CLI::App& app);
 
+// Refuses a negative seed ("-1" would wrap to 2^64 - 1 in a uint64_t).
+inline CLI::Validator non_negative_seed() {
+  return CLI::Validator(
+      [](const std::string& text) {
+        return !text.empty() && text[0] == '-' ? "a seed is a non-negative integer, got " + text
+                                               : std::string();
+      },
+      "");
+}
+
 // Adds --max-visits N: the scenario's visit limit (ScenarioLimits), stored in `max_visits`.
 void add_max_visits_option(CLI::App& cmd, long long& max_visits);
 

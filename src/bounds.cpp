@@ -36,6 +36,8 @@
 #include <numeric>
 
 #include "debunch/error.hpp"
+#include "debunch/io.hpp"
+#include "debunch/measures.hpp"
 #include "debunch/mpc.hpp"
 
 namespace debunch {
@@ -393,6 +395,24 @@ ClairvoyantResult clairvoyant(const Schedule& schedule, const Trace& trace, Simu
 
 double clairvoyant_cost(const Schedule& schedule, const Trace& trace, SimulationOptions options) {
   return clairvoyant(schedule, trace, options).cost;
+}
+
+std::vector<BoundRow> bound_table(const Schedule& schedule, const Trace& trace,
+                                  const std::vector<NamedController>& controllers, SimulationOptions base) {
+  std::vector<BoundRow> rows;
+  for (const NamedController& named : controllers) {
+    auto ctl = named.make();
+    const Measures m = measure(schedule, simulate(schedule, trace, *ctl, base));
+    rows.push_back({named.name, m[measure_index("total_cost")]});
+  }
+  rows.push_back({"clairvoyant", clairvoyant_cost(schedule, trace, base)});
+  return rows;
+}
+
+std::string bound_csv(const std::vector<BoundRow>& rows) {
+  std::string csv = "controller,total_cost\n";
+  for (const BoundRow& r : rows) csv += r.controller + "," + format_double(r.total_cost) + "\n";
+  return csv;
 }
 
 }  // namespace debunch

@@ -26,6 +26,23 @@ std::string joined(const std::vector<std::string>& names) {
 }
 }  // namespace
 
+void check_model_files(const std::vector<std::string>& names, const ControllerOptions& options) {
+  const bool any_learned = std::any_of(names.begin(), names.end(), is_learned);
+  for (const auto& [name, file] : options.models) {
+    if (name.empty() && !any_learned) {
+      throw Error("--model " + file + ": " + joined(names) +
+                  " takes no model file; model files are for the learned controllers (drl, "
+                  "holding-only, cruise-only, signal-only)");
+    }
+    if (!name.empty() && (!is_learned(name) || std::find(names.begin(), names.end(), name) == names.end())) {
+      throw Error("--model " + name + "=" + file + ": " + name +
+                  (is_learned(name) ? " is not among the controllers (" + joined(names) + ")"
+                                    : " takes no model file; model files are for the learned "
+                                      "controllers (drl, holding-only, cruise-only, signal-only)"));
+    }
+  }
+}
+
 NamedController make_controller(const std::string& name, const ControllerOptions& options) {
   if (name == "none") return {name, [] { return std::make_unique<NoControl>(); }};
   if (name == "schedule") return {name, [] { return std::make_unique<ScheduleHolding>(); }};

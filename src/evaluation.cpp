@@ -4,11 +4,51 @@
 
 #include <atomic>
 #include <cmath>
+#include <exception>
+#include <mutex>
 #include <thread>
 
 #include "debunch/io.hpp"
 
 namespace debunch {
+
+void run_seeds(const Schedule& schedule, const std::vector<NamedController>& controllers,
+               const std::vector<uint64_t>& seeds, SimulationOptions base, int threads,
+               const Trace* fixed, const RunCallback& each) {
+  if (threads <= 0) threads = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  threads = std::min<int>(threads, static_cast<int>(std::max<size_t>(1, seeds.size())));
+  const DisturbanceModel model(schedule);
+  std::atomic<size_t> next{0};
+  std::mutex error_mutex;
+  std::exception_ptr error;
+  auto worker = [&]() {
+    try {
+      std::vector<std::unique_ptr<Controller>> own;
+      std::vector<Simulation> sims;
+      for (const auto& c : controllers) {
+        own.push_back(c.make());
+        sims.emplace_back(schedule, options_for(*own.back(), base));
+      }
+      Trace trace;
+      for (size_t s = next++; s < seeds.size(); s = next++) {
+        if (fixed == nullptr) model.sample(seeds[s], trace);  // one draw per seed, shared by every controller
+        for (size_t c = 0; c < own.size(); ++c) {
+          run(sims[c], fixed != nullptr ? *fixed : trace, *own[c]);
+          each(c, s, sims[c]);
+        }
+      }
+    } catch (...) {
+      const std::lock_guard<std::mutex> lock(error_mutex);
+      if (!error) error = std::current_exception();
+      next = seeds.size();
+    }
+  };
+  std::vector<std::thread> pool;
+  for (int t = 1; t < threads; ++t) pool.emplace_back(worker);
+  worker();
+  for (auto& t : pool) t.join();
+  if (error) std::rethrow_exception(error);
+}
 
 Evaluation evaluate(const Schedule& schedule, const std::vector<NamedController>& controllers,
                     const std::vector<uint64_t>& seeds, SimulationOptions base, int threads) {
@@ -17,31 +57,8 @@ Evaluation evaluate(const Schedule& schedule, const std::vector<NamedController>
   ev.seeds = seeds;
   ev.measures.assign(controllers.size(), std::vector<Measures>(seeds.size()));
   ev.noise_floor = noise_floor(schedule);
-  if (threads <= 0) threads = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
-  threads = std::min<int>(threads, static_cast<int>(std::max<size_t>(1, seeds.size())));
-
-  const DisturbanceModel model(schedule);
-  std::atomic<size_t> next{0};
-  auto worker = [&]() {
-    std::vector<std::unique_ptr<Controller>> own;
-    std::vector<Simulation> sims;
-    for (const auto& c : controllers) {
-      own.push_back(c.make());
-      sims.emplace_back(schedule, options_for(*own.back(), base));
-    }
-    Trace trace;
-    for (size_t s = next++; s < seeds.size(); s = next++) {
-      model.sample(seeds[s], trace);  // one draw per seed, shared by every controller
-      for (size_t c = 0; c < own.size(); ++c) {
-        run(sims[c], trace, *own[c]);
-        ev.measures[c][s] = measure(schedule, sims[c].records());
-      }
-    }
-  };
-  std::vector<std::thread> pool;
-  for (int t = 1; t < threads; ++t) pool.emplace_back(worker);
-  worker();
-  for (auto& t : pool) t.join();
+  run_seeds(schedule, controllers, seeds, base, threads, nullptr,
+            [&](size_t c, size_t s, const Simulation& sim) { ev.measures[c][s] = measure(schedule, sim.records()); });
   return ev;
 }
 

@@ -3,6 +3,7 @@
 
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <charconv>
 #include <cmath>
@@ -77,6 +78,21 @@ std::string format_double(double x) {
   auto [end, ec] = std::to_chars(buf, buf + sizeof buf, x);
   if (ec != std::errc{}) return "nan";  // cannot happen with 64 bytes
   return std::string(buf, end);
+}
+
+std::vector<std::string> split_list(std::string_view text) {
+  std::vector<std::string> out;
+  size_t pos = 0;
+  while (true) {
+    const size_t comma = std::min(text.find(',', pos), text.size());
+    std::string_view item = text.substr(pos, comma - pos);
+    while (!item.empty() && item.front() == ' ') item.remove_prefix(1);
+    while (!item.empty() && item.back() == ' ') item.remove_suffix(1);
+    out.emplace_back(item);
+    if (comma == text.size()) break;
+    pos = comma + 1;
+  }
+  return out;
 }
 
 }  // namespace debunch

@@ -23,13 +23,7 @@ bool mask_on(const StrategyMask& m, int d) { return d == 0 ? m.hold : (d == 1 ? 
 StrategyMask parse_strategies(std::string_view text, const std::string& source) {
   StrategyMask m{false, false, false};
   bool any = false;
-  size_t pos = 0;
-  while (pos <= text.size()) {
-    size_t comma = text.find(',', pos);
-    if (comma == std::string_view::npos) comma = text.size();
-    std::string_view item = text.substr(pos, comma - pos);
-    while (!item.empty() && item.front() == ' ') item.remove_prefix(1);
-    while (!item.empty() && item.back() == ' ') item.remove_suffix(1);
+  for (const std::string& item : split_list(text)) {
     bool* slot = item == "hold" ? &m.hold : item == "signal" ? &m.signal : item == "cruise" ? &m.cruise : nullptr;
     if (slot == nullptr) {
       throw Error(source + ": unknown strategy '" + std::string(item) +
@@ -38,7 +32,6 @@ StrategyMask parse_strategies(std::string_view text, const std::string& source) 
     if (*slot) throw Error(source + ": strategy '" + std::string(item) + "' is listed twice");
     *slot = true;
     any = true;
-    pos = comma + 1;
   }
   if (!any) throw Error(source + ": no strategy given");
   return m;

@@ -27,6 +27,7 @@
 #include <vector>
 
 #include "../fuzz/fuzz_support.hpp"
+#include "cli_support.hpp"
 
 namespace fs = std::filesystem;
 
@@ -191,12 +192,13 @@ struct CliRun {
   std::string output;   // stdout and stderr
 };
 
-// Runs the CLI with a hard time limit (a hang is a finding, not a stuck test suite). Under
+// Runs the CLI with a generous time limit (a hang is a finding, not a stuck test suite; a
+// slow sanitizer build on a loaded machine is not: only the exit code and message count). Under
 // ASan the child neither symbolizes (a deep stack overflow would take seconds to print)
 // nor checks for leaks at exit (100 ms a process; the in-process tests below run the same
 // parsers with leak checking on).
 CliRun run_cli(const std::string& args) {
-  const std::string cmd = "ASAN_OPTIONS=\"${ASAN_OPTIONS:-}:symbolize=0:detect_leaks=0\" timeout -k 1 3 " +
+  const std::string cmd = "ASAN_OPTIONS=\"${ASAN_OPTIONS:-}:symbolize=0:detect_leaks=0\" timeout -k 10 300 " +
                           std::string(DEBUNCH_CLI) + " " + args + " 2>&1";
   CliRun r;
   FILE* pipe = popen(cmd.c_str(), "r");
@@ -272,7 +274,7 @@ class BadInput : public ::testing::TestWithParam<Case> {};
 TEST_P(BadInput, RefusedWithAMessageAndNoOutput) {
   const Case& c = GetParam();
   ASSERT_TRUE(fs::is_regular_file(kInputs / c.file)) << c.file;
-  const fs::path work = fs::temp_directory_path() / ("debunch-bad-input-" + case_name({GetParam(), 0}));
+  const fs::path work = debunch::testing::temp_dir("bad-input-" + case_name({GetParam(), 0}));
   fs::remove_all(work);
   fs::create_directories(work);
   const fs::path out = work / "out";
@@ -313,7 +315,7 @@ TEST(BadInputs, EveryFileHasACaseAndEveryCaseAFile) {
 // refused before reading: read_file() would block on a FIFO and read /dev/zero until the
 // memory is gone. (A FIFO cannot be checked in, so it is made here.)
 TEST(BadInputs, NonRegularFilesAreRefused) {
-  const fs::path work = fs::temp_directory_path() / "debunch-bad-input-fifo";
+  const fs::path work = debunch::testing::temp_dir("bad-input-fifo");
   fs::remove_all(work);
   fs::create_directories(work);
   const fs::path fifo = work / "scenario-fifo.toml";

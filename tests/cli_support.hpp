@@ -2,10 +2,14 @@
 #pragma once
 
 #include <sys/wait.h>
+#include <unistd.h>
+
+#include <stdlib.h>
 
 #include <array>
 #include <cstdio>
 #include <filesystem>
+#include <stdexcept>
 #include <string>
 
 namespace debunch::testing {
@@ -28,9 +32,34 @@ inline CliResult run_cli(const std::string& args) {
   return r;
 }
 
-// A fresh, empty directory under the system temp dir for one test.
+// This process's own directory under the system temp dir (mkdtemp: a unique name, so
+// two test runs on one machine never touch each other's files; a forked child gets its
+// own too); removed when the process exits normally.
+inline std::filesystem::path process_temp_root() {
+  struct Root {
+    pid_t pid = -1;
+    std::filesystem::path path;
+    Root() = default;
+    Root(const Root&) = delete;
+    Root& operator=(const Root&) = delete;
+    ~Root() {
+      std::error_code ec;
+      if (pid == getpid()) std::filesystem::remove_all(path, ec);
+    }
+  };
+  static Root root;
+  if (root.pid != getpid()) {
+    std::string pattern = (std::filesystem::temp_directory_path() / "debunch-test-XXXXXX").string();
+    if (mkdtemp(pattern.data()) == nullptr) throw std::runtime_error("mkdtemp failed");
+    root.pid = getpid();
+    root.path = pattern;
+  }
+  return root.path;
+}
+
+// A fresh, empty directory of this process for one test.
 inline std::filesystem::path temp_dir(const std::string& name) {
-  const auto dir = std::filesystem::temp_directory_path() / ("debunch-test-" + name);
+  const auto dir = process_temp_root() / name;
   std::filesystem::remove_all(dir);
   std::filesystem::create_directories(dir);
   return dir;

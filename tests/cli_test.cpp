@@ -2,7 +2,12 @@
 #include <gtest/gtest.h>
 #include <gmock/gmock.h>
 
+#include <sys/wait.h>
+#include <unistd.h>
+
 #include <algorithm>
+#include <array>
+#include <string>
 
 #include "cli_support.hpp"
 #include "debunch/io.hpp"
@@ -72,6 +77,85 @@ TEST(Cli, UnknownNamesListTheValidOnesAndWriteNothing) {
   EXPECT_NE(r.status, 0);
   EXPECT_THAT(r.output, HasSubstr("beijing-line-16-high-volume"));
   EXPECT_FALSE(std::filesystem::exists(dir / "y"));
+}
+
+TEST(Cli, EveryUsageErrorExits2WithAPrefixAndAHint) {
+  // CLI11's own codes were 105 (validation), 106 (required), 109 (extras).
+  const auto dir = temp_dir("usage");
+  const std::string out = " --out " + (dir / "x").string();
+  struct Case {
+    std::string args, expect;
+  };
+  const std::array<Case, 8> cases = {{
+      {"simulat" + out, "did you mean simulate?"},
+      {"evalute" + out, "did you mean evaluate?"},
+      {"", "debunch --help"},
+      {"simulate --no-such-flag" + out, "debunch simulate --help"},
+      {"evaluate --seeds 0" + out, "--seeds"},
+      {"simulate --seed -1" + out, "--seed"},
+      {"train --seed -3 --episodes 1 -q" + out, "--seed"},
+      {"bound --horizon 0" + out, "--horizon"},
+  }};
+  for (const Case& c : cases) {
+    SCOPED_TRACE("debunch " + c.args);
+    const auto r = run_cli(c.args);
+    EXPECT_EQ(r.status, 2) << r.output;
+    EXPECT_EQ(r.output.rfind("debunch: ", 0), 0U) << r.output;
+    EXPECT_THAT(r.output, HasSubstr(c.expect));
+  }
+  EXPECT_FALSE(std::filesystem::exists(dir / "x"));
+  // Help and version are not errors.
+  EXPECT_EQ(run_cli("--help").status, 0);
+  EXPECT_EQ(run_cli("simulate --help").status, 0);
+  EXPECT_EQ(run_cli("--version").status, 0);
+}
+
+TEST(Cli, AModelFileForAControllerThatTakesNoneIsRefused) {
+  const auto dir = temp_dir("stray-model");
+  const std::string out = " --out " + (dir / "x").string();
+  // Even a missing file: the mistake is the flag, not the file.
+  auto r = run_cli("simulate -c headway --model m.json" + out);
+  EXPECT_EQ(r.status, 2) << r.output;
+  EXPECT_THAT(r.output, HasSubstr("--model m.json: headway takes no model file"));
+  r = run_cli("evaluate -c none,schedule --model m.json --seeds 1" + out);
+  EXPECT_EQ(r.status, 2) << r.output;
+  EXPECT_THAT(r.output, HasSubstr("none, schedule takes no model file"));
+  r = run_cli("bound -c none --model mpc=m.json" + out);
+  EXPECT_EQ(r.status, 2) << r.output;
+  EXPECT_THAT(r.output, HasSubstr("mpc takes no model file"));
+  r = run_cli("evaluate -c none --model drl=m.json --seeds 1" + out);
+  EXPECT_EQ(r.status, 2) << r.output;
+  EXPECT_THAT(r.output, HasSubstr("drl is not among the controllers (none)"));
+  EXPECT_FALSE(std::filesystem::exists(dir / "x"));
+}
+
+TEST(CliSupport, TwoProcessesGetDifferentTempDirs) {
+  // Two suites on one machine must not share (and delete) each other's directories.
+  const auto mine = temp_dir("same");
+  std::array<int, 2> fds{};
+  ASSERT_EQ(pipe(fds.data()), 0);
+  const pid_t child = fork();
+  ASSERT_GE(child, 0);
+  if (child == 0) {
+    close(fds[0]);
+    const std::string theirs = temp_dir("same").string();
+    const bool ok = write(fds[1], theirs.data(), theirs.size()) == static_cast<ssize_t>(theirs.size());
+    close(fds[1]);
+    std::error_code ec;
+    std::filesystem::remove_all(testing::process_temp_root(), ec);
+    _exit(ok ? 0 : 1);
+  }
+  close(fds[1]);
+  std::string theirs;
+  std::array<char, 512> buf{};
+  ssize_t n = 0;
+  while ((n = read(fds[0], buf.data(), buf.size())) > 0) theirs.append(buf.data(), static_cast<size_t>(n));
+  close(fds[0]);
+  int status = 0;
+  waitpid(child, &status, 0);
+  ASSERT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0);
+  EXPECT_NE(theirs, mine.string());
+  EXPECT_TRUE(std::filesystem::is_directory(mine));  // the child's cleanup left ours alone
 }
 
 TEST(Cli, BadScenarioFileNamesTheKey) {

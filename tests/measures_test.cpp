@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <vector>
 
 #include "debunch/controller.hpp"
 #include "test_scenarios.hpp"
@@ -48,6 +49,56 @@ TEST(Measures, HandWorkedRun) {
   EXPECT_NEAR(m[12], cost, 1e-9);
   // Trip: bus 0 departs 15, returns 219.4; bus 1 departs 115, returns 326.76.
   EXPECT_NEAR(m[13], ((219.4 - 15) + (326.76 - 115)) / 2, 1e-9);
+}
+
+// Every name reads its own slot, at compile time.
+constexpr bool names_round_trip() {
+  for (size_t i = 0; i < kMeasureNames.size(); ++i) {
+    size_t found = kMeasureNames.size();
+    for (size_t k = 0; k < kMeasureNames.size(); ++k)
+      if (kMeasureNames[k] == kMeasureNames[i]) found = k;
+    if (found != i) return false;
+  }
+  return true;
+}
+static_assert(names_round_trip());
+static_assert(measure_index("max_abs_schedule_deviation") == 0);
+static_assert(measure_index("total_cost") == 12);
+static_assert(measure_index("mean_trip_time") == kMeasureNames.size() - 1);
+
+TEST(Measures, ThresholdsAndEffortOnHandMadeRecords) {
+  // Tiny line: H = 100, 2 buses x 4 visits; moves at visits 0-2, arrivals counted at 1-3.
+  Schedule schedule(testing::tiny_line());
+  std::vector<VisitRecord> r(8);
+  // Headways at p >= 1, bus 0 then bus 1. Bunching is h < 0.25 H = 25 (strict), a long
+  // gap h > 2 H = 200 (strict): 24.9 and 10 are bunched, 25 is not; 200.5 is a long
+  // gap, 200 is not.
+  const double h[2][3] = {{24.9, 25.0, 200.0}, {200.5, 100.0, 10.0}};
+  const double signal[2][3] = {{-4, 2, 0}, {6, -8, 0}};
+  const double cruise[2][3] = {{1, -3, 0}, {0, 0, -2}};
+  const double hold[2][3] = {{1, 2, 3}, {0, 0, 0}};
+  const double reward[2][3] = {{0.5, 0.25, 1.0}, {0.75, 0.0, 0.5}};
+  for (int i = 0; i < 2; ++i) {
+    for (int p = 0; p < 3; ++p) {
+      VisitRecord& x = r[static_cast<size_t>(i * 4 + p)];
+      x.has_move = true;
+      x.u = {hold[i][p], signal[i][p], cruise[i][p]};
+      x.reward = reward[i][p];
+      x.cost = -std::log(reward[i][p] > 0 ? reward[i][p] : 1.0);
+      r[static_cast<size_t>(i * 4 + p + 1)].headway = h[i][p];
+    }
+    // The last visit has no move: what it holds must not count.
+    VisitRecord& last = r[static_cast<size_t>(i * 4 + 3)];
+    last.u = {50, 50, 50};
+    last.reward = 9;
+  }
+  const Measures m = measure(schedule, r);
+  EXPECT_DOUBLE_EQ(m[measure_index("bunching_share")], 2.0 / 6.0);
+  EXPECT_DOUBLE_EQ(m[measure_index("long_gap_share")], 1.0 / 6.0);
+  EXPECT_DOUBLE_EQ(m[measure_index("mean_hold")], 6.0 / 6.0);                  // 1 + 2 + 3
+  EXPECT_DOUBLE_EQ(m[measure_index("mean_abs_signal")], 20.0 / 6.0);          // 4 + 2 + 6 + 8
+  EXPECT_DOUBLE_EQ(m[measure_index("mean_abs_cruise")], 6.0 / 6.0);           // 1 + 3 + 2
+  EXPECT_DOUBLE_EQ(m[measure_index("mean_reward")], 3.0 / 6.0);               // sum 3
 }
 
 TEST(Measures, StudentTAgainstTables) {

@@ -63,9 +63,17 @@ TEST(GaussianPolicy, SquashedDensityIntegratesToOne) {
         mean_u += u * density * du;
       }
       EXPECT_NEAR(integral, 1.0, 2e-4) << "mu " << mu << " sigma " << sigma;
-      // The squashed mean is not squash(mu): E[u] = 10 + 10 E[tanh(x)], between the two.
-      EXPECT_GT(mean_u, 0.0);
-      EXPECT_LT(mean_u, 20.0);
+      // A second method in x-space: E[u] = 10 + 10 E[tanh(x)], x ~ N(mu, sigma), by the
+      // midpoint rule over mu +- 12 sigma with the normal density written out.
+      double e_tanh = 0.0;
+      const int m = 40000;
+      const double dx = 24.0 * sigma / m;
+      for (int i = 0; i < m; ++i) {
+        const double x = mu - 12.0 * sigma + (i + 0.5) * dx;
+        const double z = (x - mu) / sigma;
+        e_tanh += std::tanh(x) * std::exp(-0.5 * z * z) / (sigma * std::sqrt(2 * std::numbers::pi)) * dx;
+      }
+      EXPECT_NEAR(mean_u, 10.0 + 10.0 * e_tanh, 5e-3) << "mu " << mu << " sigma " << sigma;
     }
   }
 }
@@ -97,7 +105,7 @@ TEST(GaussianPolicy, MaskedAndDegenerateForcesAreFixed) {
   const SegmentRanges r = ranges({0.0, 20.0}, {-20.0, 20.0}, {2.0, 2.0});
   const Action x(0.5, 3.0, -1.0), mean(0.0, 0.0, 0.0);
   const Forces u = p.to_forces(x, r);
-  EXPECT_DOUBLE_EQ(u.hold, squash(0.5, {0.0, 20.0}));
+  EXPECT_NEAR(u.hold, 10.0 + 10.0 * std::tanh(0.5), 1e-12);  // [0, 20]: 10 + 10 tanh x
   EXPECT_EQ(u.signal, 0.0);
   EXPECT_EQ(u.cruise, 2.0);
   const ActiveForces a = p.active(r);
@@ -107,7 +115,8 @@ TEST(GaussianPolicy, MaskedAndDegenerateForcesAreFixed) {
   // Only the hold force contributes to log-probability and entropy.
   const double one_d = -0.5 * 0.25 - 0.5 * std::log(2 * std::numbers::pi);
   EXPECT_NEAR(p.log_prob_x(x, mean, a), one_d, 1e-14);
-  EXPECT_NEAR(p.log_prob_forces(x, mean, r), one_d - squash_log_jacobian(0.5, {0.0, 20.0}), 1e-14);
+  const double t = std::tanh(0.5);  // du/dx = 10 (1 - tanh^2 x) on [0, 20]
+  EXPECT_NEAR(p.log_prob_forces(x, mean, r), one_d - std::log(10.0 * (1 - t * t)), 1e-12);
   EXPECT_NEAR(p.entropy_x(a), 0.5 + 0.5 * std::log(2 * std::numbers::pi), 1e-14);
   // A segment without signals: the signal force is lo = hi = 0.
   GaussianPolicy all({4});

@@ -9,6 +9,7 @@
 #include <map>
 #include <string>
 #include <type_traits>
+#include <utility>
 #include <vector>
 
 #include "debunch/controller.hpp"
@@ -365,6 +366,80 @@ TEST(Simulation, ControllersCannotReadTheComingDelay) {
   for (int i = 0; i < 2; ++i)
     for (int p = 0; p < 3; ++p) EXPECT_EQ(sim.record(i, p).delay, w[i][p]);
   EXPECT_EQ(sim.record(0, 3).delay, 0.0);  // the last visit has no move
+}
+
+// Records the order of decisions.
+class OrderRecorder final : public Controller {
+ public:
+  Forces decide(const DecisionContext& c) override {
+    order.emplace_back(c.time, c.bus);
+    return {};
+  }
+  std::string name() const override { return "order"; }
+  std::vector<std::pair<double, int>> order;
+};
+
+TEST(Simulation, TiesAtEqualTimesGoToTheLowerBusIndex) {
+  // Tiny line, no demand noise, no control. Visit 0: bus 0 arrives at 0, h = H (dummy),
+  // D = 0.1 * 100 = 10, waits for its scheduled departure 15 (terminal rule); bus 1
+  // arrives at 100, h = 100, D = 10, leaves at 115. With w = 110 and 10 on those moves
+  // both reach station 1 at 15 + 50 + 110 = 115 + 50 + 10 = 175 s.
+  Schedule schedule(testing::tiny_line());
+  Trace trace(2, 3);
+  trace.delay[trace.index(0, 0)] = 110.0;
+  trace.delay[trace.index(1, 0)] = 10.0;
+  OrderRecorder rec;
+  Simulation sim(schedule);
+  run(sim, trace, rec);
+  ASSERT_GE(rec.order.size(), 4U);
+  // Decisions: (0, bus 0), (100, bus 1), then both at 175: bus 0 first (SPEC 2.4).
+  EXPECT_EQ(rec.order[2], std::make_pair(175.0, 0));
+  EXPECT_EQ(rec.order[3], std::make_pair(175.0, 1));
+  // So bus 0 meets nobody at station 1 (dummy: h = H + e, e = 175 - 65 = 110) and bus 1
+  // meets bus 0's arrival of the same instant: h = 0.
+  EXPECT_DOUBLE_EQ(sim.record(0, 1).headway, 210.0);
+  EXPECT_DOUBLE_EQ(sim.record(1, 1).headway, 0.0);
+  EXPECT_DOUBLE_EQ(sim.record(1, 1).schedule_deviation, 10.0);  // 175 - 165
+}
+
+TEST(Simulation, RhoIsOneOnceTheVolumeReachesSaturation) {
+  // rho_j = min(1, q_j / q_sat) (SPEC 2.5) with q_sat = 100: q = 100, 250, 50.
+  Scenario sc = testing::tiny_line();
+  sc.stations[0].volume_cost = 100.0;
+  sc.stations[1].volume_cost = 250.0;
+  sc.stations[2].volume_cost = 50.0;
+  const Schedule s(sc);
+  EXPECT_DOUBLE_EQ(s.rho(0), 1.0);
+  EXPECT_DOUBLE_EQ(s.rho(1), 1.0);
+  EXPECT_DOUBLE_EQ(s.rho(2), 0.5);
+  // The truncated normal's mean moves by kappa rho_j (SPEC 2.3): 0 + 10 * rho before
+  // truncation, so saturated segments have the same delay mean.
+  const DisturbanceModel model(s);
+  EXPECT_DOUBLE_EQ(model.delay_mean(0), model.delay_mean(1));
+  EXPECT_LT(model.delay_mean(2), model.delay_mean(0));
+}
+
+TEST(Simulation, LayoverRestsAtVisitZeroToo) {
+  // Tiny line with H = 150: C = (50 + 15 + 5) + (60 + 30 + 5) + (70 + 0 + 5) = 240,
+  // M H = 300, so R = 60 s. Layover rule: bus 0 arrives at 0, h = H = 150 (dummy),
+  // D = 0.1 * 150 = 15, ready = 0 + 15 + 60 = 75; no control, no delay: it leaves at 75
+  // and reaches station 1 at 75 + 50 = 125.
+  Scenario sc = testing::tiny_line();
+  sc.headway = 150.0;
+  sc.terminal = TerminalRule::Layover;
+  const Schedule schedule(sc);
+  ASSERT_DOUBLE_EQ(schedule.recovery(), 60.0);
+  Trace trace(2, 3);
+  Simulation sim(schedule);
+  sim.reset(trace);
+  const DecisionContext* c = sim.next();
+  ASSERT_NE(c, nullptr);
+  EXPECT_EQ(c->visit, 0);
+  EXPECT_DOUBLE_EQ(c->ready, 75.0);
+  sim.act({});
+  while ((c = sim.next()) != nullptr) sim.act({});
+  EXPECT_DOUBLE_EQ(sim.record(0, 0).departure, 75.0);
+  EXPECT_DOUBLE_EQ(sim.record(0, 1).arrival, 125.0);
 }
 
 TEST(Simulation, ControllersSeeTheSameDraws) {

@@ -5,11 +5,13 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <cmath>
 #include <cstdlib>
 
 #include <filesystem>
 #include <fstream>
 #include <sstream>
+#include <vector>
 
 #include "debunch/controller.hpp"
 #include "debunch/disturbance.hpp"
@@ -167,25 +169,31 @@ TEST(Trainer, WritesModelRewardsAndCheckpoint) {
   EXPECT_TRUE(std::filesystem::exists(dir / "checkpoint.json"));
 }
 
-double mean_reward(const Schedule& schedule, Controller& c, int seeds) {
+// The mean reward per move of each seed 1 ... seeds.
+std::vector<double> seed_rewards(const Schedule& schedule, Controller& c, int seeds) {
   const DisturbanceModel dist(schedule);
   Simulation sim(schedule, {2, c.strategies()});
-  double total = 0.0;
-  int moves = 0;
+  std::vector<double> out;
   for (int seed = 1; seed <= seeds; ++seed) {
     const Trace trace = dist.sample(static_cast<uint64_t>(seed));
     run(sim, trace, c);
+    double total = 0.0;
+    int moves = 0;
     for (const VisitRecord& r : sim.records())
       if (r.has_move) {
         total += r.reward;
         ++moves;
       }
+    out.push_back(total / moves);
   }
-  return total / moves;
+  return out;
 }
 
-// A few seconds of training beat no control on the same evaluation seeds (seeded: the
-// result is the same on every run). The line has no slack, so without control the delays
+// A few seconds of training beat no control on the same evaluation seeds. The claim is
+// statistical, not a fixed margin of one build's numbers (another compiler or flag set
+// trains a slightly different model): over 50 paired seeds the mean improvement exceeds
+// three standard errors of the paired differences, which any learner that learned
+// something passes and a policy no better than no control fails. The line has no slack, so without control the delays
 // (mean about 5 s a move) accumulate along the 6 stations; the policy must spend signal
 // priority and cruise speed to stay on schedule.
 TEST(Trainer, LearnsToBeatNoControl) {
@@ -204,9 +212,14 @@ TEST(Trainer, LearnsToBeatNoControl) {
   const Schedule schedule(s);
   NoControl none;
   PolicyController drl(t.model());
-  const double r_none = mean_reward(schedule, none, 50);
-  const double r_drl = mean_reward(schedule, drl, 50);
-  EXPECT_GT(r_drl, r_none + 0.1) << "no control " << r_none << ", drl " << r_drl;
+  const std::vector<double> r_none = seed_rewards(schedule, none, 50);
+  const std::vector<double> r_drl = seed_rewards(schedule, drl, 50);
+  double mean = 0.0, sq = 0.0;
+  for (size_t k = 0; k < r_none.size(); ++k) mean += (r_drl[k] - r_none[k]) / 50;
+  for (size_t k = 0; k < r_none.size(); ++k) sq += (r_drl[k] - r_none[k] - mean) * (r_drl[k] - r_none[k] - mean);
+  const double standard_error = std::sqrt(sq / 49 / 50);
+  EXPECT_GT(mean, 3 * standard_error) << "mean improvement " << mean << ", standard error " << standard_error;
+  EXPECT_GT(mean, 0.0);
   // The reward log's last episodes beat its first ones.
   const auto& log = t.rewards();
   double early = 0.0, late = 0.0;

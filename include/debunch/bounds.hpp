@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "debunch/controller.hpp"
+#include "debunch/evaluation.hpp"
 
 namespace debunch {
 
@@ -41,6 +42,17 @@ ClairvoyantResult clairvoyant(const Schedule& schedule, const Trace& trace,
                               SimulationOptions options = {}, const ClairvoyantOptions& solver = {});
 // Its replayed total cost.
 double clairvoyant_cost(const Schedule& schedule, const Trace& trace, SimulationOptions options = {});
+
+// The comparison of `debunch bound`: each causal controller's total cost (SPEC 2.6) on
+// `trace`, in the order given, then the clairvoyant bound (controller "clairvoyant").
+struct BoundRow {
+  std::string controller;
+  double total_cost = 0.0;
+};
+std::vector<BoundRow> bound_table(const Schedule& schedule, const Trace& trace,
+                                  const std::vector<NamedController>& controllers, SimulationOptions base = {});
+// bound.csv: controller,total_cost, exact doubles.
+std::string bound_csv(const std::vector<BoundRow>& rows);
 
 // Replays a fixed plan open loop: u = plan[bus * L*N + visit] (e.g. the clairvoyant one).
 class PlannedForces final : public Controller {

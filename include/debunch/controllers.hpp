@@ -27,6 +27,12 @@ bool is_learned(const std::string& name);
 // checked once here, so a bad file fails before anything runs.
 NamedController make_controller(const std::string& name, const ControllerOptions& options);
 
+// Refuses model files that no controller in `names` would read (debunch::Error): a
+// model for any learned controller ("" key) when none is learned, or NAME=FILE when NAME
+// is not a learned controller among `names`. A model file given to `headway` is a
+// mistake, not something to ignore.
+void check_model_files(const std::vector<std::string>& names, const ControllerOptions& options);
+
 // The learned ones (drl and the single-strategy models), loading their model file.
 NamedController make_learned_controller(const std::string& name, const ControllerOptions& options);
 

@@ -31,6 +31,16 @@ struct Evaluation {
   double noise_floor = 0.0;
 };
 
+// The one loop over seeds behind evaluate() and the Python binding: every controller
+// runs on the draws of each seed (or on `fixed` when given), seeds shared out over
+// `threads` threads (<= 0: hardware threads), and `each(controller, seed index,
+// simulation)` is called after each run, from the worker thread (each call writes its own
+// slot). The first exception of any worker stops the others and is rethrown here.
+using RunCallback = std::function<void(size_t controller, size_t seed, const Simulation& simulation)>;
+void run_seeds(const Schedule& schedule, const std::vector<NamedController>& controllers,
+               const std::vector<uint64_t>& seeds, SimulationOptions base, int threads,
+               const Trace* fixed, const RunCallback& each);
+
 // Runs every controller on seeds `seeds`; `threads` <= 0 means hardware threads.
 Evaluation evaluate(const Schedule& schedule, const std::vector<NamedController>& controllers,
                     const std::vector<uint64_t>& seeds, SimulationOptions base = {},

@@ -3,6 +3,8 @@
 
 #include <filesystem>
 #include <string>
+#include <string_view>
+#include <vector>
 
 namespace debunch {
 
@@ -12,6 +14,11 @@ void write_file_atomic(const std::filesystem::path& path, const std::string& con
 
 // Reads a whole file; throws debunch::Error naming it when it cannot be read.
 std::string read_file(const std::filesystem::path& path);
+
+// The items of a comma-separated list (--controllers, --strategies, --hidden, Python's
+// strategies="..."), each trimmed of spaces; empty items are kept ("a,,b" has three), so
+// the caller decides whether one is an error. Every such list is split here.
+std::vector<std::string> split_list(std::string_view text);
 
 // Shortest text that reads back to the same double ("%.17g" trimmed: std::to_chars).
 std::string format_double(double x);

@@ -3,6 +3,8 @@
 #pragma once
 
 #include <array>
+#include <cstddef>
+#include <stdexcept>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -21,6 +23,15 @@ inline constexpr std::array<std::string_view, 14> kMeasureNames = {
 
 // Values in the order of kMeasureNames.
 using Measures = std::array<double, kMeasureNames.size()>;
+
+// The position of the measure `name` in Measures, at compile time: read measures by name
+// (m[measure_index("total_cost")]) so a reordered kMeasureNames cannot mix them up. An
+// unknown name does not compile.
+consteval size_t measure_index(std::string_view name) {
+  for (size_t i = 0; i < kMeasureNames.size(); ++i)
+    if (kMeasureNames[i] == name) return i;
+  throw std::invalid_argument("unknown measure name");
+}
 
 // Deviations and headways over all arrivals p >= 1; control effort, reward and cost over
 // all moves; trip time from a terminal departure to the next terminal arrival.

@@ -31,6 +31,7 @@
 #include "debunch/evaluation.hpp"
 #include "debunch/measures.hpp"
 #include "debunch/output.hpp"
+#include "debunch/policy.hpp"
 #include "debunch/scenario_io.hpp"
 #include "debunch/simulation.hpp"
 
@@ -117,41 +118,26 @@ std::shared_ptr<const Schedule> to_schedule(py::handle h) {
 
 const char* const kStrategyNames[3] = {"hold", "signal", "cruise"};
 
+// The library's parse_strategies on either form, so Python and the command line accept
+// and refuse the same lists ("hold,hold" is refused by both).
 StrategyMask to_mask(py::handle h) {
   if (h.is_none()) return {};
-  std::vector<std::string> names;
-  if (py::isinstance<py::str>(h)) {
-    const std::string s = h.cast<std::string>();
-    size_t start = 0;
-    while (start <= s.size()) {
-      const size_t comma = s.find(',', start);
-      std::string item = s.substr(start, comma == std::string::npos ? std::string::npos : comma - start);
-      item.erase(0, item.find_first_not_of(' '));
-      item.erase(item.find_last_not_of(' ') + 1);
-      if (!item.empty()) names.push_back(item);
-      if (comma == std::string::npos) break;
-      start = comma + 1;
-    }
-  } else if (py::isinstance<py::iterable>(h)) {
-    for (py::handle item : h) {
-      if (!py::isinstance<py::str>(item))
-        throw py::type_error("strategies must be names (str), got " + type_name(item) + " (" +
-                             short_repr(item) + ")");
-      names.push_back(item.cast<std::string>());
-    }
-  } else {
+  if (py::isinstance<py::str>(h)) return parse_strategies(h.cast<std::string>(), "strategies");
+  if (!py::isinstance<py::iterable>(h)) {
     throw py::type_error("strategies must be a sequence of names from 'hold', 'signal', "
                          "'cruise' (or a comma-separated str), not " + type_name(h));
   }
-  StrategyMask m{false, false, false};
-  for (const auto& n : names) {
-    if (n == "hold") m.hold = true;
-    else if (n == "signal") m.signal = true;
-    else if (n == "cruise") m.cruise = true;
-    else
-      throw py::value_error("unknown strategy '" + n + "'; valid: hold, signal, cruise");
+  std::string list;
+  for (py::handle item : h) {
+    if (!py::isinstance<py::str>(item))
+      throw py::type_error("strategies must be names (str), got " + type_name(item) + " (" +
+                           short_repr(item) + ")");
+    const std::string name = item.cast<std::string>();
+    if (name.find(',') != std::string::npos)
+      throw py::value_error("strategies: unknown strategy '" + name + "' (give one name per item)");
+    list += (list.empty() ? "" : ",") + name;
   }
-  return m;
+  return parse_strategies(list, "strategies");
 }
 
 py::tuple mask_tuple(const StrategyMask& m) {
@@ -431,34 +417,12 @@ RunResult run_seeds(const ControllerSpec& spec, const std::shared_ptr<const Sche
     }
     return out;
   }
-  if (threads <= 0) threads = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
-  threads = std::max(1, std::min<int>(threads, static_cast<int>(seeds.size())));
+  // A C++ controller: the library's loop over seeds (evaluation.hpp), without the GIL.
   py::gil_scoped_release release;
-  std::atomic<size_t> next{0};
-  std::mutex error_mutex;
-  std::exception_ptr error;
-  auto worker = [&]() {
-    try {
-      auto ctl = spec.builtin->make();
-      Simulation sim(s, options_for(*ctl, base));
-      Trace trace;
-      for (size_t k = next++; k < seeds.size(); k = next++) {
-        if (!fixed) model.sample(seeds[k], trace);
-        run(sim, fixed ? *fixed : trace, *ctl);
-        out.measures[k] = measure(s, sim.records());
-        if (keep) out.records[k] = sim.records();
-      }
-    } catch (...) {
-      std::lock_guard<std::mutex> lock(error_mutex);
-      if (!error) error = std::current_exception();
-      next = seeds.size();
-    }
-  };
-  std::vector<std::thread> pool;
-  for (int t = 1; t < threads; ++t) pool.emplace_back(worker);
-  worker();
-  for (auto& t : pool) t.join();
-  if (error) std::rethrow_exception(error);
+  run_seeds(s, {*spec.builtin}, seeds, base, threads, fixed, [&](size_t, size_t k, const Simulation& sim) {
+    out.measures[k] = measure(s, sim.records());
+    if (keep) out.records[k] = sim.records();
+  });
   return out;
 }
 

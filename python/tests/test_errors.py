@@ -141,3 +141,15 @@ def test_max_visits(tmp_path):
     assert len(debunch.simulate("none", s)["bus"]) == 8
     with pytest.raises(debunch.Error, match="visit limit"):
         debunch.Scenario(p, 0)
+
+
+def test_strategies_are_parsed_like_the_command_line():
+    # One parser (the library's): a force listed twice or an empty item is refused here
+    # as `debunch train --strategies` refuses it.
+    with pytest.raises(ValueError, match="strategy 'hold' is listed twice"):
+        debunch.Env("beijing-line-16-train", strategies="hold,hold")
+    with pytest.raises(ValueError, match="strategy 'hold' is listed twice"):
+        debunch.Env("beijing-line-16-train", strategies=("hold", "hold"))
+    with pytest.raises(ValueError, match="unknown strategy ''"):
+        debunch.Env("beijing-line-16-train", strategies="hold,")
+    assert debunch.Env("beijing-line-16-train", strategies=" hold , cruise").strategies == ("hold", "cruise")
