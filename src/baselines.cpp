@@ -22,13 +22,13 @@ int next_service(const Schedule& s, int q, int station) {
 }
 }  // namespace
 
-double predicted_arrival(const CorridorHistory& sim, int bus, int visit) {
-  const int q = sim.last_visit(bus);
-  return predicted(sim.schedule(), bus, q, q < 0 ? 0.0 : sim.arrival(bus, q), visit);
+double predicted_arrival(const CorridorHistory& history, int bus, int visit) {
+  const int q = history.last_visit(bus);
+  return predicted(history.schedule(), bus, q, q < 0 ? 0.0 : history.arrival(bus, q), visit);
 }
 
-int next_service_visit(const CorridorHistory& sim, int bus, int station) {
-  return next_service(sim.schedule(), sim.last_visit(bus), station);
+int next_service_visit(const CorridorHistory& history, int bus, int station) {
+  return next_service(history.schedule(), history.last_visit(bus), station);
 }
 
 Follower expected_follower(const DecisionContext& c) {
