@@ -122,8 +122,9 @@ void register_simulate(CLI::App& app) {
     const Scenario scenario = load_scenario(*c);
     const Schedule schedule(scenario);
     const NamedController named = make_controller(*controller, controller_options(*c));
-    const Trace trace = trace_file->empty() ? DisturbanceModel(schedule).sample(c->seed)
-                                            : load_trace(*trace_file, scenario);
+    Trace trace = trace_file->empty() ? DisturbanceModel(schedule).sample(c->seed)
+                                      : load_trace(*trace_file, scenario);
+    trace.rider_seed = c->seed;  // SPEC 9: the rider streams follow --seed, replayed or not
     auto ctl = named.make();
     SimulationOptions base;
     base.downstream = c->downstream;
@@ -132,6 +133,7 @@ void register_simulate(CLI::App& app) {
     run(sim, trace, *ctl);
     const Measures m = measure(schedule, sim.records());
     RunInfo info{scenario.name, scenario_hash(scenario), named.name, c->seed, opts.downstream};
+    info.passengers = scenario.passengers.has_value();
     const fs::path dir = c->out;
     write_file_atomic(dir / "visits.csv", visits_csv(schedule, sim.records()));
     write_file_atomic(dir / "summary.json", summary_json(info, m));
@@ -201,6 +203,7 @@ void register_bound(CLI::App& app) {
     const Trace trace = DisturbanceModel(schedule).sample(c->seed);
     SimulationOptions base;
     base.downstream = c->downstream;
+    const double bound = clairvoyant_cost(schedule, trace, base);  // refuses passenger mode
     std::string csv = "controller,total_cost\n";
     fmt::print("{}, seed {}, k = {}: total cost (SPEC 2.6)\n", scenario.name, c->seed,
                c->downstream);
@@ -211,7 +214,6 @@ void register_bound(CLI::App& app) {
       csv += fmt::format("{},{}\n", name, format_double(m[12]));
       fmt::print("  {:<14} {:>12.1f}\n", name, m[12]);
     }
-    const double bound = clairvoyant_cost(schedule, trace, base);
     csv += fmt::format("clairvoyant,{}\n", format_double(bound));
     fmt::print("  {:<14} {:>12.1f}  (knows every delay; bus order fixed)\n", "clairvoyant", bound);
     write_file_atomic(fs::path(c->out) / "bound.csv", csv);

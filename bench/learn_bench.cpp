@@ -59,6 +59,23 @@ void BM_TrainThroughput(benchmark::State& state) {
 }
 BENCHMARK(BM_TrainThroughput)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(2.0);
 
+// Training on the full line, paper mode (0) beside passenger mode (1, SPEC 9): 16
+// episodes of 19 buses x 40 moves on one worker per iteration.
+void BM_TrainRiders(benchmark::State& state) {
+  const Scenario scenario = load_scenario(state.range(0) ? "beijing-line-16-passengers" : "beijing-line-16");
+  int64_t steps = 0;
+  for (auto _ : state) {
+    TrainOptions o;
+    o.episodes = 16;
+    o.workers = 1;
+    Trainer trainer(scenario, o);
+    trainer.train();
+    steps += trainer.env_steps();
+  }
+  state.counters["env_steps_per_s"] = benchmark::Counter(static_cast<double>(steps), benchmark::Counter::kIsRate);
+}
+BENCHMARK(BM_TrainRiders)->Arg(0)->Arg(1)->ArgName("riders")->Unit(benchmark::kMillisecond)->MinTime(2.0);
+
 }  // namespace
 
 // main() is BENCHMARK_MAIN() in sim_bench.cpp (one benchmark executable).

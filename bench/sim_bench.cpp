@@ -9,8 +9,8 @@ namespace {
 using namespace debunch;
 
 template <class C>
-void BM_Simulate(benchmark::State& state) {
-  const Schedule schedule(load_scenario("beijing-line-16"));
+void simulate_scenario(benchmark::State& state, const char* scenario) {
+  const Schedule schedule(load_scenario(scenario));
   const DisturbanceModel model(schedule);
   Simulation sim(schedule);
   C controller;
@@ -27,8 +27,21 @@ void BM_Simulate(benchmark::State& state) {
       benchmark::Counter(visits * static_cast<double>(state.iterations()), benchmark::Counter::kIsRate);
 }
 
+template <class C>
+void BM_Simulate(benchmark::State& state) {
+  simulate_scenario<C>(state, "beijing-line-16");
+}
+
+// Passenger mode (SPEC 9) on the same line: riders drawn, queued, boarded and alighted.
+template <class C>
+void BM_SimulateRiders(benchmark::State& state) {
+  simulate_scenario<C>(state, "beijing-line-16-passengers");
+}
+
 BENCHMARK_TEMPLATE(BM_Simulate, NoControl)->Arg(0)->Arg(1)->ArgName("sample");
 BENCHMARK_TEMPLATE(BM_Simulate, HeadwayHolding)->Arg(0)->Arg(1)->ArgName("sample");
+BENCHMARK_TEMPLATE(BM_SimulateRiders, NoControl)->Arg(0)->Arg(1)->ArgName("sample");
+BENCHMARK_TEMPLATE(BM_SimulateRiders, HeadwayHolding)->Arg(0)->Arg(1)->ArgName("sample");
 
 }  // namespace
 

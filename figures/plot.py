@@ -13,6 +13,7 @@ and SVG. --jobs N draws N figures at a time (processes). Needs matplotlib and nu
   exp-4.3/forces_bus9.csv, ...             Fig. 9, 10
   exp-4.4/...                              Fig. 11-14
   experiments.csv, claims.csv, exp-*/evaluation_seeds.csv   summary_peaks
+  passengers/<id>/visits_<c>.csv, waits.csv passengers_load, passengers_waits (beyond the paper)
 """
 import csv
 import os
@@ -433,6 +434,74 @@ def fig_summary(root, out):
     save(fig, out, "summary_peaks")
 
 
+# ---- Beyond the paper: passengers (SPEC 9) -------------------------------------------
+
+PAX_CONTROLLERS = ["none", "schedule", "headway", "backward", "two-way", "mpc", "drl"]
+PAX_TITLE = {"passengers": "unlimited capacity (beijing-line-16-passengers)",
+             "crowded": "capacity 70 (beijing-line-16-crowded)"}
+
+
+def pax_loads(root, pid, controller):
+    rows = read(os.path.join(root, "passengers", pid, f"visits_{controller}.csv"))
+    buses = max(int(r["bus"]) for r in rows) + 1
+    visits = max(int(r["visit"]) for r in rows) + 1
+    load = np.full((buses, visits), np.nan)
+    for r in rows:
+        load[int(r["bus"]), int(r["visit"])] = float(r["load"])
+    return load[:, :-1]  # the last visit leaves nobody aboard
+
+
+def fig_passenger_load(root, out):
+    """Load heat strip: visit x bus, colour = riders aboard leaving the stop (representative seed)."""
+    shown = [c for c in ["none", "schedule", "headway", "drl"]
+             if os.path.exists(os.path.join(root, "passengers", "crowded", f"visits_{c}.csv"))]
+    loads = {c: pax_loads(root, "crowded", c) for c in shown}
+    top = max(float(np.nanmax(v)) for v in loads.values())
+    fig, axes = plt.subplots(len(shown), 1, figsize=(7.0, 1.7 * len(shown) + 0.6), sharex=True)
+    axes = np.atleast_1d(axes)
+    for ax, c in zip(axes, shown):
+        im = ax.imshow(loads[c], aspect="auto", origin="lower", cmap="viridis", vmin=0, vmax=top,
+                       interpolation="nearest")
+        ax.set_ylabel("bus")
+        ax.set_title(f"{NAMES.get(c, c)}: peak load {int(np.nanmax(loads[c]))}, "
+                     f"mean {np.nanmean(loads[c]):.1f}", loc="left")
+        ax.grid(False)
+        n = loads[c].shape[1] // 2
+        ax.axvline(n - 0.5, color="white", lw=0.8, ls="--")
+    axes[-1].set_xlabel("visit (station index; dashed: the terminal, second loop)")
+    cbar = fig.colorbar(im, ax=list(axes), shrink=0.9, pad=0.015)
+    cbar.set_label("riders aboard leaving the stop (capacity 70)")
+    fig.suptitle("Load along the route and over time, beijing-line-16-crowded, representative seed "
+                 "(beyond the paper)", fontsize=10)
+    save(fig, out, "passengers_load")
+
+
+def fig_passenger_waits(root, out):
+    """Distribution of rider waits by controller (representative seed), both scenarios."""
+    pids = [p for p in ["passengers", "crowded"] if os.path.exists(os.path.join(root, "passengers", p, "waits.csv"))]
+    fig, axes = plt.subplots(1, len(pids), figsize=(7.0, 3.0), sharey=True)
+    axes = np.atleast_1d(axes)
+    for ax, pid in zip(axes, pids):
+        waits = {}
+        for r in read(os.path.join(root, "passengers", pid, "waits.csv")):
+            waits.setdefault(r["controller"], []).append(float(r["wait"]))
+        order = [c for c in PAX_CONTROLLERS if c in waits]
+        data = [np.asarray(waits[c]) / 60.0 for c in order]
+        ax.boxplot(data, whis=(5, 95), showfliers=False, showmeans=True,
+                   meanprops={"marker": "D", "markersize": 3, "markerfacecolor": "tab:red",
+                              "markeredgecolor": "tab:red"})
+        ax.set_xticks(range(1, len(order) + 1), order, rotation=30)
+        ax.axhline(H / 2 / 60.0, color="grey", lw=0.8, ls=":")
+        ax.set_title(PAX_TITLE.get(pid, pid))
+    axes[0].set_ylabel("rider wait (min)")
+    handles = [Line2D([], [], color="grey", ls=":", label="H/2 (riders arriving at random, even headways)"),
+               Line2D([], [], color="tab:red", marker="D", ls="", ms=3, label="mean"),
+               Patch(facecolor="white", edgecolor="black", label="box: quartiles, whiskers: 5%-95%")]
+    fig.suptitle("Waits of every boarded rider, representative seed (beyond the paper)", fontsize=10)
+    bottom_legend(fig, handles, ncol=3)
+    save(fig, out, "passengers_waits")
+
+
 def jobs_list(root, out):
     jobs = [(fig_rewards, (root, out))]
     for controller, stem, number in [("none", "fig04_none", 4), ("schedule", "fig05_schedule", 5),
@@ -446,6 +515,8 @@ def jobs_list(root, out):
             ("drl", ["hold", "signal", "cruise"], "fig14_proposed_table4", 14)]:
         jobs.append((fig_single, (root, out, controller, names, stem, number)))
     jobs.append((fig_summary, (root, out)))
+    if os.path.isdir(os.path.join(root, "passengers")):  # beyond the paper (SPEC 9)
+        jobs += [(fig_passenger_load, (root, out)), (fig_passenger_waits, (root, out))]
     return jobs
 
 

@@ -21,6 +21,7 @@
 // Leave it unset in CI and in the tests.
 #pragma once
 
+#include <climits>
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
@@ -152,10 +153,17 @@ inline void check_records(const Schedule& schedule, const Trace& trace,
   if (records.size() != static_cast<size_t>(sc.buses) * static_cast<size_t>(visits))
     violation("run has " + std::to_string(records.size()) + " records");
   constexpr double tol = 1e-6;
+  const int capacity = sc.passengers && sc.passengers->capacity > 0 ? sc.passengers->capacity : INT_MAX;
   for (int i = 0; i < sc.buses; ++i) {
+    long long aboard = 0;  // SPEC 9 invariants: load = sum (B - A), 0 <= load <= C, all alight
     for (int p = 0; p < visits; ++p) {
       const VisitRecord& r = records[static_cast<size_t>(i) * static_cast<size_t>(visits) +
                                      static_cast<size_t>(p)];
+      aboard += r.boardings - r.alightings;
+      if (aboard != r.load || r.load < 0 || r.load > capacity || r.left_behind < 0 || r.wait < 0)
+        violation("rider counts broken (load " + std::to_string(r.load) + ", boardings - alightings " +
+                  std::to_string(aboard) + ")" + where(i, p));
+      if (p == visits - 1 && r.load != 0) violation("riders still aboard after the last visit" + where(i, p));
       const double fields[] = {r.scheduled_arrival, r.arrival, r.headway, r.schedule_deviation,
                                r.headway_deviation, r.weighted_headway_deviation};
       for (double x : fields)

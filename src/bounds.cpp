@@ -392,6 +392,13 @@ ClairvoyantResult clairvoyant(const Schedule& schedule, const Trace& trace, Simu
 }
 
 double clairvoyant_cost(const Schedule& schedule, const Trace& trace, SimulationOptions options) {
+  // The bound plans with the paper's dwell beta~ h; in passenger mode the dwell follows the
+  // queues (SPEC 9), which its optimisation does not model, so it would bound another line.
+  const Scenario& sc = schedule.scenario();
+  if (sc.passengers)
+    throw Error((sc.source.empty() ? sc.name : sc.source) +
+                ": the clairvoyant bound is not defined in passenger mode ([passengers]): its "
+                "dwell model is the paper's beta~ h, not the riders' (SPEC 9)");
   return clairvoyant(schedule, trace, options).cost;
 }
 

@@ -75,6 +75,7 @@ void DisturbanceModel::sample(uint64_t seed, Trace& trace) const {
   const Scenario& s = schedule_->scenario();
   const int moves = s.loops * s.station_count();
   if (trace.buses != s.buses || trace.moves != moves) trace = Trace(s.buses, moves);
+  trace.rider_seed = seed;
   const int n = s.station_count();
   for (int i = 0; i < s.buses; ++i) {
     for (int p = 0; p < moves; ++p) {

@@ -17,6 +17,7 @@ Evaluation evaluate(const Schedule& schedule, const std::vector<NamedController>
   ev.seeds = seeds;
   ev.measures.assign(controllers.size(), std::vector<Measures>(seeds.size()));
   ev.noise_floor = noise_floor(schedule);
+  ev.measure_count = measure_count(schedule.scenario());
   if (threads <= 0) threads = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   threads = std::min<int>(threads, static_cast<int>(std::max<size_t>(1, seeds.size())));
 
@@ -64,9 +65,9 @@ std::vector<double> column(const Evaluation& e, size_t c, size_t m) {
 std::string evaluation_csv(const Evaluation& e) {
   std::string out = "controller,measure,mean,ci_low,ci_high\n";
   for (size_t c = 0; c < e.controllers.size(); ++c) {
-    for (size_t m = 0; m < kMeasureNames.size(); ++m) {
+    for (size_t m = 0; m < e.measure_count; ++m) {
       const Interval ci = mean_interval(column(e, c, m));
-      out += fmt::format("{},{},{},{},{}\n", e.controllers[c], kMeasureNames[m],
+      out += fmt::format("{},{},{},{},{}\n", e.controllers[c], measure_name(m),
                          format_double(ci.mean), format_double(ci.low), format_double(ci.high));
     }
   }
@@ -77,8 +78,8 @@ std::string evaluation_seeds_csv(const Evaluation& e) {
   std::string out = "controller,seed,measure,value\n";
   for (size_t c = 0; c < e.controllers.size(); ++c)
     for (size_t s = 0; s < e.seeds.size(); ++s)
-      for (size_t m = 0; m < kMeasureNames.size(); ++m)
-        out += fmt::format("{},{},{},{}\n", e.controllers[c], e.seeds[s], kMeasureNames[m],
+      for (size_t m = 0; m < e.measure_count; ++m)
+        out += fmt::format("{},{},{},{}\n", e.controllers[c], e.seeds[s], measure_name(m),
                            format_double(e.measures[c][s][m]));
   return out;
 }
@@ -98,8 +99,8 @@ std::string evaluation_markdown(const Evaluation& e, const std::string& scenario
     for (size_t c = 0; c < e.controllers.size(); ++c) out += fmt::format(" {} |", value(c));
     out += "\n";
   };
-  for (size_t m = 0; m < kMeasureNames.size(); ++m) {
-    row(std::string(kMeasureNames[m]), [&](size_t c) {
+  for (size_t m = 0; m < e.measure_count; ++m) {
+    row(std::string(measure_name(m)), [&](size_t c) {
       const Interval ci = mean_interval(column(e, c, m));
       const int digits = std::fabs(ci.mean) >= 100 ? 1 : (std::fabs(ci.mean) >= 1 ? 2 : 4);
       return fmt::format("{:.{}f} [{:.{}f}, {:.{}f}]", ci.mean, digits, ci.low, digits,

@@ -12,6 +12,7 @@
 #include <mutex>
 #include <numeric>
 #include <thread>
+#include <tuple>
 
 #include "debunch/controllers.hpp"
 #include "debunch/disturbance.hpp"
@@ -103,6 +104,20 @@ std::vector<ExperimentSpec> reproduce_experiments() {
   ExperimentSpec k{"k", "Downstream buses k: M1 ... M5 (Table 2)", "beijing-line-16", {}, false};
   for (int i = 1; i <= 5; ++i) k.entries.push_back({fmt::format("M{}", i), fmt::format("M{}", i), none});
   out.push_back(std::move(k));
+  return out;
+}
+
+std::vector<ExperimentSpec> passenger_experiments() {
+  std::vector<ExperimentSpec> out;
+  for (const auto& [id, title, scenario] :
+       {std::tuple{"passengers", "Riders, unlimited capacity (Table 2 demand as Poisson riders)",
+                   "beijing-line-16-passengers"},
+        std::tuple{"crowded", "Riders, capacity 70 (full buses leave riders behind)", "beijing-line-16-crowded"}}) {
+    ExperimentSpec e{id, title, scenario, {}, false};
+    for (const char* c : {"none", "schedule", "headway", "backward", "two-way", "mpc"}) e.entries.push_back({c, "", {}});
+    e.entries.push_back({"drl", "M5", {}});
+    out.push_back(std::move(e));
+  }
   return out;
 }
 

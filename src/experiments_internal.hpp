@@ -64,6 +64,7 @@ struct ReportInput {
   bool figures_drawn = false;
   std::string figures_message;
   std::vector<std::string> figure_files;  // PNGs present, relative to the output directory
+  const std::vector<ExperimentRun>* passengers = nullptr;  // SPEC 9, beyond the paper
 };
 
 // Runs one experiment (experiments.cpp): every controller on every seed's draws, seeds
@@ -76,6 +77,7 @@ ExperimentRun run_experiment(const ExperimentSpec& spec, const std::vector<Model
 std::string headline_table(const std::vector<ExperimentRun>& runs);
 std::vector<std::string> disagreements(const std::vector<ExperimentRun>& runs, bool quick);
 std::string report_markdown(const ReportInput& input);
+std::string passenger_section(const ReportInput& input);
 
 // The figures plot.py draws: file stem (under figures/) and caption, in report order.
 struct FigureSpec {

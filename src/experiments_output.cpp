@@ -239,6 +239,7 @@ void write_experiment_files(const detail::ExperimentRun& run, const fs::path& di
   Evaluation ev;
   ev.seeds = run.seeds;
   ev.noise_floor = run.noise_floor;
+  ev.measure_count = measure_count(run.schedule->scenario());
   for (const auto& c : run.controllers) {
     ev.controllers.push_back(c.name);
     ev.measures.push_back(c.measures);
@@ -490,10 +491,30 @@ ReproduceResult reproduce(const ReproduceOptions& options, const ReproduceCallba
   write_summary_files(runs, o.out);
   result.timings.push_back(t.done("write CSV files"));
 
+  // Beyond the paper (SPEC 9): every controller on the passenger scenarios, with files of
+  // their own under passengers/ (the paper's files above are unchanged by it).
+  t = Stopwatch();
+  std::vector<detail::ExperimentRun> riders;
+  report({"passengers", "running the passenger scenarios (SPEC 9, beyond the paper)", 0.0, -1.0, true});
+  for (const ExperimentSpec& spec : passenger_experiments()) {
+    riders.push_back(detail::run_experiment(spec, models, seeds, o.workers, {}));
+    const detail::ExperimentRun& r = riders.back();
+    const fs::path dir = o.out / "passengers" / spec.id;
+    write_experiment_files(r, dir);
+    const uint64_t seed = r.seeds[r.representative];
+    std::string waits = "controller,wait\n";
+    for (const auto& c : r.controllers)
+      for (double w : rider_waits(*r.schedule, seed, c.representative)) waits += c.name + "," + g(w) + "\n";
+    write_file_atomic(dir / "waits.csv", waits);
+  }
+  result.timings.push_back(t.done("passengers"));
+
   // Figures: stale ones of an earlier run in the same directory go first.
   t = Stopwatch();
   for (const auto& f : detail::figure_specs())
     for (const char* ext : {".png", ".svg"}) fs::remove(o.out / "figures" / (f.stem + ext));
+  for (const char* f : {"passengers_load", "passengers_waits"})
+    for (const char* ext : {".png", ".svg"}) fs::remove(o.out / "figures" / (std::string(f) + ext));
   if (o.figures) {
     report({"figures", "drawing the figures (figures/plot.py)", 0.0, -1.0, true});
     std::string failure;
@@ -508,7 +529,7 @@ ReproduceResult reproduce(const ReproduceOptions& options, const ReproduceCallba
     if (!failure.empty()) {
       // Still write the report (without figures) before failing.
       detail::ReportInput in{&o, o.seeds, o.episodes, o.workers, &models, &runs, training_hash, &result.timings,
-                             false, result.figures_message, {}};
+                             false, result.figures_message, {}, &riders};
       write_file_atomic(o.out / "report.md", detail::report_markdown(in));
       throw Error(failure);
     }
@@ -525,8 +546,10 @@ ReproduceResult reproduce(const ReproduceOptions& options, const ReproduceCallba
   for (const auto& f : detail::figure_specs())
     if (fs::exists(o.out / "figures" / (f.stem + ".png"))) present.push_back("figures/" + f.stem + ".png");
   result.timings.push_back(start.done("total"));
+  for (const char* f : {"passengers_load", "passengers_waits"})
+    if (fs::exists(o.out / "figures" / (std::string(f) + ".png"))) present.push_back(std::string("figures/") + f + ".png");
   detail::ReportInput in{&o, o.seeds, o.episodes, o.workers, &models, &runs, training_hash, &result.timings,
-                         result.figures_drawn, result.figures_message, present};
+                         result.figures_drawn, result.figures_message, present, &riders};
   result.report = o.out / "report.md";
   write_file_atomic(result.report, detail::report_markdown(in));
   result.timings.pop_back();

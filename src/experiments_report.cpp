@@ -699,6 +699,62 @@ std::string report_markdown(const ReportInput& in) {
          "and quantiles over seeds, with the feasible range).\n"
          "- `rewards_<model>.csv`, `models/<model>/`: the reward logs and model files; `volume_cost.csv`, "
          "`experiments.csv`, `claims.csv`, `timing.csv`.\n";
+  if (in.passengers && !in.passengers->empty()) out += passenger_section(in);
+  return out;
+}
+
+// Beyond the paper: the rider measures of SPEC 9 for every controller on the passenger
+// scenarios, after everything about the paper (whose sections stay as they are).
+std::string passenger_section(const ReportInput& in) {
+  std::string out =
+      "\n## Beyond the paper: passengers (SPEC 9)\n\n"
+      "> **Not in the paper.** The paper's dwell `beta~ h` stands for riders without modelling them; "
+      "its conclusion names bus capacity and boarding and alighting as the next step. Here riders arrive "
+      "one by one (Poisson, `lambda_j = beta_j / b`, `b = 2 s`), ride to a destination drawn from the "
+      "alighting shares, board first come first served under the bus's capacity, and set the dwell "
+      "(parallel doors: `max(b B, b_a A)`). Every controller meets the same riders on a seed. `drl` is the "
+      "paper's M5, trained in the paper's mode and run here unchanged.\n\n";
+  constexpr size_t R = kMeasureNames.size();
+  const struct {
+    size_t m;
+    const char* label;
+  } cols[] = {{0, "peak \\|e\\| (s)"},     {1, "peak \\|d\\| (s)"},   {R + 1, "mean wait (s)"},
+              {R + 2, "excess wait (s)"}, {R + 3, "mean ride (s)"},  {R + 4, "mean journey (s)"},
+              {R + 5, "max load"},        {R + 6, "mean load"},      {R + 7, "crowded share"},
+              {R + 8, "denied boardings"}, {R + 9, "denied share"}, {R + 10, "unserved"}};
+  for (const ExperimentRun& run : *in.passengers) {
+    out += fmt::format("### {} (`{}`)\n\n{} seeds; peaks: median over seeds; the rest: mean over seeds "
+                       "(`passengers/{}/evaluation.csv` has the 95% intervals).\n\n| controller |",
+                       run.spec.title, run.spec.scenario, run.seeds.size(), run.spec.id);
+    for (const auto& c : cols) out += fmt::format(" {} |", c.label);
+    out += "\n|---|";
+    for (size_t k = 0; k < std::size(cols); ++k) out += "---|";
+    out += "\n";
+    for (size_t c = 0; c < run.controllers.size(); ++c) {
+      out += fmt::format("| {} |", run.controllers[c].name);
+      for (const auto& col : cols) {
+        const std::vector<double> v = run.column(c, col.m);
+        const double x = col.m < 2 ? quantile(v, 0.5) : mean_interval(v).mean;
+        out += fmt::format(" {} |", std::fabs(x) >= 100 ? fmt::format("{:.0f}", x)
+                                                       : fmt::format("{:.{}f}", x, std::fabs(x) >= 1 ? 1 : 3));
+      }
+      out += "\n";
+    }
+    out += "\n";
+  }
+  out += "Measures (SPEC 9): wait = boarding bus's arrival - rider's arrival; excess wait = mean wait - H/2; "
+         "ride and journey over riders who alighted; load = riders aboard as a bus leaves (mean over moves); "
+         "crowded share = moves leaving above 80% of capacity; denied boardings = riders left behind, counted "
+         "at each bus that left them; denied share = riders left behind at least once / riders boarded; "
+         "unserved = riders who arrived before a stop's last departure and never boarded.\n\n";
+  for (const char* f : {"passengers_load", "passengers_waits"}) {
+    const std::string png = std::string("figures/") + f + ".png";
+    if (std::find(in.figure_files.begin(), in.figure_files.end(), png) != in.figure_files.end())
+      out += fmt::format("![{}]({})\n\n", f, png);
+  }
+  out += "Files: `passengers/<id>/evaluation.csv`, `evaluation_seeds.csv`, `evaluation.md` (every measure, "
+         "the rider measures included), `visits_<controller>.csv` (the representative seed, with the rider "
+         "columns), `waits.csv` (every boarded rider's wait on that seed, by controller).\n";
   return out;
 }
 

@@ -15,12 +15,27 @@ Measures measure(const Schedule& schedule, const std::vector<VisitRecord>& recor
   double bunched = 0, gaps = 0, arrivals = 0;
   double hold = 0, signal = 0, cruise = 0, reward = 0, cost = 0, moves = 0;
   double trip = 0, trips = 0;
+  // SPEC 9 (all zero in the paper's mode).
+  double boarded = 0, alighted = 0, wait = 0, ride = 0, max_load = 0, load = 0, crowded = 0;
+  double denied = 0, first_denied = 0, unserved = 0;
+  const int capacity = s.passengers ? s.passengers->capacity : 0;
   std::vector<double> station_h(static_cast<size_t>(n)), station_h2(static_cast<size_t>(n));
   for (int i = 0; i < s.buses; ++i) {
     const VisitRecord* bus = &records[static_cast<size_t>(i) * static_cast<size_t>(visits)];
     for (int p = 0; p < visits; ++p) {
       const VisitRecord& r = bus[p];
+      // Riders: waits of the boarders; ride = sum of alighting times - boarding times.
+      boarded += r.boardings;
+      alighted += r.alightings;
+      wait += r.wait;
+      ride += r.arrival * (r.alightings - r.boardings);
+      denied += r.left_behind;
+      first_denied += r.first_denied;
+      unserved += r.unserved;
+      max_load = std::max(max_load, static_cast<double>(r.load));
       if (r.has_move) {  // control effort, reward and cost over all moves
+        load += r.load;
+        crowded += capacity > 0 && r.load > 0.8 * capacity;
         hold += r.u.hold;
         signal += std::fabs(r.u.signal);
         cruise += std::fabs(r.u.cruise);
@@ -73,7 +88,51 @@ Measures measure(const Schedule& schedule, const std::vector<VisitRecord>& recor
           safe(cruise, moves),
           safe(reward, moves),
           cost,
-          safe(trip, trips)};
+          safe(trip, trips),
+          boarded,
+          safe(wait, boarded),
+          safe(wait, boarded) - (boarded > 0 ? H / 2 : 0.0),
+          safe(ride, alighted),
+          safe(wait + ride, alighted),
+          max_load,
+          safe(load, moves),
+          safe(crowded, moves),
+          denied,
+          safe(first_denied, boarded),
+          unserved};
+}
+
+std::vector<double> rider_waits(const Schedule& schedule, uint64_t seed, const std::vector<VisitRecord>& records) {
+  std::vector<double> waits;
+  const RiderModel& rm = schedule.riders();
+  if (!rm.enabled()) return waits;
+  const int n = schedule.stations(), visits = schedule.visits_per_bus(), buses = schedule.scenario().buses;
+  struct Stop {
+    double arrival;
+    int bus;
+    int boardings;
+  };
+  std::vector<Stop> stops;
+  for (int j = 0; j < n; ++j) {
+    stops.clear();
+    for (int i = 0; i < buses; ++i)
+      for (int p = j; p < visits - 1; p += n) {
+        const VisitRecord& r = records[static_cast<size_t>(i) * static_cast<size_t>(visits) + static_cast<size_t>(p)];
+        stops.push_back({r.arrival, i, r.boardings});
+      }
+    // Event order: time, ties by bus (SPEC 2.4).
+    std::sort(stops.begin(), stops.end(), [](const Stop& x, const Stop& y) {
+      return x.arrival < y.arrival || (x.arrival == y.arrival && x.bus < y.bus);
+    });
+    uint32_t k = 0;
+    double tau = rm.start(j);
+    for (const Stop& st : stops)
+      for (int b = 0; b < st.boardings; ++b, ++k) {
+        tau += rm.gap(seed, j, k);
+        waits.push_back(st.arrival - tau);
+      }
+  }
+  return waits;
 }
 
 // Hill (1970), "Algorithm 396: Student's t-quantiles", CACM 13(10), for the two-tailed

@@ -11,7 +11,9 @@ std::string visits_csv(const Schedule& schedule, const std::vector<VisitRecord>&
   const int buses = schedule.scenario().buses;
   std::string out;
   out.reserve(records.size() * 200);
+  const bool riders = schedule.scenario().passengers.has_value();
   out += kVisitsHeader;
+  if (riders) out += kVisitsRiderColumns;
   out += '\n';
   auto num = [&](double x) {
     out += ',';
@@ -37,6 +39,12 @@ std::string visits_csv(const Schedule& schedule, const std::vector<VisitRecord>&
       } else {
         out += ",,,,,,,";
       }
+      if (riders) {  // SPEC 9: numbers on every row, the last visit included
+        for (int x : {r.boardings, r.alightings, r.load, r.left_behind}) {
+          out += ',';
+          out += std::to_string(x);
+        }
+      }
       out += '\n';
     }
   }
@@ -51,7 +59,8 @@ std::string summary_json(const RunInfo& info, const Measures& measures) {
   j["controller"] = info.controller;
   j["seed"] = info.seed;
   j["downstream"] = info.downstream;
-  for (size_t m = 0; m < kMeasureNames.size(); ++m) j[std::string(kMeasureNames[m])] = measures[m];
+  const size_t count = kMeasureNames.size() + (info.passengers ? kRiderMeasureNames.size() : 0);
+  for (size_t m = 0; m < count; ++m) j[std::string(measure_name(m))] = measures[m];
   return j.dump(2) + "\n";
 }
 

@@ -106,6 +106,44 @@ std::string station_key(const char* field, size_t j) {
   return std::string("[stations].") + field + "[" + std::to_string(j) + "]";
 }
 
+// [passengers] (SPEC 9): rates >= 0, shares in [0, 1], times >= 0, capacity >= 0, and
+// beta_j = lambda_j b < 1 like demand_rate.
+void validate_passengers(const Checker& chk, const Scenario& s) {
+  const Passengers& px = *s.passengers;
+  const std::string L = "[passengers].";
+  const size_t n = s.stations.size();
+  if (px.arrival_rate.size() != n || px.alight_share.size() != n)
+    chk.fail("[passengers]", "arrival_rate and alight_share need one entry per station (" + std::to_string(n) + ")");
+  for (const auto& [key, v] : {std::pair{"board_time", px.board_time}, {"alight_time", px.alight_time},
+                               {"dead_time", px.dead_time}}) {
+    chk.non_negative(L + key, v);
+    chk.bounded(L + key, v, kMaxSeconds);
+  }
+  if (px.capacity < 0) chk.fail(L + "capacity", "must be >= 0 (0: unlimited), got " + std::to_string(px.capacity));
+  double rate = 0.0;
+  for (size_t j = 0; j < n; ++j) {
+    const std::string rk = L + "arrival_rate[" + std::to_string(j) + "]";
+    const std::string ak = L + "alight_share[" + std::to_string(j) + "]";
+    chk.non_negative(rk, px.arrival_rate[j]);
+    chk.finite(ak, px.alight_share[j]);
+    if (!(px.alight_share[j] >= 0 && px.alight_share[j] <= 1))
+      chk.fail(ak, "must be in [0, 1], got " + num(px.alight_share[j]));
+    const double beta = px.arrival_rate[j] * px.board_time;
+    if (!(beta < 1))
+      chk.fail(rk, "arrival_rate x board_time = " + approx(beta) +
+                       " is the planned demand rate and must be < 1 (dwell would exceed the headway), got " +
+                       num(px.arrival_rate[j]));
+    rate += px.arrival_rate[j];
+  }
+  // Expected riders over the scheduled run (loops x cycle + fleet spread), against kMaxRiders.
+  double cycle = 0.0;
+  for (const Station& st : s.stations) cycle += st.demand_rate * s.headway + st.slack + st.run_time;
+  const double span = std::max(cycle, s.buses * s.headway) * s.loops + s.buses * s.headway;
+  if (rate * span > kMaxRiders)
+    chk.fail(L + "arrival_rate", "about " + approx(rate * span, 3) + " riders per run; the limit is " +
+                                     approx(kMaxRiders, 3));
+}
+
 }  // namespace
 
 std::string scenario_hash(const Scenario& s) {
@@ -150,6 +188,17 @@ std::string scenario_hash(const Scenario& s) {
   c.num("reward.hold", s.reward.hold);
   c.num("reward.signal", s.reward.signal);
   c.num("reward.cruise", s.reward.cruise);
+  if (const Passengers* px = s.passengers ? &*s.passengers : nullptr) {  // SPEC 9; absent: hash unchanged
+    for (size_t j = 0; j < px->arrival_rate.size(); ++j) {
+      c.num("passengers.arrival_rate", px->arrival_rate[j]);
+      c.num("passengers.alight_share", px->alight_share[j]);
+    }
+    c.num("passengers.board_time", px->board_time);
+    c.num("passengers.alight_time", px->alight_time);
+    c.num("passengers.dead_time", px->dead_time);
+    c.str("passengers.doors", px->doors == DoorRule::Parallel ? "parallel" : "serial");
+    c.num("passengers.capacity", px->capacity);
+  }
   char hex[17];
   std::snprintf(hex, sizeof hex, "%016llx", static_cast<unsigned long long>(fnv1a64(c.text())));
   return hex;
@@ -184,6 +233,7 @@ void validate(const Scenario& s, const std::string& source, const ScenarioLimits
     chk.fail("[service]", "buses x (loops x stations + 1) = " + std::to_string(visits) +
                               " visits per run; the limit is " + std::to_string(limits.max_visits) +
                               (limits.max_visits < kMaxVisitsAllowed ? " (--max-visits raises it)" : ""));
+  if (s.passengers) validate_passengers(chk, s);
   for (size_t j = 0; j < n; ++j) {
     const Station& st = s.stations[j];
     chk.positive(station_key("run_time", j), st.run_time);

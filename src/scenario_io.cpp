@@ -234,7 +234,14 @@ void read_stations(const Reader& rd, const toml::table& root, Scenario& s) {
                 {"run_time", "demand_rate", "slack", "volume_cost", "volume_vc", "length", "speed_min",
                  "speed_max", "signals"});
   rd.required(*t, "run_time", "[stations]");
-  rd.required(*t, "demand_rate", "[stations]");
+  // SPEC 9: in passenger mode beta_j = lambda_j b; demand_rate is then refused.
+  const toml::node* riders = root.get("passengers");
+  if (!riders) rd.required(*t, "demand_rate", "[stations]");
+  if (const toml::node* dr = t->get("demand_rate"); dr && riders)
+    rd.fail("[stations].demand_rate",
+            "not used in passenger mode: the planned demand rate is [passengers].arrival_rate x "
+            "board_time (SPEC 9); remove it",
+            &dr->source());
   const toml::node* vc = t->get("volume_vc");
   if (vc && t->get("volume_cost"))
     rd.fail("[stations].volume_vc", "give either volume_cost or volume_vc, not both", &vc->source());
@@ -312,6 +319,52 @@ void read_disturbance(const Reader& rd, const toml::table& root, Scenario& s, co
   }
 }
 
+// [passengers] (SPEC 9): per-station arrays (or one scalar for every station) and the
+// door times. Cross-field rules live in validate().
+void read_passengers(const Reader& rd, const toml::table& root, Scenario& s) {
+  const toml::table* t = rd.table(root, "passengers", "[passengers]");
+  if (!t) return;
+  const std::string L = "[passengers]";
+  rd.check_keys(*t, L, "passengers.",
+                {"arrival_rate", "alight_share", "board_time", "alight_time", "dead_time", "doors", "capacity"});
+  if (const toml::table* d = rd.table(root, "disturbance", "[disturbance]"); d && d->get("demand"))
+    rd.fail("[disturbance.demand]", "not used in passenger mode: the demand noise is not drawn (SPEC 9); remove it",
+            &d->get("demand")->source());
+  Passengers px;
+  const size_t n = s.stations.size();
+  const auto per_station = [&](std::string_view name, std::vector<double>& out) {
+    const std::string key = L + "." + std::string(name);
+    const toml::node& node = rd.required(*t, name, L);
+    out.assign(n, 0.0);
+    if (const toml::array* a = node.as_array()) {
+      if (a->size() != n)
+        rd.fail(key, "has " + std::to_string(a->size()) + " entries, the line has " + std::to_string(n) +
+                         " stations (one per station)",
+                &node.source());
+      for (size_t j = 0; j < n; ++j) out[j] = rd.real(*a->get(j), key + "[" + std::to_string(j) + "]");
+    } else {
+      if (!node.is_number()) rd.wrong_type(key, "a number or an array of numbers", node);
+      std::fill(out.begin(), out.end(), rd.real(node, key));
+    }
+  };
+  per_station("arrival_rate", px.arrival_rate);
+  per_station("alight_share", px.alight_share);
+  rd.opt_real(*t, "board_time", L, px.board_time);
+  rd.opt_real(*t, "alight_time", L, px.alight_time);
+  rd.opt_real(*t, "dead_time", L, px.dead_time);
+  rd.opt_count(*t, "capacity", L, px.capacity);
+  if (const toml::node* node = t->get("doors")) {
+    const std::string v = rd.string(*node, L + ".doors");
+    if (v == "parallel") px.doors = DoorRule::Parallel;
+    else if (v == "serial") px.doors = DoorRule::Serial;
+    else rd.fail(L + ".doors", "must be \"parallel\" or \"serial\", got \"" + v + "\"", &node->source());
+  }
+  // SPEC 9: beta_j = lambda_j b, and no demand noise.
+  for (size_t j = 0; j < n; ++j) s.stations[j].demand_rate = px.arrival_rate[j] * px.board_time;
+  s.demand.distribution = DemandDistribution::None;
+  s.passengers = std::move(px);
+}
+
 void read_control_and_reward(const Reader& rd, const toml::table& root, Scenario& s) {
   if (const toml::table* c = rd.table(root, "control", "[control]")) {
     const std::string L = "[control]";
@@ -344,7 +397,7 @@ Scenario parse_scenario(std::string_view toml_text, const std::string& source, c
                 std::string(e.description()));
   }
   const Reader rd(source);
-  rd.check_keys(root, "", "", {"name", "description"}, {"service", "stations", "disturbance", "control", "reward"});
+  rd.check_keys(root, "", "", {"name", "description"}, {"service", "stations", "disturbance", "control", "reward", "passengers"});
 
   Scenario s;
   s.source = source;
@@ -358,6 +411,7 @@ Scenario parse_scenario(std::string_view toml_text, const std::string& source, c
   read_stations(rd, root, s);
   read_disturbance(rd, root, s, base_dir);
   read_control_and_reward(rd, root, s);
+  read_passengers(rd, root, s);
   validate(s, source, limits);
   return s;
 }

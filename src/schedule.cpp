@@ -27,6 +27,8 @@ Schedule::Schedule(Scenario scenario) : scenario_(std::move(scenario)) {
     t += stop + st.run_time;
   }
 
+  riders_ = RiderModel(s, t_);  // SPEC 9 (disabled without [passengers])
+
   // SPEC 2.5: feasible ranges per segment.
   ranges_.resize(static_cast<size_t>(n_));
   rho_.resize(static_cast<size_t>(n_));

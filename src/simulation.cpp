@@ -23,10 +23,11 @@ bool later(const auto& x, const auto& y) {
   throw Error((s.source.empty() ? s.name : s.source) + ": the run diverged: bus " + std::to_string(bus) + " would reach visit " +
               std::to_string(visit) + " at " + fmt::format("{:.3g}", time) + " s, past the limit of " +
               fmt::format("{:g}", kMaxClock) +
-              " s. Dwell grows with the headway faster than the loop absorbs it (sum of "
-              "[stations].demand_rate " +
-              fmt::format("{:.4g}", load) + " with " + std::to_string(s.buses) +
-              " buses); lower demand_rate or the demand noise, or add buses");
+              " s. Dwell grows with the headway faster than the loop absorbs it (sum of " +
+              (s.passengers ? "[passengers].arrival_rate x board_time " : "[stations].demand_rate ") +
+              fmt::format("{:.4g}", load) + " with " + std::to_string(s.buses) + " buses); lower " +
+              (s.passengers ? "arrival_rate or board_time" : "demand_rate or the demand noise") +
+              ", or add buses");
 }
 }  // namespace
 
@@ -43,6 +44,11 @@ Simulation::Simulation(const Schedule& schedule, SimulationOptions options)
   for (auto& list : arrivals_) list.reserve(static_cast<size_t>(s.buses) * static_cast<size_t>(s.loops) + 1);
   heap_.reserve(static_cast<size_t>(s.buses));
   landed_.reserve(static_cast<size_t>(s.buses));
+  if (schedule.riders().enabled()) {  // SPEC 9
+    stations_.resize(static_cast<size_t>(n_));
+    aboard_.resize(static_cast<size_t>(s.buses) * static_cast<size_t>(n_));
+    load_.resize(static_cast<size_t>(s.buses));
+  }
 }
 
 // Arrival lists: station j > 0 is list j; at the terminal, first-trip arrivals (visit 0)
@@ -86,8 +92,95 @@ void Simulation::reset(const Trace& trace) {
     last_visit_[static_cast<size_t>(i)] = -1;
     push({schedule_->arrival(i, 0), i});  // a_0^i = i H, on schedule (SPEC 2.1)
   }
+  if (schedule_->riders().enabled()) {
+    const RiderModel& rm = schedule_->riders();
+    for (int j = 0; j < n_; ++j) {
+      StationRiders& st = stations_[static_cast<size_t>(j)];
+      st.waiting.clear();
+      st.head = 0;
+      st.arrived = st.boarded = st.denied_upto = 0;
+      st.next_tau = rm.start(j) + rm.gap(trace.rider_seed, j, 0);  // tau_{j,0}
+      st.last_departure = -INFINITY;
+      st.last_record = 0;
+    }
+    std::fill(aboard_.begin(), aboard_.end(), 0);
+    std::fill(load_.begin(), load_.end(), 0);
+  }
   pending_ = false;
   finished_ = false;
+}
+
+// SPEC 9 steps 1-3 at the arrival of bus i at visit p (station j, time a).
+int Simulation::serve_riders(int i, int p, double a, VisitRecord& r) {
+  const RiderModel& rm = schedule_->riders();
+  const int j = p % n_;
+  int* aboard = &aboard_[static_cast<size_t>(i) * static_cast<size_t>(n_)];
+  int& load = load_[static_cast<size_t>(i)];
+  // 1. Alighting: riders bound for j; at the terminal (a return, or the last visit) that is
+  // everyone aboard, as nobody rides through it.
+  int alight = aboard[j];
+  aboard[j] = 0;
+  if (j == 0 && alight != load) {
+    alight = load;
+    std::fill(aboard, aboard + n_, 0);
+  }
+  load -= alight;
+  r.alightings = alight;
+  if (p == visits_ - 1) return 0;  // no boarding at the last visit L*N
+  // 2. Boarding, first come first served: the riders with tau <= a not yet boarded.
+  StationRiders& st = stations_[static_cast<size_t>(j)];
+  const uint64_t seed = trace_->rider_seed;
+  while (st.next_tau <= a) {
+    st.waiting.push_back(st.next_tau);
+    ++st.arrived;
+    st.next_tau += rm.gap(seed, j, st.arrived);
+  }
+  const int queue = static_cast<int>(st.arrived - st.boarded);
+  const int board = std::min(queue, std::max(0, rm.capacity() - load));
+  double wait = 0.0;
+  const double* tau = st.waiting.data() + st.head;
+  for (int b = 0; b < board; ++b) {
+    wait += a - tau[b];
+    ++aboard[rm.destination(seed, j, st.boarded + static_cast<uint32_t>(b))];
+  }
+  st.head += static_cast<size_t>(board);
+  st.boarded += static_cast<uint32_t>(board);
+  load += board;
+  if (st.head == st.waiting.size()) {
+    st.waiting.clear();
+    st.head = 0;
+  } else if (st.head > 1024 && 2 * st.head > st.waiting.size()) {
+    st.waiting.erase(st.waiting.begin(), st.waiting.begin() + static_cast<std::ptrdiff_t>(st.head));
+    st.head = 0;
+  }
+  // 3. Left behind: each counts one denied boarding; the riders left behind here form the
+  // arrival-order range [boarded, arrived), of which [boarded, denied_upto) were counted.
+  const int left = queue - board;
+  if (left > 0) {
+    r.first_denied = static_cast<int>(st.arrived - std::max(st.boarded, st.denied_upto));
+    st.denied_upto = st.arrived;
+  }
+  r.boardings = board;
+  r.load = load;
+  r.left_behind = left;
+  r.wait = wait;
+  return queue;
+}
+
+// At the end of a run: riders who arrived at a station before its last departure and
+// never boarded (SPEC 9 passengers_unserved), on that departure's record.
+void Simulation::count_unserved() {
+  const RiderModel& rm = schedule_->riders();
+  for (int j = 0; j < n_; ++j) {
+    const StationRiders& st = stations_[static_cast<size_t>(j)];
+    if (!(st.last_departure > -INFINITY)) continue;
+    const double end = st.last_departure;
+    int count = 0;
+    for (size_t q = st.head; q < st.waiting.size(); ++q) count += st.waiting[q] < end;
+    uint32_t k = st.arrived;
+    for (double tau = st.next_tau; tau < end; tau += rm.gap(trace_->rider_seed, j, ++k)) ++count;
+    records_[st.last_record].unserved = count;
+  }
 }
 
 const DecisionContext* Simulation::next() {
@@ -143,13 +236,17 @@ const DecisionContext* Simulation::next() {
       from.reward = std::exp(-c);
       landed_.push_back({i, p - 1, from.reward, c, p == visits_ - 1});
     }
+    const bool riders = schedule_->riders().enabled();
+    const int queue = riders ? serve_riders(i, p, a, r) : 0;  // SPEC 9
     if (p == visits_ - 1) continue;  // the bus's run ends here
 
     // Dwell and ready time; the controller decides next (SPEC 2.4).
     const Station& st = s.stations[static_cast<size_t>(j)];
     const size_t k = trace_->index(i, p);
-    const double demand_noise = trace_->demand_noise[k];
-    const double dwell = std::max(0.0, (st.demand_rate + demand_noise) * h);  // beta~ h
+    // Passenger mode: the dwell of SPEC 9 step 4, and no demand noise.
+    const double demand_noise = riders ? 0.0 : trace_->demand_noise[k];
+    const double dwell = riders ? schedule_->riders().dwell(r.boardings, r.alightings)
+                                : std::max(0.0, (st.demand_rate + demand_noise) * h);  // beta~ h
     const bool terminal = j == 0;
     const double layover =
         terminal && s.terminal == TerminalRule::Layover ? schedule_->recovery() : 0.0;
@@ -172,12 +269,17 @@ const DecisionContext* Simulation::next() {
     ctx_.headway_deviation = h - H;
     ctx_.weighted_headway_deviation = d_tilde;
     ctx_.dwell = dwell;
+    ctx_.queue = queue;
+    ctx_.boardings = r.boardings;
+    ctx_.alightings = r.alightings;
+    ctx_.load = r.load;
     ctx_.ranges = &schedule_->ranges(j);
     ctx_.schedule = schedule_;
     ctx_.simulation = this;
     pending_ = true;
     return &ctx_;
   }
+  if (!finished_ && schedule_->riders().enabled()) count_unserved();
   finished_ = true;
   return nullptr;
 }
@@ -196,6 +298,13 @@ void Simulation::act(const Forces& u) {
     dep = std::max(dep, ctx_.scheduled_departure);  // the terminal rule, whatever the controller
   }
   r.departure = dep;
+  if (!stations_.empty()) {  // passenger mode: the last departure from j so far (SPEC 9)
+    StationRiders& st = stations_[static_cast<size_t>(j)];
+    if (dep >= st.last_departure) {
+      st.last_departure = dep;
+      st.last_record = static_cast<size_t>(i) * static_cast<size_t>(visits_) + static_cast<size_t>(p);
+    }
+  }
   // Eq. 3-4: a_{p+1} = dep + r_j + u_k + u_c + w.
   const double next =
       dep + s.stations[static_cast<size_t>(j)].run_time + c.signal + c.cruise + r.delay;

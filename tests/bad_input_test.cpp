@@ -99,6 +99,19 @@ const std::vector<Case> kCases = {
     {"scenario-huge-run-time.toml", Kind::Scenario, {"[stations].run_time[1]"}},
     {"scenario-too-many-visits.toml", Kind::Scenario, {"[service]", "visits"}},
     {"scenario-huge-array.toml", Kind::Scenario, {"[stations]", "stations"}},
+    // --- [passengers] (SPEC 9) ---
+    {"scenario-passengers-wrong-length.toml", Kind::Scenario, {"[passengers].arrival_rate", "2 entries"}, true},
+    {"scenario-passengers-share-above-one.toml", Kind::Scenario, {"[passengers].alight_share[1]", "[0, 1]"}},
+    {"scenario-passengers-nan-share.toml", Kind::Scenario, {"[passengers].alight_share[1]", "finite"}},
+    {"scenario-passengers-negative-board-time.toml", Kind::Scenario, {"[passengers].board_time", ">= 0"}},
+    {"scenario-passengers-bad-doors.toml", Kind::Scenario, {"[passengers].doors", "\"front\""}},
+    {"scenario-passengers-with-demand-rate.toml", Kind::Scenario, {"[stations].demand_rate", "passenger mode"}, true},
+    {"scenario-passengers-with-demand-noise.toml", Kind::Scenario, {"[disturbance.demand]", "passenger mode"}},
+    {"scenario-passengers-negative-capacity.toml", Kind::Scenario, {"[passengers].capacity", ">= 0"}},
+    {"scenario-passengers-fractional-capacity.toml", Kind::Scenario, {"[passengers].capacity", "whole number"}},
+    {"scenario-passengers-unknown-key.toml", Kind::Scenario, {"[passengers].board_tme", "unknown key"}},
+    {"scenario-passengers-rate-too-high.toml", Kind::Scenario, {"[passengers].arrival_rate[0]", "< 1"}},
+    {"scenario-passengers-missing-rate.toml", Kind::Scenario, {"[passengers].arrival_rate", "missing"}},
 
     // --- empirical delay CSV (SPEC 2.3), read through a scenario ---
     {"empirical-empty.csv", Kind::Empirical, {"[disturbance.delay].file", "empty"}},

@@ -65,7 +65,8 @@ double volume_sum(const Scenario& s) {
 
 TEST(ScenarioIo, BuiltinNames) {
   EXPECT_EQ(debunch::builtin_scenario_names(),
-            (std::vector<std::string>{"beijing-line-16", "beijing-line-16-high-volume",
+            (std::vector<std::string>{"beijing-line-16", "beijing-line-16-crowded",
+                                      "beijing-line-16-high-volume", "beijing-line-16-passengers",
                                       "beijing-line-16-train", "beijing-line-16-volume"}));
 }
 

@@ -16,6 +16,9 @@ struct Trace {
   int moves = 0;  // per bus: L*N
   std::vector<double> delay;         // w_p^i at [bus * moves + visit]
   std::vector<double> demand_noise;  // delta-beta_p^i at [bus * moves + visit]
+  // Passenger mode (SPEC 9): the seed of the rider streams. sample() sets it to its seed;
+  // a replayed trace takes the run's seed.
+  uint64_t rider_seed = 0;
 
   Trace() = default;
   Trace(int buses_, int moves_)

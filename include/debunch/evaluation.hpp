@@ -29,6 +29,8 @@ struct Evaluation {
   // The noise floor of SPEC-issue 5(a): the RMS of the per-move delay std (s), the least
   // RMS schedule deviation a causal controller can reach.
   double noise_floor = 0.0;
+  // Measures reported: SPEC 7's, plus SPEC 9's in passenger mode (measure_count()).
+  size_t measure_count = kMeasureNames.size();
 };
 
 // Runs every controller on seeds `seeds`; `threads` <= 0 means hardware threads.

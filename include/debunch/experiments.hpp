@@ -83,6 +83,9 @@ struct ExperimentSpec {
   std::string dir() const { return "exp-" + id; }
 };
 std::vector<ExperimentSpec> reproduce_experiments();
+// Beyond the paper (SPEC 9): every controller, M5 included, on the two passenger
+// scenarios; written to passengers/<id>/ and a report section of its own.
+std::vector<ExperimentSpec> passenger_experiments();
 
 // Linear interpolation between order statistics (as median_interval); q in [0, 1].
 double quantile(std::vector<double> values, double q);

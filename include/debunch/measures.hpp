@@ -19,12 +19,34 @@ inline constexpr std::array<std::string_view, 14> kMeasureNames = {
     "mean_abs_signal",            "mean_abs_cruise",           "mean_reward",
     "total_cost",                 "mean_trip_time"};
 
-// Values in the order of kMeasureNames.
-using Measures = std::array<double, kMeasureNames.size()>;
+// The rider measures of passenger mode (SPEC 9), in its order; reported after SPEC 7's,
+// and only in passenger mode.
+inline constexpr std::array<std::string_view, 11> kRiderMeasureNames = {
+    "passengers_boarded", "mean_wait",     "excess_wait_pax", "mean_ride",
+    "mean_journey",       "max_load",      "mean_load",       "crowded_share",
+    "denied_boardings",   "denied_share",  "passengers_unserved"};
+
+// Values in the order of kMeasureNames, then kRiderMeasureNames (0 in the paper's mode).
+using Measures = std::array<double, kMeasureNames.size() + kRiderMeasureNames.size()>;
+
+// How many of a run's measures are reported: SPEC 7's, plus SPEC 9's in passenger mode.
+inline size_t measure_count(const Scenario& s) {
+  return kMeasureNames.size() + (s.passengers ? kRiderMeasureNames.size() : 0);
+}
+// The name of measure m of Measures.
+inline std::string_view measure_name(size_t m) {
+  return m < kMeasureNames.size() ? kMeasureNames[m] : kRiderMeasureNames[m - kMeasureNames.size()];
+}
 
 // Deviations and headways over all arrivals p >= 1; control effort, reward and cost over
 // all moves; trip time from a terminal departure to the next terminal arrival.
 Measures measure(const Schedule& schedule, const std::vector<VisitRecord>& records);
+
+// Passenger mode (SPEC 9): every boarded rider's wait (boarding bus's arrival - tau), by
+// station then boarding order, rebuilt from the records and the rider streams of `seed`
+// (riders board first come first served, so the boarders at a station are riders k, k+1,
+// ... in arrival order). Empty in the paper's mode.
+std::vector<double> rider_waits(const Schedule& schedule, uint64_t seed, const std::vector<VisitRecord>& records);
 
 // Mean and two-sided 95% confidence interval of the mean (Student t, n - 1 degrees of
 // freedom); with one value the interval is that value.

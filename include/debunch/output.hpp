@@ -14,6 +14,8 @@ inline constexpr const char* kVisitsHeader =
     "bus,visit,trip,station,scheduled_arrival,arrival,departure,headway,schedule_deviation,"
     "headway_deviation,weighted_headway_deviation,dwell,hold,signal,cruise,delay,"
     "demand_noise,reward";
+// Passenger mode appends these (SPEC 9).
+inline constexpr const char* kVisitsRiderColumns = ",boardings,alightings,load,left_behind";
 
 // One row per (bus, visit), sorted by bus then visit; numbers read back to the same
 // double; the last visit of a bus leaves departure ... reward empty.
@@ -25,6 +27,7 @@ struct RunInfo {
   std::string controller;
   uint64_t seed = 0;
   int downstream = 5;
+  bool passengers = false;  // passenger mode: add the rider measures of SPEC 9
 };
 std::string summary_json(const RunInfo& info, const Measures& measures);
 

@@ -17,7 +17,7 @@ constexpr uint64_t mix64(uint64_t x) {
 }
 
 // Random streams: which quantity a draw is for.
-enum class Stream : uint32_t { Delay = 1, Demand = 2, Training = 3 };
+enum class Stream : uint32_t { Delay = 1, Demand = 2, Training = 3, Riders = 4 };
 
 // 64 random bits for (seed, stream, bus, visit, index).
 constexpr uint64_t counter_bits(uint64_t seed, Stream stream, uint32_t bus, uint32_t visit,

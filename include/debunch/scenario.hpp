@@ -3,6 +3,7 @@
 #pragma once
 
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -59,6 +60,19 @@ struct RewardWeights {  // SPEC 2.6, alpha_1, alpha_2, alpha_b, alpha_k, alpha_c
   double cruise = 0.01;
 };
 
+// Passenger mode (SPEC 9): riders one by one instead of the paper's dwell beta~ h.
+enum class DoorRule { Parallel, Serial };
+
+struct Passengers {
+  std::vector<double> arrival_rate;  // lambda_j, passengers per second at station j
+  std::vector<double> alight_share;  // a_j in [0, 1] (a_0 unused: nobody rides through the terminal)
+  double board_time = 2.0;           // b, s per boarding passenger
+  double alight_time = 1.0;          // b_a, s per alighting passenger
+  double dead_time = 0.0;            // s, when anyone boards or alights
+  DoorRule doors = DoorRule::Parallel;
+  int capacity = 0;                  // C, riders aboard at most; 0: unlimited
+};
+
 struct Scenario {
   std::string name;
   std::string description;
@@ -72,6 +86,9 @@ struct Scenario {
   DemandModel demand;
   ControlLimits control;
   RewardWeights reward;
+  // Set in passenger mode (SPEC 9). Then stations[j].demand_rate holds the planned
+  // beta_j = lambda_j b and the demand noise is not drawn (demand.distribution = None).
+  std::optional<Passengers> passengers;
 
   int station_count() const { return static_cast<int>(stations.size()); }
   // Visits per bus: p = 0 ... L*N (SPEC 2.1).
@@ -92,6 +109,10 @@ inline constexpr double kMaxWeight = 1e6;       // reward weights alpha and volu
 // service, and a double still resolves 0.1 ms there. Simulation reports it as an error
 // instead of writing infinities.
 inline constexpr double kMaxClock = 1e12;       // s
+// Passenger mode: at most this many riders expected per run (sum_j lambda_j x the run's
+// scheduled length), so the rider counters (32-bit per station) cannot wrap and the
+// queues stay within memory (8 bytes per waiting rider).
+inline constexpr double kMaxRiders = 1e7;
 
 // r_j - n_j g_max - c_save_j: the least time the move from station j can take before its
 // delay is added (SPEC 2.4, 2.5); a move with delay w takes at least this + w.

@@ -4,6 +4,7 @@
 
 #include <vector>
 
+#include "debunch/passengers.hpp"
 #include "debunch/scenario.hpp"
 
 namespace debunch {
@@ -53,6 +54,9 @@ class Schedule {
 
   const SegmentRanges& ranges(int station) const { return ranges_[static_cast<size_t>(station)]; }
   double rho(int station) const { return rho_[static_cast<size_t>(station)]; }  // min(1, q/q_sat)
+  // Passenger mode (SPEC 9): the rider streams' constants; riders().enabled() is false in
+  // the paper's mode.
+  const RiderModel& riders() const { return riders_; }
 
  private:
   Scenario scenario_;
@@ -61,6 +65,7 @@ class Schedule {
   std::vector<double> t_, dep_;  // bus 0's scheduled arrival / departure by visit
   std::vector<SegmentRanges> ranges_;
   std::vector<double> rho_;
+  RiderModel riders_;
 };
 
 // Clips u to the segment's ranges and zeroes the switched-off forces (SPEC 2.5).

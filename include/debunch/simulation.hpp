@@ -29,6 +29,15 @@ struct VisitRecord {
   double cost = 0.0;                        // c of the move p -> p+1 (Eq. 13)
   double reward = 0.0;                      // exp(-c) (Eq. 11)
   bool has_move = false;                    // false at the last visit L*N
+  // Passenger mode (SPEC 9); all 0 in the paper's mode.
+  int boardings = 0;    // B
+  int alightings = 0;   // A
+  int load = 0;         // riders aboard when the bus leaves (0 at the last visit)
+  int left_behind = 0;  // queue - B
+  int first_denied = 0; // riders left behind here for the first time
+  int unserved = 0;     // set at the end of the run on the last departure from a station:
+                        // riders who arrived there before it and never boarded
+  double wait = 0.0;    // sum over the B boarders of (a - tau)
 };
 
 class Simulation;
@@ -50,6 +59,11 @@ struct DecisionContext {
   double headway_deviation = 0.0;     // d
   double weighted_headway_deviation = 0.0;  // d-tilde for the run's k
   double dwell = 0.0;                 // D
+  // Passenger mode (SPEC 9); 0 in the paper's mode.
+  int queue = 0;       // riders waiting when the bus arrived (tau <= a), before boarding
+  int boardings = 0;   // B: of them, the riders who boarded
+  int alightings = 0;  // A
+  int load = 0;        // riders aboard as the bus leaves (after alighting and boarding)
   const SegmentRanges* ranges = nullptr;
   const Schedule* schedule = nullptr;
   const Simulation* simulation = nullptr;  // for the history accessors below only
@@ -109,7 +123,24 @@ class Simulation {
   void push(Event e);
   Event pop();
   int group(int visit) const;
+  // SPEC 9: alighting and boarding of bus i at visit p (time a) into r; returns the queue.
+  int serve_riders(int bus, int visit, double a, VisitRecord& r);
+  void count_unserved();
 
+  // Riders of one station (SPEC 9). Riders board first come first served, so the boarded
+  // ones are always riders 0 ... boarded-1: the queue is riders boarded ... arrived-1, whose
+  // arrival times are waiting[head ...]. `next_tau` is rider `arrived`'s arrival time
+  // (drawn, not yet reached).
+  struct StationRiders {
+    std::vector<double> waiting;  // reused across runs: no allocation once warm
+    size_t head = 0;
+    uint32_t arrived = 0;         // riders generated with tau <= the last bus's arrival
+    uint32_t boarded = 0;
+    uint32_t denied_upto = 0;     // riders < this that were left behind are counted
+    double next_tau = 0.0;
+    double last_departure = -1.0;  // the last departure from here so far, and its record
+    size_t last_record = 0;
+  };
   const Schedule* schedule_;
   SimulationOptions options_;
   const Trace* trace_ = nullptr;
@@ -119,6 +150,9 @@ class Simulation {
   std::vector<std::vector<double>> arrivals_;  // by group: N + 1 lists
   std::vector<Event> heap_;
   std::vector<LandedMove> landed_;
+  std::vector<StationRiders> stations_;  // passenger mode only
+  std::vector<int> aboard_;              // [bus * N + destination]: riders aboard
+  std::vector<int> load_;                // per bus
   DecisionContext ctx_;
   bool pending_ = false;
   bool finished_ = false;

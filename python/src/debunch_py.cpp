@@ -235,9 +235,14 @@ const char* const kFloatColumns[14] = {
     "headway_deviation", "weighted_headway_deviation", "dwell", "hold", "signal", "cruise",
     "delay", "demand_noise", "reward"};
 
+// Passenger mode's columns (SPEC 9).
+const char* const kRiderColumns[4] = {"boardings", "alightings", "load", "left_behind"};
+
 struct Table {
   std::vector<int64_t> seed, bus, visit, trip, station;
   std::vector<double> f[14];
+  std::vector<int64_t> riders[4];  // passenger mode only
+  bool passengers = false;
 
   void reserve(size_t n) {
     for (auto* v : {&seed, &bus, &visit, &trip, &station}) v->reserve(n);
@@ -245,6 +250,7 @@ struct Table {
   }
   void append(const Schedule& s, const std::vector<VisitRecord>& records, int64_t seed_value) {
     const int n = s.stations(), visits = s.visits_per_bus(), buses = s.scenario().buses;
+    passengers = s.scenario().passengers.has_value();
     for (int i = 0; i < buses; ++i) {
       for (int p = 0; p < visits; ++p) {
         const VisitRecord& r = records[static_cast<size_t>(i) * static_cast<size_t>(visits) +
@@ -262,6 +268,10 @@ struct Table {
                               m ? r.delay : kNaN, m ? r.demand_noise : kNaN,
                               m ? r.reward : kNaN};
         for (int c = 0; c < 14; ++c) f[c].push_back(x[c]);
+        if (passengers) {
+          const int y[4] = {r.boardings, r.alightings, r.load, r.left_behind};
+          for (int c = 0; c < 4; ++c) riders[c].push_back(y[c]);
+        }
       }
     }
   }
@@ -277,6 +287,8 @@ struct Table {
     d["trip"] = to_array(trip);
     d["station"] = to_array(station);
     for (int c = 0; c < 14; ++c) d[kFloatColumns[c]] = to_array(f[c]);
+    if (passengers)
+      for (int c = 0; c < 4; ++c) d[kRiderColumns[c]] = to_array(riders[c]);
     return d;
   }
 };
@@ -288,9 +300,10 @@ py::dict visits_dict(const Schedule& s, const std::vector<VisitRecord>& records)
   return t.to_dict(false);
 }
 
-py::dict measures_dict(const Measures& m) {
+// SPEC 7's measures, and SPEC 9's in passenger mode.
+py::dict measures_dict(const Scenario& s, const Measures& m) {
   py::dict d;
-  for (size_t k = 0; k < kMeasureNames.size(); ++k) d[py::str(std::string(kMeasureNames[k]))] = m[k];
+  for (size_t k = 0; k < measure_count(s); ++k) d[py::str(std::string(measure_name(k)))] = m[k];
   return d;
 }
 
@@ -315,7 +328,7 @@ const char* const kContextFields[] = {
     "bus", "visit", "station", "trip", "terminal", "time", "ready", "scheduled_arrival",
     "scheduled_departure", "schedule_deviation", "headway", "headway_deviation",
     "weighted_headway_deviation", "dwell", "hold_range", "signal_range", "cruise_range",
-    "planned_headway", "slack"};
+    "planned_headway", "slack", "queue", "boardings", "alightings", "load"};
 
 class PyController final : public Controller {
  public:
@@ -503,11 +516,11 @@ py::dict evaluate_py(py::object controller, py::object scenario, py::object seed
   out["scenario_hash"] = scenario_hash(schedule->scenario());
   out["seeds"] = to_array(seeds);
   py::dict mean, low, high, per_seed;
-  for (size_t m = 0; m < kMeasureNames.size(); ++m) {
+  for (size_t m = 0; m < measure_count(schedule->scenario()); ++m) {
     std::vector<double> v;
     for (const Measures& x : r.measures) v.push_back(x[m]);
     const Interval ci = mean_interval(v);
-    const py::str key(std::string(kMeasureNames[m]));
+    const py::str key(std::string(measure_name(m)));
     mean[key] = ci.mean;
     low[key] = ci.low;
     high[key] = ci.high;
@@ -539,6 +552,7 @@ py::dict simulate_py(py::object controller, py::object scenario, py::object seed
   std::optional<Trace> trace;
   if (!trace_obj.is_none()) trace = load_trace(fspath(trace_obj, "trace"), schedule->scenario());
   const ControllerSpec spec = to_controller(controller, model, gain);
+  if (trace) trace->rider_seed = seed;  // SPEC 9: the riders follow the seed
   RunResult r = run_seeds(spec, schedule, {seed}, base, 1, true, trace ? &*trace : nullptr);
   return visits_dict(*schedule, r.records[0]);
 }
@@ -567,8 +581,13 @@ struct EnvCore {
 
   void reset(uint64_t sd) {
     seed = sd;
-    if (!fixed) model.sample(seed, trace);
-    sim.reset(fixed ? *fixed : trace);
+    if (!fixed) {
+      model.sample(seed, trace);
+    } else if (schedule->riders().enabled()) {  // SPEC 9: a replay's riders follow the seed
+      trace = *fixed;
+      trace.rider_seed = seed;
+    }
+    sim.reset(fixed && !schedule->riders().enabled() ? *fixed : trace);
     std::fill(final_rewards.begin(), final_rewards.end(), kNaN);
     steps = 0;
     started = true;
@@ -694,7 +713,7 @@ class PyEnv {
   }
   py::dict measures() const {
     require_done("measures()");
-    return measures_dict(measure(*schedule_, core_->sim.records()));
+    return measures_dict(schedule_->scenario(), measure(*schedule_, core_->sim.records()));
   }
   py::tuple bounds() const {
     double lo[3], hi[3];
@@ -765,7 +784,7 @@ class PyEnv {
     }
     if (c.done) {
       d["final_rewards"] = to_array(c.final_rewards);
-      d["measures"] = measures_dict(measure(*schedule_, c.sim.records()));
+      d["measures"] = measures_dict(schedule_->scenario(), measure(*schedule_, c.sim.records()));
     }
     return d;
   }
@@ -1122,6 +1141,11 @@ PYBIND11_MODULE(_core, m) {
     for (auto n : kMeasureNames) l.append(std::string(n));
     return py::tuple(l);
   }();
+  m.attr("RIDER_MEASURES") = [] {  // SPEC 9: added to the measures in passenger mode
+    py::list l;
+    for (auto n : kRiderMeasureNames) l.append(std::string(n));
+    return py::tuple(l);
+  }();
   m.attr("VISITS_HEADER") = std::string(kVisitsHeader);
   m.attr("MAX_VISITS") = kMaxVisits;  // default visit limit of a run (ScenarioLimits)
 
@@ -1229,6 +1253,14 @@ PYBIND11_MODULE(_core, m) {
       .def_property_readonly("slack", [](const ContextView& c) {
         return c.schedule->scenario().stations[static_cast<size_t>(c.c.station)].slack;
       }, "s_j of the station served (s).")
+      .def_property_readonly("queue", [](const ContextView& c) { return c.c.queue; },
+                             "Passenger mode: riders waiting when the bus arrived (0 otherwise).")
+      .def_property_readonly("boardings", [](const ContextView& c) { return c.c.boardings; },
+                             "Passenger mode: riders who boarded here (0 otherwise).")
+      .def_property_readonly("alightings", [](const ContextView& c) { return c.c.alightings; },
+                             "Passenger mode: riders who got off here (0 otherwise).")
+      .def_property_readonly("load", [](const ContextView& c) { return c.c.load; },
+                             "Passenger mode: riders aboard as the bus leaves (0 otherwise).")
       .def_property_readonly("observation", [](const ContextView& c) {
         py::array_t<double> o(3);
         double* p = o.mutable_data();

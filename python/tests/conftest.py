@@ -52,11 +52,11 @@ def read_visits_csv(path):
         reader = csv.reader(f)
         header = next(reader)
         rows = list(reader)
-    assert tuple(header) == debunch.VISITS_COLUMNS
+    assert tuple(header) in (debunch.VISITS_COLUMNS, debunch.VISITS_COLUMNS + debunch.RIDER_COLUMNS)
     cols = {}
     for c, name in enumerate(header):
         values = [r[c] for r in rows]
-        if name in ("bus", "visit", "trip", "station"):
+        if name in ("bus", "visit", "trip", "station") + debunch.RIDER_COLUMNS:
             cols[name] = np.array([int(v) for v in values], dtype=np.int64)
         else:
             cols[name] = np.array([float(v) if v != "" else math.nan for v in values])

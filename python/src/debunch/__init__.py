@@ -10,7 +10,7 @@ draws depend on ``(seed, bus, visit)`` only).
   exact reward convention.
 - :class:`VecEnv` -- ``n`` simulators stepped in C++ threads by one batched call.
 - :func:`evaluate` -- a controller (built-in name, model file, or Python callable) over
-  many seeds: the per-visit table and the SPEC 7 measures.
+  many seeds: the per-visit table and the SPEC 7 measures (and SPEC 9's rider measures in passenger mode).
 - :func:`simulate` -- the per-visit table of one run (the ``debunch simulate`` visits.csv).
 - :class:`Scenario`, :func:`scenarios`, :func:`controllers`, :data:`MEASURES`,
   :data:`VISITS_COLUMNS`, :func:`format_table`.
@@ -31,7 +31,8 @@ from . import _core
 from ._core import DecisionContext, Error, Scenario
 
 __all__ = [
-    "Box", "DecisionContext", "Env", "Error", "EvaluationResult", "MEASURES", "Scenario",
+    "Box", "DecisionContext", "Env", "Error", "EvaluationResult", "MEASURES", "RIDER_COLUMNS",
+    "RIDER_MEASURES", "Scenario",
     "VISITS_COLUMNS", "VecEnv", "as_structured", "controllers", "evaluate", "format_table",
     "load_scenario", "scenarios", "simulate",
 ]
@@ -40,6 +41,11 @@ __version__ = "0.1.0"
 
 #: The SPEC 7 measure names, in order (keys of every measures dict).
 MEASURES: Tuple[str, ...] = tuple(_core.MEASURES)
+#: Passenger mode (SPEC 9): the rider measures, added to every measures dict of a
+#: scenario with a ``[passengers]`` table (after the MEASURES).
+RIDER_MEASURES: Tuple[str, ...] = tuple(_core.RIDER_MEASURES)
+#: Passenger mode: the visits-table columns added after VISITS_COLUMNS.
+RIDER_COLUMNS: Tuple[str, ...] = ("boardings", "alightings", "load", "left_behind")
 #: The SPEC 6 visits.csv columns, in order (keys of every visits table).
 VISITS_COLUMNS: Tuple[str, ...] = tuple(_core.VISITS_HEADER.split(","))
 #: The three control forces, in action order.
@@ -250,7 +256,7 @@ class EvaluationResult:
     """What :func:`evaluate` returns.
 
     - ``controller``, ``scenario``, ``scenario_hash``; ``seeds`` (array).
-    - ``measures``: SPEC 7 measure -> mean over seeds; ``ci_low``/``ci_high``: the 95%
+    - ``measures``: SPEC 7 measure (and SPEC 9 rider measure in passenger mode) -> mean over seeds; ``ci_low``/``ci_high``: the 95%
       Student-t confidence interval of that mean (as ``debunch evaluate``);
       ``per_seed``: measure -> array of one value per seed, in ``seeds`` order.
     - ``visits``: the per-visit table of every run, a dict of numpy arrays with the SPEC 6
@@ -362,11 +368,12 @@ def format_table(results: Iterable[EvaluationResult], measures: Optional[Iterabl
     for r in results:
         if not isinstance(r, EvaluationResult):
             raise TypeError(f"format_table takes EvaluationResult objects, not {type(r).__name__}")
-    names = list(MEASURES if measures is None else measures)
-    for n in names:
-        if n not in MEASURES:
-            raise ValueError(f"unknown measure {n!r}; valid: {', '.join(MEASURES)}")
     first = results[0]
+    known = [n for n in MEASURES + RIDER_MEASURES if n in first.measures]
+    names = list(known if measures is None else measures)
+    for n in names:
+        if n not in known:
+            raise ValueError(f"unknown measure {n!r}; valid: {', '.join(known)}")
     lines = [f"Scenario `{first.scenario}`, {len(first.seeds)} seeds. "
              "Mean [95% confidence interval] over seeds.", "",
              "| measure | " + " | ".join(r.controller for r in results) + " |",
