@@ -457,7 +457,8 @@ def fig_passenger_load(root, out):
              if os.path.exists(os.path.join(root, "passengers", "crowded", f"visits_{c}.csv"))]
     loads = {c: pax_loads(root, "crowded", c) for c in shown}
     top = max(float(np.nanmax(v)) for v in loads.values())
-    fig, axes = plt.subplots(len(shown), 1, figsize=(7.0, 1.7 * len(shown) + 0.6), sharex=True)
+    fig, axes = plt.subplots(len(shown), 1, figsize=(7.0, 1.8 * len(shown) + 0.6), sharex=True,
+                             gridspec_kw={"hspace": 0.45})
     axes = np.atleast_1d(axes)
     for ax, c in zip(axes, shown):
         im = ax.imshow(loads[c], aspect="auto", origin="lower", cmap="viridis", vmin=0, vmax=top,
@@ -472,7 +473,7 @@ def fig_passenger_load(root, out):
     cbar = fig.colorbar(im, ax=list(axes), shrink=0.9, pad=0.015)
     cbar.set_label("riders aboard leaving the stop (capacity 70)")
     fig.suptitle("Load along the route and over time, beijing-line-16-crowded, representative seed "
-                 "(beyond the paper)", fontsize=10)
+                 "(beyond the paper)", fontsize=10, y=0.95)
     save(fig, out, "passengers_load")
 
 
@@ -497,7 +498,7 @@ def fig_passenger_waits(root, out):
     handles = [Line2D([], [], color="grey", ls=":", label="H/2 (riders arriving at random, even headways)"),
                Line2D([], [], color="tab:red", marker="D", ls="", ms=3, label="mean"),
                Patch(facecolor="white", edgecolor="black", label="box: quartiles, whiskers: 5%-95%")]
-    fig.suptitle("Waits of every boarded rider, representative seed (beyond the paper)", fontsize=10)
+    fig.suptitle("Waits of every boarded rider, representative seed (beyond the paper)", fontsize=10, y=1.04)
     bottom_legend(fig, handles, ncol=3)
     save(fig, out, "passengers_waits")
 

@@ -371,6 +371,7 @@ int run_command(const std::string& cmd) {
 }
 
 std::string tail(const std::string& text, size_t lines) {
+  if (text.empty()) return text;  // an empty log (substr(1) would throw)
   size_t pos = text.size();
   for (size_t n = 0; n <= lines && pos > 0; ++n) {
     const size_t nl = text.rfind('\n', pos - 1);

@@ -71,7 +71,7 @@ def test_env_and_vecenv_run_in_passenger_mode():
     obs, info = vec.reset(seed=0)
     assert obs.shape == (2, 3)
     ended = 0
-    for _ in range(2 * 19 * 40):
+    for _ in range(19 * 40):
         obs, rewards, terminated, truncated, info = vec.step(np.zeros((2, 3)))
         ended += int(terminated.sum())
     assert ended == 2  # both episodes of 760 decisions ended once
