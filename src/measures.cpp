@@ -126,9 +126,10 @@ std::vector<double> rider_waits(const Schedule& schedule, uint64_t seed, const s
     });
     uint32_t k = 0;
     double tau = rm.start(j);
+    const RiderModel::Keys keys = RiderModel::keys(seed);
     for (const Stop& st : stops)
       for (int b = 0; b < st.boardings; ++b, ++k) {
-        tau += rm.gap(seed, j, k);
+        tau += rm.gap(keys, j, k);
         waits.push_back(st.arrival - tau);
       }
   }

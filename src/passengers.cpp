@@ -28,8 +28,8 @@ RiderModel::RiderModel(const Scenario& s, const std::vector<double>& bus0_arriva
 
 // Riders of the terminal ride m = 1 ... N-1, of station j > 0 m = 1 ... N-j: nobody rides
 // through the terminal (SPEC 9).
-int RiderModel::destination(uint64_t seed, int station, uint32_t k) const {
-  const double u = to_unit_open(counter_bits(seed, Stream::Riders, static_cast<uint32_t>(station), k, 1));
+int RiderModel::destination(const Keys& keys, int station, uint32_t k) const {
+  const double u = to_unit_open(mix64(keys.destination ^ (static_cast<uint64_t>(station) << 32 | k)));
   const int last = station == 0 ? n_ - 1 : n_ - station;
   double cum = 0.0, survive = 1.0;
   for (int m = 1; m < last; ++m) {

@@ -94,12 +94,13 @@ void Simulation::reset(const Trace& trace) {
   }
   if (schedule_->riders().enabled()) {
     const RiderModel& rm = schedule_->riders();
+    keys_ = RiderModel::keys(trace.rider_seed);
     for (int j = 0; j < n_; ++j) {
       StationRiders& st = stations_[static_cast<size_t>(j)];
       st.waiting.clear();
       st.head = 0;
       st.arrived = st.boarded = st.denied_upto = 0;
-      st.next_tau = rm.start(j) + rm.gap(trace.rider_seed, j, 0);  // tau_{j,0}
+      st.next_tau = rm.start(j) + rm.gap(keys_, j, 0);  // tau_{j,0}
       st.last_departure = -INFINITY;
       st.last_record = 0;
     }
@@ -129,11 +130,10 @@ int Simulation::serve_riders(int i, int p, double a, VisitRecord& r) {
   if (p == visits_ - 1) return 0;  // no boarding at the last visit L*N
   // 2. Boarding, first come first served: the riders with tau <= a not yet boarded.
   StationRiders& st = stations_[static_cast<size_t>(j)];
-  const uint64_t seed = trace_->rider_seed;
   while (st.next_tau <= a) {
     st.waiting.push_back(st.next_tau);
     ++st.arrived;
-    st.next_tau += rm.gap(seed, j, st.arrived);
+    st.next_tau += rm.gap(keys_, j, st.arrived);
   }
   const int queue = static_cast<int>(st.arrived - st.boarded);
   const int board = std::min(queue, std::max(0, rm.capacity() - load));
@@ -141,7 +141,7 @@ int Simulation::serve_riders(int i, int p, double a, VisitRecord& r) {
   const double* tau = st.waiting.data() + st.head;
   for (int b = 0; b < board; ++b) {
     wait += a - tau[b];
-    ++aboard[rm.destination(seed, j, st.boarded + static_cast<uint32_t>(b))];
+    ++aboard[rm.destination(keys_, j, st.boarded + static_cast<uint32_t>(b))];
   }
   st.head += static_cast<size_t>(board);
   st.boarded += static_cast<uint32_t>(board);
@@ -178,7 +178,7 @@ void Simulation::count_unserved() {
     int count = 0;
     for (size_t q = st.head; q < st.waiting.size(); ++q) count += st.waiting[q] < end;
     uint32_t k = st.arrived;
-    for (double tau = st.next_tau; tau < end; tau += rm.gap(trace_->rider_seed, j, ++k)) ++count;
+    for (double tau = st.next_tau; tau < end; tau += rm.gap(keys_, j, ++k)) ++count;
     records_[st.last_record].unserved = count;
   }
 }

@@ -311,6 +311,9 @@ TEST(Passengers, GapsAreExponential) {
     sum2 += x * x;
   }
   const double mean = sum / draws, var = sum2 / draws - mean * mean;
+  // The documented counter layout: (seed, Stream::Riders, station, k, 0) for the gap.
+  for (uint32_t k : {0u, 1u, 12345u})
+    EXPECT_DOUBLE_EQ(rm.gap(7, j, k), -std::log(to_unit_open(counter_bits(7, Stream::Riders, j, k, 0))) / 0.055);
   EXPECT_NEAR(mean * 0.055, 1.0, 0.015);
   EXPECT_NEAR(var * 0.055 * 0.055, 1.0, 0.05);
 }

@@ -29,13 +29,25 @@ class RiderModel {
   double rate(int station) const { return rate_[static_cast<size_t>(station)]; }
   // tau_start,j = t_j^0 - H: the stream of station j starts one headway before bus 0.
   double start(int station) const { return start_[static_cast<size_t>(station)]; }
+  // The part of counter_bits(seed, Stream::Riders, ., ., index) that depends on the seed
+  // alone, for index 0 (gaps) and 1 (destinations): a run computes it once, and each draw
+  // is then one mix64 (the same bits as counter_bits).
+  struct Keys {
+    uint64_t gap = 0, destination = 0;
+  };
+  static Keys keys(uint64_t seed) {
+    const uint64_t h = mix64(seed), s = static_cast<uint64_t>(Stream::Riders) << 32;
+    return {mix64(h ^ s), mix64(h ^ (s | 1))};
+  }
   // X_{j,k}: the gap before rider k of station j (infinite when lambda_j = 0).
-  double gap(uint64_t seed, int station, uint32_t k) const {
-    const double u = to_unit_open(counter_bits(seed, Stream::Riders, static_cast<uint32_t>(station), k, 0));
+  double gap(const Keys& keys, int station, uint32_t k) const {
+    const double u = to_unit_open(mix64(keys.gap ^ (static_cast<uint64_t>(station) << 32 | k)));
     return -std::log(u) * inv_rate_[static_cast<size_t>(station)];
   }
+  double gap(uint64_t seed, int station, uint32_t k) const { return gap(keys(seed), station, k); }
   // The station where rider k of station j gets off: (j + m) mod N.
-  int destination(uint64_t seed, int station, uint32_t k) const;
+  int destination(const Keys& keys, int station, uint32_t k) const;
+  int destination(uint64_t seed, int station, uint32_t k) const { return destination(keys(seed), station, k); }
   // P(m) of SPEC 9 at index m for a rider of `station` (m = 1 ... last; 0 elsewhere).
   std::vector<double> destination_pmf(int station) const;
   // D = dead_time [A + B > 0] + max(b B, b_a A) (parallel) or + b B + b_a A (serial).

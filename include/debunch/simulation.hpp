@@ -153,6 +153,7 @@ class Simulation {
   std::vector<StationRiders> stations_;  // passenger mode only
   std::vector<int> aboard_;              // [bus * N + destination]: riders aboard
   std::vector<int> load_;                // per bus
+  RiderModel::Keys keys_;                // the rider draws' keys for the trace's seed
   DecisionContext ctx_;
   bool pending_ = false;
   bool finished_ = false;
