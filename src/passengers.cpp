@@ -47,7 +47,7 @@ std::vector<double> RiderModel::destination_pmf(int station) const {
   const int last = station == 0 ? n_ - 1 : n_ - station;
   double survive = 1.0;
   for (int m = 1; m < last; ++m) {
-    const double a = share_[static_cast<size_t>(station + m)];
+    const double a = share_[static_cast<size_t>(station) + static_cast<size_t>(m)];
     p[static_cast<size_t>(m)] = survive * a;
     survive *= 1.0 - a;
   }

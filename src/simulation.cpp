@@ -112,7 +112,8 @@ void Simulation::reset(const Trace& trace) {
 }
 
 // SPEC 9 steps 1-3 at the arrival of bus i at visit p (station j, time a).
-int Simulation::serve_riders(int i, int p, double a, VisitRecord& r) {
+int Simulation::serve_riders(int bus, int visit, double a, VisitRecord& r) {
+  const int i = bus, p = visit;
   const RiderModel& rm = schedule_->riders();
   const int j = p % n_;
   int* aboard = &aboard_[static_cast<size_t>(i) * static_cast<size_t>(n_)];
@@ -177,8 +178,12 @@ void Simulation::count_unserved() {
     const double end = st.last_departure;
     int count = 0;
     for (size_t q = st.head; q < st.waiting.size(); ++q) count += st.waiting[q] < end;
+    double tau = st.next_tau;
     uint32_t k = st.arrived;
-    for (double tau = st.next_tau; tau < end; tau += rm.gap(keys_, j, ++k)) ++count;
+    while (tau < end) {
+      ++count;
+      tau += rm.gap(keys_, j, ++k);
+    }
     records_[st.last_record].unserved = count;
   }
 }
