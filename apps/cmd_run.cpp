@@ -120,8 +120,9 @@ void register_simulate(CLI::App& app) {
     const Schedule schedule(scenario);
     check_model_files({*controller}, controller_options(*c));
     const NamedController named = make_controller(*controller, controller_options(*c));
-    const Trace trace = trace_file->empty() ? DisturbanceModel(schedule).sample(c->seed)
-                                            : load_trace(*trace_file, scenario);
+    Trace trace = trace_file->empty() ? DisturbanceModel(schedule).sample(c->seed)
+                                      : load_trace(*trace_file, scenario);
+    trace.rider_seed = c->seed;  // SPEC 9: the rider streams follow --seed, replayed or not
     auto ctl = named.make();
     SimulationOptions base;
     base.downstream = c->downstream;
@@ -130,6 +131,7 @@ void register_simulate(CLI::App& app) {
     run(sim, trace, *ctl);
     const Measures m = measure(schedule, sim.records());
     RunInfo info{scenario.name, scenario_hash(scenario), named.name, c->seed, opts.downstream};
+    info.passengers = scenario.passengers.has_value();
     const fs::path dir = c->out;
     write_file_atomic(dir / "visits.csv", visits_csv(schedule, sim.records()));
     write_file_atomic(dir / "summary.json", summary_json(info, m));
