@@ -19,6 +19,9 @@ find_package(CLI11 REQUIRED)
 find_package(fmt REQUIRED)
 find_package(Eigen3 REQUIRED NO_MODULE)
 find_package(Threads REQUIRED)
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(LIBZIP REQUIRED IMPORTED_TARGET libzip)      # GTFS feeds (.zip), SPEC 10
+pkg_check_modules(LIBCRYPTO REQUIRED IMPORTED_TARGET libcrypto)  # SHA-256 of a feed
 
 add_compile_options(-Wall -Wextra)
 
@@ -32,12 +35,12 @@ add_custom_command(
   DEPENDS ${DEBUNCH_SCENARIO_FILES} ${CMAKE_SOURCE_DIR}/cmake/embed_scenarios.cmake
   COMMENT "Embedding built-in scenarios")
 
-file(GLOB DEBUNCH_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/src/*.cpp)
+file(GLOB DEBUNCH_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/src/*.cpp ${CMAKE_SOURCE_DIR}/src/gtfs/*.cpp)
 add_library(debunch_core STATIC ${DEBUNCH_SOURCES} ${DEBUNCH_EMBEDDED})
 target_include_directories(debunch_core PUBLIC ${CMAKE_SOURCE_DIR}/include)
 target_link_libraries(debunch_core
   PUBLIC Eigen3::Eigen Threads::Threads
-  PRIVATE tomlplusplus::tomlplusplus nlohmann_json::nlohmann_json fmt::fmt)
+  PRIVATE tomlplusplus::tomlplusplus nlohmann_json::nlohmann_json fmt::fmt PkgConfig::LIBZIP PkgConfig::LIBCRYPTO)
 set_target_properties(debunch_core PROPERTIES POSITION_INDEPENDENT_CODE ON)
 
 file(GLOB DEBUNCH_APP_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/apps/*.cpp)

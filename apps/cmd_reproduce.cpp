@@ -26,24 +26,7 @@ struct Flags {
   bool no_figures = false;
 };
 
-// figures/plot.py: --plot-script, else beside the sources this was built from, else
-// beside the executable (build/debunch -> ../figures), else under the current directory.
-fs::path find_plot_script(const std::string& given) {
-  if (!given.empty()) return given;
-  std::vector<fs::path> candidates;
-  const fs::path source = fs::path(__FILE__).parent_path().parent_path();
-  if (source.is_absolute()) candidates.push_back(source / "figures" / "plot.py");
-  std::error_code ec;
-  const fs::path exe = fs::read_symlink("/proc/self/exe", ec);
-  if (!ec) {
-    candidates.push_back(exe.parent_path().parent_path() / "figures" / "plot.py");
-    candidates.push_back(exe.parent_path().parent_path() / "share" / "debunch" / "plot.py");
-  }
-  candidates.push_back(fs::path("figures") / "plot.py");
-  for (const auto& c : candidates)
-    if (fs::exists(c, ec)) return c;
-  return {};
-}
+fs::path find_plot_script(const std::string& given) { return debunch::cli::find_figure_script(given, "plot.py"); }
 
 std::string duration(double s) {
   if (s < 0) return "?";
@@ -158,3 +141,26 @@ void register_reproduce(CLI::App& app) {
     if (!r.figures_drawn && o.figures) std::fprintf(stderr, "debunch: warning: %s\n", r.figures_message.c_str());
   });
 }
+
+namespace debunch::cli {
+
+// figures/FILE: the given path, else beside the sources this was built from, else
+// beside the executable (build/debunch -> ../figures), else under the current directory.
+fs::path find_figure_script(const std::string& given, const char* file) {
+  if (!given.empty()) return given;
+  std::vector<fs::path> candidates;
+  const fs::path source = fs::path(__FILE__).parent_path().parent_path();
+  if (source.is_absolute()) candidates.push_back(source / "figures" / file);
+  std::error_code ec;
+  const fs::path exe = fs::read_symlink("/proc/self/exe", ec);
+  if (!ec) {
+    candidates.push_back(exe.parent_path().parent_path() / "figures" / file);
+    candidates.push_back(exe.parent_path().parent_path() / "share" / "debunch" / file);
+  }
+  candidates.push_back(fs::path("figures") / file);
+  for (const auto& c : candidates)
+    if (fs::exists(c, ec)) return c;
+  return {};
+}
+
+}  // namespace debunch::cli

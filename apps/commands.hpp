@@ -3,6 +3,7 @@
 
 #include <CLI/CLI.hpp>
 
+#include <filesystem>
 #include <string>
 
 namespace debunch::cli {
@@ -10,6 +11,11 @@ namespace debunch::cli {
 void register_simulate(CLI::App& app);
 void register_evaluate(CLI::App& app);
 void register_bound(CLI::App& app);
+void register_gtfs(CLI::App& app);  // import-gtfs, import-avl, plot-line
+
+// A script of figures/ (e.g. "plot.py"): `given` if not empty, else beside the sources this
+// was built from, else beside the executable, else under the current directory; {} if none.
+std::filesystem::path find_figure_script(const std::string& given, const char* file);
 
 // Adds --max-visits N: the scenario's visit limit (ScenarioLimits), stored in `max_visits`.
 void add_max_visits_option(CLI::App& cmd, long long& max_visits);

@@ -14,6 +14,7 @@ int main(int argc, char** argv) {
   debunch::cli::register_simulate(app);
   debunch::cli::register_evaluate(app);
   debunch::cli::register_bound(app);
+  debunch::cli::register_gtfs(app);
   register_train(app);
   register_reproduce(app);
   try {

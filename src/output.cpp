@@ -6,12 +6,26 @@
 
 namespace debunch {
 
+std::string csv_field(const std::string& text) {
+  if (text.find_first_of(",\"\r\n") == std::string::npos) return text;
+  std::string out = "\"";
+  for (char c : text) {
+    if (c == '"') out += '"';
+    out += c;
+  }
+  return out + '"';
+}
+
 std::string visits_csv(const Schedule& schedule, const std::vector<VisitRecord>& records) {
   const int n = schedule.stations(), visits = schedule.visits_per_bus();
   const int buses = schedule.scenario().buses;
   std::string out;
   out.reserve(records.size() * 200);
+  // A scenario with stop ids (SPEC 10) gains a last column station_id; the SPEC 6 columns
+  // stay as they are.
+  const std::vector<std::string>& ids = schedule.scenario().labels.id;
   out += kVisitsHeader;
+  if (!ids.empty()) out += ",station_id";
   out += '\n';
   auto num = [&](double x) {
     out += ',';
@@ -36,6 +50,10 @@ std::string visits_csv(const Schedule& schedule, const std::vector<VisitRecord>&
           num(x);
       } else {
         out += ",,,,,,,";
+      }
+      if (!ids.empty()) {
+        out += ',';
+        out += csv_field(ids[static_cast<size_t>(p % n)]);
       }
       out += '\n';
     }

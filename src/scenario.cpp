@@ -213,6 +213,13 @@ void validate(const Scenario& s, const std::string& source, const ScenarioLimits
                                                 approx(mean_speed) + " m/s, got " + num(st.speed_max));
   }
 
+  // Stop labels (SPEC 10): absent, or one per station.
+  const StationLabels& lb = s.labels;
+  for (const auto& [key, size] : {std::pair{"[stations].id", lb.id.size()}, {"[stations].name", lb.name.size()},
+                                  {"[stations].lat", lb.lat.size()}, {"[stations].lon", lb.lon.size()}})
+    if (size != 0 && size != n)
+      chk.fail(key, "has " + std::to_string(size) + " entries, the line has " + std::to_string(n) + " stations");
+
   // [control] (SPEC 2.5)
   chk.non_negative("[control].hold_max", s.control.hold_max);
   chk.non_negative("[control].signal_max", s.control.signal_max);

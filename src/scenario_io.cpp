@@ -6,6 +6,8 @@
 #include <climits>
 #include <cmath>
 #include <initializer_list>
+#include <tuple>
+#include <utility>
 
 #include <toml++/toml.h>
 
@@ -227,12 +229,43 @@ void read_service(const Reader& rd, const toml::table& root, Scenario& s) {
   }
 }
 
+// The optional stop labels of [stations] (SPEC 10): arrays only, one entry per station (the
+// lengths were checked with the other fields); names and ids are strings, coordinates
+// finite degrees in range.
+void read_labels(const Reader& rd, const toml::table& t, StationLabels& out) {
+  auto array = [&](std::string_view f) -> const toml::array* {
+    const toml::node* n = t.get(f);
+    if (!n) return nullptr;
+    if (!n->is_array()) rd.wrong_type(StationFields::key(f), "an array (one entry per station)", *n);
+    return n->as_array();
+  };
+  for (const auto& [f, dst] : {std::pair{std::string_view("id"), &out.id}, {std::string_view("name"), &out.name}})
+    if (const toml::array* a = array(f))
+      for (size_t j = 0; j < a->size(); ++j)
+        dst->push_back(rd.string(*a->get(j), StationFields::key(f) + "[" + std::to_string(j) + "]"));
+  for (const auto& [f, dst, limit] : {std::tuple{std::string_view("lat"), &out.lat, 90.0},
+                                      {std::string_view("lon"), &out.lon, 180.0}}) {
+    const toml::array* a = array(f);
+    if (!a) continue;
+    for (size_t j = 0; j < a->size(); ++j) {
+      const std::string k = StationFields::key(f) + "[" + std::to_string(j) + "]";
+      const double v = rd.real(*a->get(j), k);
+      if (!std::isfinite(v) || std::fabs(v) > limit)
+        rd.fail(k, "must be a finite number of degrees in [-" + format_double(limit) + ", " + format_double(limit) +
+                       "], got " + format_double(v), &a->get(j)->source());
+      dst->push_back(v);
+    }
+  }
+  if (out.lat.empty() != out.lon.empty())
+    rd.fail(out.lat.empty() ? "[stations].lat" : "[stations].lon", "give lat and lon together, or neither");
+}
+
 void read_stations(const Reader& rd, const toml::table& root, Scenario& s) {
   const toml::table* t = rd.table(root, "stations", "[stations]");
   if (!t) rd.fail("[stations]", "missing table (required: run_time, demand_rate)");
   rd.check_keys(*t, "[stations]", "stations.",
                 {"run_time", "demand_rate", "slack", "volume_cost", "volume_vc", "length", "speed_min",
-                 "speed_max", "signals"});
+                 "speed_max", "signals", "id", "name", "lat", "lon"});
   rd.required(*t, "run_time", "[stations]");
   rd.required(*t, "demand_rate", "[stations]");
   const toml::node* vc = t->get("volume_vc");
@@ -242,7 +275,7 @@ void read_stations(const Reader& rd, const toml::table& root, Scenario& s) {
 
   const StationFields f(rd, *t);
   const size_t n = f.count({"run_time", "demand_rate", "slack", "volume_cost", "volume_vc", "length",
-                            "speed_min", "speed_max", "signals"});
+                            "speed_min", "speed_max", "signals", "id", "name", "lat", "lon"});
   s.stations.assign(n, Station{});
   for (size_t j = 0; j < n; ++j) {
     Station& st = s.stations[j];
@@ -256,6 +289,18 @@ void read_stations(const Reader& rd, const toml::table& root, Scenario& s) {
     f.real("speed_min", j, st.speed_min);
     f.real("speed_max", j, st.speed_max);
     f.whole("signals", j, st.signals);
+  }
+  read_labels(rd, *t, s.labels);
+}
+
+// [source] (SPEC 10): provenance of an imported line, string values only.
+void read_source(const Reader& rd, const toml::table& root, Scenario& s) {
+  const toml::table* t = rd.table(root, "source", "[source]");
+  if (!t) return;
+  for (auto&& [k, v] : *t) {
+    const std::string key = "[source]." + std::string(k.str());
+    if (v.is_table()) rd.fail(key, "unknown table; [source] holds string values only", &k.source());
+    s.provenance.push_back({std::string(k.str()), rd.string(v, key)});
   }
 }
 
@@ -344,7 +389,7 @@ Scenario parse_scenario(std::string_view toml_text, const std::string& source, c
                 std::string(e.description()));
   }
   const Reader rd(source);
-  rd.check_keys(root, "", "", {"name", "description"}, {"service", "stations", "disturbance", "control", "reward"});
+  rd.check_keys(root, "", "", {"name", "description"}, {"service", "stations", "disturbance", "control", "reward", "source"});
 
   Scenario s;
   s.source = source;
@@ -358,6 +403,7 @@ Scenario parse_scenario(std::string_view toml_text, const std::string& source, c
   read_stations(rd, root, s);
   read_disturbance(rd, root, s, base_dir);
   read_control_and_reward(rd, root, s);
+  read_source(rd, root, s);
   validate(s, source, limits);
   return s;
 }

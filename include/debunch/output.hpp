@@ -15,6 +15,9 @@ inline constexpr const char* kVisitsHeader =
     "headway_deviation,weighted_headway_deviation,dwell,hold,signal,cruise,delay,"
     "demand_noise,reward";
 
+// A CSV field, quoted (RFC 4180) when it holds a comma, a quote or a line break.
+std::string csv_field(const std::string& text);
+
 // One row per (bus, visit), sorted by bus then visit; numbers read back to the same
 // double; the last visit of a bus leaves departure ... reward empty.
 std::string visits_csv(const Schedule& schedule, const std::vector<VisitRecord>& records);

@@ -59,6 +59,23 @@ struct RewardWeights {  // SPEC 2.6, alpha_1, alpha_2, alpha_b, alpha_k, alpha_c
   double cruise = 0.01;
 };
 
+// Where the stations are, for a line imported from a real feed (SPEC 10): optional
+// `[stations]` arrays `id`, `name`, `lat`, `lon` (each empty when absent, else one entry
+// per station). Not part of the model: they label outputs and figures, never change a run.
+struct StationLabels {
+  std::vector<std::string> id;    // stop ids exactly as in the feed
+  std::vector<std::string> name;  // stop names
+  std::vector<double> lat;        // degrees, WGS 84
+  std::vector<double> lon;
+};
+
+// The `[source]` table of an imported scenario (SPEC 10): string keys and values in file
+// order (feed, sha256, route, date, window, importer flags, ...). Provenance only.
+struct SourceEntry {
+  std::string key;
+  std::string value;
+};
+
 struct Scenario {
   std::string name;
   std::string description;
@@ -72,6 +89,8 @@ struct Scenario {
   DemandModel demand;
   ControlLimits control;
   RewardWeights reward;
+  StationLabels labels;               // optional (SPEC 10)
+  std::vector<SourceEntry> provenance;  // the [source] table, optional (SPEC 10)
 
   int station_count() const { return static_cast<int>(stations.size()); }
   // Visits per bus: p = 0 ... L*N (SPEC 2.1).
