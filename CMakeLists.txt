@@ -54,7 +54,7 @@ if(DEBUNCH_BUILD_TESTS)
   file(GLOB DEBUNCH_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/tests/*_test.cpp)
   add_executable(debunch_tests ${DEBUNCH_TEST_SOURCES})
   target_link_libraries(debunch_tests PRIVATE debunch_core GTest::gtest_main GTest::gmock
-                        nlohmann_json::nlohmann_json fmt::fmt)
+                        nlohmann_json::nlohmann_json fmt::fmt PkgConfig::LIBZIP)
   target_compile_definitions(debunch_tests PRIVATE
     DEBUNCH_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
     DEBUNCH_CLI="$<TARGET_FILE:debunch>")

@@ -66,7 +66,8 @@ double volume_sum(const Scenario& s) {
 TEST(ScenarioIo, BuiltinNames) {
   EXPECT_EQ(debunch::builtin_scenario_names(),
             (std::vector<std::string>{"beijing-line-16", "beijing-line-16-high-volume",
-                                      "beijing-line-16-train", "beijing-line-16-volume"}));
+                                      "beijing-line-16-train", "beijing-line-16-volume",
+                                      "usf-bullrunner-d"}));
 }
 
 TEST(ScenarioIo, BeijingLine16MatchesTable2) {

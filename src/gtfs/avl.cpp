@@ -9,7 +9,6 @@
 
 #include "debunch/error.hpp"
 #include "debunch/io.hpp"
-#include "debunch/schedule.hpp"
 
 namespace debunch::gtfs {
 
@@ -100,7 +99,6 @@ AvlResult import_avl(const std::filesystem::path& log, const Scenario& s, bool f
     runs[key].push_back({t, it->second, r.line()});
   }
 
-  const Schedule sched(s);
   std::vector<std::vector<double>> delays(static_cast<size_t>(n));
   size_t used = 0, clipped = 0, unmatched = 0;
   for (auto& [key, obs] : runs) {
@@ -118,7 +116,8 @@ AvlResult import_avl(const std::filesystem::path& log, const Scenario& s, bool f
       for (int c : it->second)
         if (prev >= 0 && c == (prev + 1) % n) j = c;
       prev = j;
-      const double scheduled = sched.arrival(0, j + 1) - sched.arrival(0, j);
+      const Station& x = s.stations[static_cast<size_t>(j)];
+      const double scheduled = x.demand_rate * s.headway + x.slack + x.run_time;  // without the layover R
       double w = (obs[k].t - obs[k - 1].t) - scheduled;
       // A delay the model cannot run (a move of <= 0 s, SPEC 2.4) or beyond the input limit is clipped.
       const double lo = 1.0 - shortest_move_before_delay(s, j);

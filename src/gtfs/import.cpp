@@ -806,9 +806,13 @@ ImportResult import_route(const fs::path& feed_path, const ImportOptions& o) {
   }
 
   // Segment lengths: shape_dist_traveled (unit detected), else shapes.txt, else straight line.
+  // Straight line between the segment's two stops (for an inner segment, the stops its trips
+  // serve: the last one may be a bay of the terminal other than station 0's).
   const auto straight = [&](size_t j) {
-    const Stop& a = stop(st[j].stop);
-    const Stop& b = stop(st[(j + 1) % n].stop);
+    const SegmentDef& g = seg[j];
+    const Direction* d = g.gap ? nullptr : &dirs[static_cast<size_t>(g.dir)];
+    const Stop& a = stop(d ? d->pattern[static_cast<size_t>(g.from)] : st[j].stop);
+    const Stop& b = stop(d ? d->pattern[static_cast<size_t>(g.to)] : st[(j + 1) % n].stop);
     return great_circle_m(a.lat, a.lon, b.lat, b.lon);
   };
   std::vector<std::string> length_how(dirs.size());
@@ -923,8 +927,8 @@ ImportResult import_route(const fs::path& feed_path, const ImportOptions& o) {
                                : "signals " + format_double(o.signals_per_km) + " per km");
   defaults.push_back("speed band " + format_double(o.speed_min_ratio) + "-" + format_double(o.speed_max_ratio) +
                      " of length/run_time");
-  for (size_t di = 0; di < dirs.size(); ++di)
-    if (along[di].empty()) defaults.push_back("straight-line lengths (direction " + std::to_string(dirs[di].id) + ")");
+  if (std::any_of(along.begin(), along.end(), [](const auto& a) { return a.empty(); }))
+    defaults.push_back("straight-line segment lengths");
   defaults.push_back("disturbance, control and reward of SPEC 5");
   std::string defaults_text;
   for (const std::string& d : defaults) defaults_text += (defaults_text.empty() ? "" : ", ") + d;
@@ -942,6 +946,7 @@ ImportResult import_route(const fs::path& feed_path, const ImportOptions& o) {
   flags += " --speed-band " + format_double(o.speed_min_ratio) + "," + format_double(o.speed_max_ratio);
   flags += " --same-place-radius " + format_double(o.same_place_radius);
   if (o.joint_time) flags += " --joint-time " + format_double(*o.joint_time);
+  if (!o.name.empty()) flags += " --name " + o.name;
 
   std::string t;
   t += "# Imported by `debunch import-gtfs` (SPEC 10); regenerate it with the command in [source].\n";

@@ -19,8 +19,9 @@ struct AvlResult {
 // Log: header with trip_id, stop_id, arrival_time, optionally vehicle_id and date. A run is
 // the rows of one (date, vehicle_id) or, without vehicle ids, one (date, trip_id), in time
 // order; each consecutive pair of its rows whose stops are the ids of stations j and j+1
-// gives one delay of segment j: observed arrival-to-arrival time minus the scheduled one
-// (t_{p+1} - t_p of SPEC 2.2). The scenario needs [stations].id. Segments without any
+// gives one delay of segment j: observed arrival-to-arrival time minus the scheduled one,
+// beta_j H + s_j + r_j (SPEC 2.2 without the terminal layover R: a trip's first row is its
+// departure from the terminal). The scenario needs [stations].id. Segments without any
 // observation are an error unless `fill_missing` (then one delay 0 s each).
 AvlResult import_avl(const std::filesystem::path& log, const Scenario& scenario, bool fill_missing = false,
                      const FeedLimits& limits = {});
