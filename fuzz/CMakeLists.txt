@@ -26,7 +26,7 @@ set_property(TARGET tomlplusplus::tomlplusplus PROPERTY INTERFACE_COMPILE_DEFINI
 set_source_files_properties(${CMAKE_SOURCE_DIR}/src/scenario_io.cpp TARGET_DIRECTORY debunch_core
                             PROPERTIES COMPILE_OPTIONS -fno-sanitize=unreachable)
 
-set(DEBUNCH_FUZZ_TARGETS scenario trace empirical model checkpoint)
+set(DEBUNCH_FUZZ_TARGETS scenario trace empirical model checkpoint gtfs_csv)
 foreach(name IN LISTS DEBUNCH_FUZZ_TARGETS)
   add_executable(fuzz_${name} fuzz_${name}.cpp)
   target_link_libraries(fuzz_${name} PRIVATE debunch_core nlohmann_json::nlohmann_json)

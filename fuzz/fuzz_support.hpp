@@ -38,6 +38,8 @@
 #include "debunch/controller.hpp"
 #include "debunch/disturbance.hpp"
 #include "debunch/error.hpp"
+#include "debunch/gtfs/csv.hpp"
+#include "debunch/output.hpp"
 #include "debunch/measures.hpp"
 #include "debunch/policy.hpp"
 #include "debunch/policy_controller.hpp"
@@ -348,6 +350,64 @@ inline void check_checkpoint(std::string_view text, const Scenario& scenario = t
 
 // One fuzz input through `check`: a Violation is printed and aborts (libFuzzer keeps the
 // input as a finding); a refusal or an accepted input returns 0.
+// GTFS CSV (SPEC 10): every record read in 256 KiB chunks equals the one read a byte at a
+// time, the time parser accepts or refuses every field without UB, and rows written back
+// (RFC 4180 quoting) read back to the same fields.
+inline std::vector<std::vector<std::string>> read_gtfs_csv(std::unique_ptr<gtfs::ByteSource> src) {
+  gtfs::CsvLimits limits;
+  limits.max_record_bytes = 4096;
+  limits.max_fields = 64;
+  gtfs::CsvReader r(std::move(src), "fuzz.txt", limits);
+  std::vector<std::vector<std::string>> rows;
+  while (r.next()) {
+    std::vector<std::string>& row = rows.emplace_back();
+    for (size_t i = 0; i < r.field_count(); ++i) {
+      row.emplace_back(r.field(static_cast<int>(i)));
+      const int t = gtfs::parse_time(row.back());
+      if (t < -2) violation("parse_time returned " + std::to_string(t));
+    }
+  }
+  return rows;
+}
+
+class OneByteSource final : public gtfs::ByteSource {
+ public:
+  explicit OneByteSource(std::string text) : text_(std::move(text)) {}
+  size_t read(char* dst, size_t n) override {
+    if (pos_ >= text_.size() || n == 0) return 0;
+    *dst = text_[pos_++];
+    return 1;
+  }
+
+ private:
+  std::string text_;
+  size_t pos_ = 0;
+};
+
+inline void check_gtfs_csv(std::string_view text) {
+  std::vector<std::vector<std::string>> rows;
+  if (!accepted("CsvReader", [&] { rows = read_gtfs_csv(gtfs::string_source(std::string(text))); })) return;
+  std::vector<std::vector<std::string>> bytewise;
+  if (!accepted("CsvReader (byte by byte)",
+                [&] { bytewise = read_gtfs_csv(std::make_unique<OneByteSource>(std::string(text))); }))
+    violation("CsvReader refuses the input read a byte at a time but accepts it in chunks");
+  if (bytewise != rows) violation("CsvReader gives other records when the input comes a byte at a time");
+  std::string again = "header\n";
+  for (size_t k = 1; k < rows.size(); ++k) {  // the header is trimmed, so it does not round-trip
+    std::string line;
+    for (size_t i = 0; i < rows[k].size(); ++i) {
+      // A lone empty field is written quoted, else the line would be blank (and skipped).
+      line += (i ? "," : "") + (rows[k].size() == 1 && rows[k][i].empty() ? "\"\"" : csv_field(rows[k][i]));
+    }
+    again += line + "\n";
+  }
+  std::vector<std::vector<std::string>> back;
+  if (!accepted("CsvReader (round trip)", [&] { back = read_gtfs_csv(gtfs::string_source(again)); }))
+    violation("rows written back with csv_field are refused");
+  for (size_t k = 1; k < rows.size(); ++k)
+    if (k >= back.size() || back[k] != rows[k]) violation("row " + std::to_string(k) + " changed in a round trip");
+}
+
 inline int run_target(const char* target, void (*check)(std::string_view), const uint8_t* data, size_t size) {
   try {
     check(std::string_view(reinterpret_cast<const char*>(data), size));

@@ -353,6 +353,7 @@ void check_all(const char* target, const std::string& prefix, void (*check)(std:
 TEST(FuzzRegression, Scenario) { check_all("scenario", "scenario-", debunch::fuzz::check_scenario); }
 TEST(FuzzRegression, Trace) { check_all("trace", "trace-", debunch::fuzz::check_trace); }
 TEST(FuzzRegression, Empirical) { check_all("empirical", "empirical-", debunch::fuzz::check_empirical); }
+TEST(FuzzRegression, GtfsCsv) { check_all("gtfs_csv", "gtfs-csv-", debunch::fuzz::check_gtfs_csv); }
 TEST(FuzzRegression, Model) { check_all("model", "model-", debunch::fuzz::check_model); }
 TEST(FuzzRegression, Checkpoint) {
   // The seeds are for the tiny line, the bad checkpoints for beijing-line-16-train.

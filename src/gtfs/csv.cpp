@@ -95,6 +95,11 @@ void CsvReader::fail(int col, const std::string& what) const {
   throw Error(where + what);
 }
 
+void CsvReader::too_long() const {
+  throw Error(file_ + ":" + std::to_string(next_line_) + ": record longer than " +
+              std::to_string(limits_.max_record_bytes) + " bytes");
+}
+
 bool CsvReader::fill(size_t& scan) {
   if (eof_) return false;
   if (begin_ > 0) {  // keep the unfinished record at the front
@@ -103,9 +108,7 @@ bool CsvReader::fill(size_t& scan) {
     end_ -= begin_;
     begin_ = 0;
   }
-  if (end_ >= limits_.max_record_bytes)
-    throw Error(file_ + ":" + std::to_string(next_line_) + ": record longer than " +
-                std::to_string(limits_.max_record_bytes) + " bytes");
+  if (end_ > limits_.max_record_bytes) too_long();
   const size_t got = source_->read(buf_.data() + end_, buf_.size() - end_);
   if (got == 0) eof_ = true;
   end_ += got;
@@ -147,6 +150,7 @@ bool CsvReader::read_record() {
       if (end_ - begin_ >= 3 && std::memcmp(buf_.data() + begin_, "\xEF\xBB\xBF", 3) == 0) begin_ += 3;
     }
     if (!complete && scan == begin_) return false;
+    if (scan - begin_ > limits_.max_record_bytes) too_long();
     line_ = next_line_;
     next_line_ += 1 + newlines;
     if (state == 2) {

@@ -56,6 +56,7 @@ class CsvReader {
  private:
   bool read_record();     // fills fields_ with the next non-blank record
   bool fill(size_t& scan);  // more bytes; keeps [begin_, end_) and the scan offset valid
+  [[noreturn]] void too_long() const;
 
   std::unique_ptr<ByteSource> source_;
   std::string file_;
