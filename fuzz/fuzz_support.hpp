@@ -392,8 +392,8 @@ inline void check_gtfs_csv(std::string_view text) {
                 [&] { bytewise = read_gtfs_csv(std::make_unique<OneByteSource>(std::string(text))); }))
     violation("CsvReader refuses the input read a byte at a time but accepts it in chunks");
   if (bytewise != rows) violation("CsvReader gives other records when the input comes a byte at a time");
-  std::string again = "header\n";
-  for (size_t k = 1; k < rows.size(); ++k) {  // the header is trimmed, so it does not round-trip
+  std::string again = "header\n";  // (the reader keeps the header apart: rows are the data rows)
+  for (size_t k = 0; k < rows.size(); ++k) {
     std::string line;
     for (size_t i = 0; i < rows[k].size(); ++i) {
       // A lone empty field is written quoted, else the line would be blank (and skipped).
@@ -404,8 +404,7 @@ inline void check_gtfs_csv(std::string_view text) {
   std::vector<std::vector<std::string>> back;
   if (!accepted("CsvReader (round trip)", [&] { back = read_gtfs_csv(gtfs::string_source(again)); }))
     violation("rows written back with csv_field are refused");
-  for (size_t k = 1; k < rows.size(); ++k)
-    if (k >= back.size() || back[k] != rows[k]) violation("row " + std::to_string(k) + " changed in a round trip");
+  if (back != rows) violation("rows changed in a write-back round trip");
 }
 
 inline int run_target(const char* target, void (*check)(std::string_view), const uint8_t* data, size_t size) {
