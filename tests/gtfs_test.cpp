@@ -576,3 +576,22 @@ TEST(ImportAvl, DelaysFromAGeneratedLog) {
   fs::remove_all(feed);
   fs::remove_all(dir);
 }
+
+TEST(GtfsImport, BoardingsGiveDemandRates) {
+  // 36 boardings per hour at A1: lambda = 0.01 /s, beta = lambda * 2 s = 0.02; X: 72/h -> 0.04;
+  // B and Y absent -> 0 (named in the summary). Run times change with the planned dwell:
+  // r_0 = 300 - 0.02*600 = 288, r_1 = 300 - 0.04*600 = 276, r_2 = 300 - 0, r_3 = 360 - 0.
+  const fs::path feed = write_feed("boardings", out_and_back());
+  put(feed / "boardings.csv", "stop_id,boardings_per_hour\nA1,36\nX,72\n");
+  ImportOptions o = options();
+  o.boardings_file = (feed / "boardings.csv").string();
+  const auto r = debunch::gtfs::import_route(feed, o);
+  const Scenario s = parse(r.toml);
+  EXPECT_DOUBLE_EQ(s.stations[0].demand_rate, 0.02);
+  EXPECT_DOUBLE_EQ(s.stations[1].demand_rate, 0.04);
+  EXPECT_EQ(s.stations[2].demand_rate, 0);
+  EXPECT_EQ(run_times(s), (std::vector<double>{288, 276, 300, 360}));
+  EXPECT_THAT(r.summary, HasSubstr("no boardings given for stops B, Y"));
+  EXPECT_THAT(r.toml, HasSubstr("--boardings boardings.csv"));
+  fs::remove_all(feed);
+}
