@@ -110,7 +110,7 @@ bool Feed::has(const std::string& file) const {
 }
 
 CsvReader Feed::open(const std::string& file) const {
-  const std::string name = file;
+  const std::string& name = file;
   if (!has(file)) throw Error(path_.filename().string() + ": missing required file " + file);
   if (!zip_) {
     std::error_code ec;

@@ -928,8 +928,8 @@ ImportResult import_route(const fs::path& feed_path, const ImportOptions& o) {
   defaults.push_back("speed band " + format_double(o.speed_min_ratio) + "-" + format_double(o.speed_max_ratio) +
                      " of length/run_time");
   if (std::any_of(along.begin(), along.end(), [](const auto& a) { return a.empty(); }))
-    defaults.push_back("straight-line segment lengths");
-  defaults.push_back("disturbance, control and reward of SPEC 5");
+    defaults.emplace_back("straight-line segment lengths");
+  defaults.emplace_back("disturbance, control and reward of SPEC 5");
   std::string defaults_text;
   for (const std::string& d : defaults) defaults_text += (defaults_text.empty() ? "" : ", ") + d;
   s.description = "Route " + route_label + (rt.long_name.empty() ? "" : " " + rt.long_name) + ", direction" +
