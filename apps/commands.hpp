@@ -3,6 +3,7 @@
 
 #include <CLI/CLI.hpp>
 
+#include <filesystem>
 #include <string>
 
 namespace debunch::cli {
@@ -10,6 +11,11 @@ namespace debunch::cli {
 void register_simulate(CLI::App& app);
 void register_evaluate(CLI::App& app);
 void register_bound(CLI::App& app);
+void register_gtfs(CLI::App& app);  // import-gtfs, import-avl, plot-line
+
+// A script of figures/ (e.g. "plot.py"): `given` if not empty, else beside the sources this
+// was built from, else beside the executable, else under the current directory; {} if none.
+std::filesystem::path find_figure_script(const std::string& given, const char* file);
 
 // Refuses a negative seed ("-1" would wrap to 2^64 - 1 in a uint64_t).
 inline CLI::Validator non_negative_seed() {

@@ -6,14 +6,28 @@
 
 namespace debunch {
 
+std::string csv_field(const std::string& text) {
+  if (text.find_first_of(",\"\r\n") == std::string::npos) return text;
+  std::string out = "\"";
+  for (char c : text) {
+    if (c == '"') out += '"';
+    out += c;
+  }
+  return out + '"';
+}
+
 std::string visits_csv(const Schedule& schedule, const std::vector<VisitRecord>& records) {
   const int n = schedule.stations(), visits = schedule.visits_per_bus();
   const int buses = schedule.scenario().buses;
   std::string out;
   out.reserve(records.size() * 200);
   const bool riders = schedule.scenario().passengers.has_value();
+  // A scenario with stop ids (SPEC 10) gains a last column station_id, after the SPEC 6
+  // columns and the rider columns of SPEC 9, which stay as they are.
+  const std::vector<std::string>& ids = schedule.scenario().labels.id;
   out += kVisitsHeader;
   if (riders) out += kVisitsRiderColumns;
+  if (!ids.empty()) out += ",station_id";
   out += '\n';
   auto num = [&](double x) {
     out += ',';
@@ -44,6 +58,10 @@ std::string visits_csv(const Schedule& schedule, const std::vector<VisitRecord>&
           out += ',';
           out += std::to_string(x);
         }
+      }
+      if (!ids.empty()) {
+        out += ',';
+        out += csv_field(ids[static_cast<size_t>(p % n)]);
       }
       out += '\n';
     }

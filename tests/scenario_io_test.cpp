@@ -67,7 +67,8 @@ TEST(ScenarioIo, BuiltinNames) {
   EXPECT_EQ(debunch::builtin_scenario_names(),
             (std::vector<std::string>{"beijing-line-16", "beijing-line-16-crowded",
                                       "beijing-line-16-high-volume", "beijing-line-16-passengers",
-                                      "beijing-line-16-train", "beijing-line-16-volume"}));
+                                      "beijing-line-16-train", "beijing-line-16-volume",
+                                      "usf-bullrunner-d"}));
 }
 
 TEST(ScenarioIo, BeijingLine16MatchesTable2) {

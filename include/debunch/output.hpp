@@ -17,6 +17,9 @@ inline constexpr const char* kVisitsHeader =
 // Passenger mode appends these (SPEC 9).
 inline constexpr const char* kVisitsRiderColumns = ",boardings,alightings,load,left_behind";
 
+// A CSV field, quoted (RFC 4180) when it holds a comma, a quote or a line break.
+std::string csv_field(const std::string& text);
+
 // One row per (bus, visit), sorted by bus then visit; numbers read back to the same
 // double; the last visit of a bus leaves departure ... reward empty.
 std::string visits_csv(const Schedule& schedule, const std::vector<VisitRecord>& records);

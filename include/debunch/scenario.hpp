@@ -73,6 +73,23 @@ struct Passengers {
   int capacity = 0;                  // C, riders aboard at most; 0: unlimited
 };
 
+// Where the stations are, for a line imported from a real feed (SPEC 10): optional
+// `[stations]` arrays `id`, `name`, `lat`, `lon` (each empty when absent, else one entry
+// per station). Not part of the model: they label outputs and figures, never change a run.
+struct StationLabels {
+  std::vector<std::string> id;    // stop ids exactly as in the feed
+  std::vector<std::string> name;  // stop names
+  std::vector<double> lat;        // degrees, WGS 84
+  std::vector<double> lon;
+};
+
+// The `[source]` table of an imported scenario (SPEC 10): string keys and values in file
+// order (feed, sha256, route, date, window, importer flags, ...). Provenance only.
+struct SourceEntry {
+  std::string key;
+  std::string value;
+};
+
 struct Scenario {
   std::string name;
   std::string description;
@@ -89,6 +106,8 @@ struct Scenario {
   // Set in passenger mode (SPEC 9). Then stations[j].demand_rate holds the planned
   // beta_j = lambda_j b and the demand noise is not drawn (demand.distribution = None).
   std::optional<Passengers> passengers;
+  StationLabels labels;               // optional (SPEC 10)
+  std::vector<SourceEntry> provenance;  // the [source] table, optional (SPEC 10)
 
   int station_count() const { return static_cast<int>(stations.size()); }
   // Visits per bus: p = 0 ... L*N (SPEC 2.1).
