@@ -11,6 +11,7 @@ endif()
 
 option(DEBUNCH_BUILD_TESTS "Build the test suite" ON)
 option(DEBUNCH_BUILD_BENCH "Build the benchmarks" ON)
+option(DEBUNCH_MPI "Spread work over MPI ranks when MPI is found (include/debunch/parallel.hpp)" ON)
 
 # Every dependency is a Debian 12 package (scripts/setup.sh installs them).
 find_package(tomlplusplus REQUIRED)
@@ -39,6 +40,21 @@ target_link_libraries(debunch_core
   PUBLIC Eigen3::Eigen Threads::Threads
   PRIVATE tomlplusplus::tomlplusplus nlohmann_json::nlohmann_json fmt::fmt)
 set_target_properties(debunch_core PROPERTIES POSITION_INDEPENDENT_CODE ON)
+# MPI is optional: without it every command runs in one process (src/parallel/serial.cpp).
+if(DEBUNCH_MPI)
+  set(MPI_CXX_SKIP_MPICXX ON)  # the C API only, not the removed C++ bindings
+  find_package(MPI COMPONENTS CXX)
+endif()
+if(DEBUNCH_MPI AND MPI_CXX_FOUND)
+  target_sources(debunch_core PRIVATE ${CMAKE_SOURCE_DIR}/src/parallel/mpi.cpp)
+  target_link_libraries(debunch_core PRIVATE MPI::MPI_CXX)
+  set(DEBUNCH_HAVE_MPI ON)
+  message(STATUS "debunch: MPI found (${MPI_CXX_LIBRARIES}): mpirun spreads work over ranks")
+else()
+  target_sources(debunch_core PRIVATE ${CMAKE_SOURCE_DIR}/src/parallel/serial.cpp)
+  set(DEBUNCH_HAVE_MPI OFF)
+  message(STATUS "debunch: no MPI: every command runs in one process")
+endif()
 
 file(GLOB DEBUNCH_APP_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/apps/*.cpp)
 add_executable(debunch ${DEBUNCH_APP_SOURCES})
@@ -57,6 +73,12 @@ if(DEBUNCH_BUILD_TESTS)
     DEBUNCH_CLI="$<TARGET_FILE:debunch>")
   add_dependencies(debunch_tests debunch)
   gtest_discover_tests(debunch_tests DISCOVERY_TIMEOUT 60)
+  # The MPI build under `mpirun -np 2` against one process (needs mpirun on PATH).
+  find_program(DEBUNCH_MPIRUN mpirun)
+  if(DEBUNCH_HAVE_MPI AND DEBUNCH_MPIRUN)
+    add_test(NAME mpi_two_ranks COMMAND ${CMAKE_SOURCE_DIR}/tests/mpi/mpi_test.sh $<TARGET_FILE:debunch>)
+    set_tests_properties(mpi_two_ranks PROPERTIES LABELS mpi TIMEOUT 300)
+  endif()
 endif()
 
 if(DEBUNCH_BUILD_BENCH)

@@ -28,22 +28,7 @@ struct Flags {
 
 // figures/plot.py: --plot-script, else beside the sources this was built from, else
 // beside the executable (build/debunch -> ../figures), else under the current directory.
-fs::path find_plot_script(const std::string& given) {
-  if (!given.empty()) return given;
-  std::vector<fs::path> candidates;
-  const fs::path source = fs::path(__FILE__).parent_path().parent_path();
-  if (source.is_absolute()) candidates.push_back(source / "figures" / "plot.py");
-  std::error_code ec;
-  const fs::path exe = fs::read_symlink("/proc/self/exe", ec);
-  if (!ec) {
-    candidates.push_back(exe.parent_path().parent_path() / "figures" / "plot.py");
-    candidates.push_back(exe.parent_path().parent_path() / "share" / "debunch" / "plot.py");
-  }
-  candidates.push_back(fs::path("figures") / "plot.py");
-  for (const auto& c : candidates)
-    if (fs::exists(c, ec)) return c;
-  return {};
-}
+fs::path find_plot_script(const std::string& given) { return debunch::cli::find_figure_script("plot.py", given); }
 
 std::string duration(double s) {
   if (s < 0) return "?";

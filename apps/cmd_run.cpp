@@ -10,26 +10,13 @@
 #include "debunch/error.hpp"
 #include "debunch/io.hpp"
 #include "debunch/output.hpp"
+#include "debunch/parallel.hpp"
 #include "debunch/scenario_io.hpp"
 
 namespace fs = std::filesystem;
 
 namespace debunch::cli {
 
-namespace {
-
-struct Common {
-  std::string scenario = "beijing-line-16";
-  uint64_t seed = 0;
-  std::string out;
-  int downstream = 5;
-  double gain = 0.5;
-  double backward_gain = 0.5;
-  double two_way_gain = 1.0;
-  int horizon = 5;
-  std::vector<std::string> models;
-  long long max_visits = kMaxVisits;
-};
 
 void add_common(CLI::App* cmd, Common& c) {
   std::string names;
@@ -92,8 +79,6 @@ std::vector<std::string> split(const std::string& s) {
   }
   return out;
 }
-
-}  // namespace
 
 void add_max_visits_option(CLI::App& cmd, long long& max_visits) {
   cmd.add_option("--max-visits", max_visits,
@@ -174,6 +159,7 @@ void register_evaluate(CLI::App& app) {
     const Evaluation ev = evaluate(schedule, controllers, seed_list, base, *threads);
     const std::string md = evaluation_markdown(ev, scenario.name);
     const fs::path dir = c->out;
+    if (!parallel::root()) return;  // under MPI, rank 0 writes
     write_file_atomic(dir / "evaluation.csv", evaluation_csv(ev));
     write_file_atomic(dir / "evaluation_seeds.csv", evaluation_seeds_csv(ev));
     write_file_atomic(dir / "evaluation.md", md);

@@ -3,13 +3,42 @@
 
 #include <CLI/CLI.hpp>
 
+#include <cstdint>
+#include <filesystem>
 #include <string>
+#include <vector>
+
+#include "debunch/controllers.hpp"
+#include "debunch/scenario.hpp"
 
 namespace debunch::cli {
+
+// The flags simulate, evaluate, bound and sweep share.
+struct Common {
+  std::string scenario = "beijing-line-16";
+  uint64_t seed = 0;
+  std::string out;
+  int downstream = 5;
+  double gain = 0.5;
+  double backward_gain = 0.5;
+  double two_way_gain = 1.0;
+  int horizon = 5;
+  std::vector<std::string> models;
+  long long max_visits = kMaxVisits;
+};
+void add_common(CLI::App* cmd, Common& c);
+ControllerOptions controller_options(const Common& c);
+Scenario load_scenario(const Common& c);
+std::string controller_list();
+std::vector<std::string> split(const std::string& s);
+
+// figures/FILE next to the sources or the executable ("" when not found); `given` wins.
+std::filesystem::path find_figure_script(const std::string& file, const std::string& given);
 
 void register_simulate(CLI::App& app);
 void register_evaluate(CLI::App& app);
 void register_bound(CLI::App& app);
+void register_sweep(CLI::App& app);
 
 // Adds --max-visits N: the scenario's visit limit (ScenarioLimits), stored in `max_visits`.
 void add_max_visits_option(CLI::App& cmd, long long& max_visits);

@@ -4,8 +4,10 @@
 
 #include "commands.hpp"
 #include "debunch/error.hpp"
+#include "debunch/parallel.hpp"
 
 int main(int argc, char** argv) {
+  const debunch::parallel::Session mpi(argc, argv);  // under mpirun: one of several ranks
   CLI::App app{
       "debunch: a looped, signalized bus corridor with holding, signal priority and cruise "
       "speed control, classic controllers and a DPPO-trained multi-strategy controller."};
@@ -14,6 +16,7 @@ int main(int argc, char** argv) {
   debunch::cli::register_simulate(app);
   debunch::cli::register_evaluate(app);
   debunch::cli::register_bound(app);
+  debunch::cli::register_sweep(app);
   register_train(app);
   register_reproduce(app);
   try {
@@ -21,11 +24,9 @@ int main(int argc, char** argv) {
   } catch (const CLI::ParseError& e) {
     return app.exit(e);
   } catch (const debunch::Error& e) {
-    std::fprintf(stderr, "debunch: %s\n", e.what());
-    return 2;
+    return debunch::parallel::fail(e.what(), 2);  // with MPI: ends every rank
   } catch (const std::exception& e) {
-    std::fprintf(stderr, "debunch: internal error: %s\n", e.what());
-    return 3;
+    return debunch::parallel::fail(std::string("internal error: ") + e.what(), 3);
   }
   return 0;
 }

@@ -7,6 +7,7 @@ packages=(
   build-essential cmake pkg-config
   libtomlplusplus-dev nlohmann-json3-dev libcli11-dev libfmt-dev libeigen3-dev
   libgtest-dev libgmock-dev libbenchmark-dev
+  libopenmpi-dev openmpi-bin
   python3 python3-dev python3-numpy python3-matplotlib python3-pytest pybind11-dev
 )
 

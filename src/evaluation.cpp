@@ -2,24 +2,22 @@
 
 #include <fmt/format.h>
 
+#include <algorithm>
 #include <atomic>
 #include <cmath>
 #include <thread>
 
 #include "debunch/io.hpp"
+#include "debunch/parallel.hpp"
 
 namespace debunch {
 
-Evaluation evaluate(const Schedule& schedule, const std::vector<NamedController>& controllers,
-                    const std::vector<uint64_t>& seeds, SimulationOptions base, int threads) {
-  Evaluation ev;
-  for (const auto& c : controllers) ev.controllers.push_back(c.name);
-  ev.seeds = seeds;
-  ev.measures.assign(controllers.size(), std::vector<Measures>(seeds.size()));
-  ev.noise_floor = noise_floor(schedule);
-  if (threads <= 0) threads = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
-  threads = std::min<int>(threads, static_cast<int>(std::max<size_t>(1, seeds.size())));
-
+std::vector<std::vector<Measures>> evaluate_here(const Schedule& schedule,
+                                                 const std::vector<NamedController>& controllers,
+                                                 const std::vector<uint64_t>& seeds,
+                                                 const SimulationOptions& base, int threads) {
+  std::vector<std::vector<Measures>> measures(controllers.size(), std::vector<Measures>(seeds.size()));
+  threads = std::max(1, std::min<int>(threads, static_cast<int>(std::max<size_t>(1, seeds.size()))));
   const DisturbanceModel model(schedule);
   std::atomic<size_t> next{0};
   auto worker = [&]() {
@@ -34,7 +32,7 @@ Evaluation evaluate(const Schedule& schedule, const std::vector<NamedController>
       model.sample(seeds[s], trace);  // one draw per seed, shared by every controller
       for (size_t c = 0; c < own.size(); ++c) {
         run(sims[c], trace, *own[c]);
-        ev.measures[c][s] = measure(schedule, sims[c].records());
+        measures[c][s] = measure(schedule, sims[c].records());
       }
     }
   };
@@ -42,6 +40,48 @@ Evaluation evaluate(const Schedule& schedule, const std::vector<NamedController>
   for (int t = 1; t < threads; ++t) pool.emplace_back(worker);
   worker();
   for (auto& t : pool) t.join();
+  return measures;
+}
+
+std::vector<double> pack_measures(const std::vector<std::vector<Measures>>& m) {
+  std::vector<double> flat;
+  for (const auto& row : m)
+    for (const Measures& x : row) flat.insert(flat.end(), x.begin(), x.end());
+  return flat;
+}
+
+void unpack_measures(const std::vector<double>& flat, size_t controllers,
+                     std::vector<std::vector<Measures>>& out) {
+  out.resize(controllers);
+  if (controllers == 0) return;
+  const size_t per_row = flat.size() / controllers / kMeasureNames.size();
+  auto it = flat.begin();
+  for (size_t c = 0; c < controllers; ++c)
+    for (size_t s = 0; s < per_row; ++s) {
+      Measures x{};
+      std::copy_n(it, x.size(), x.begin());
+      it += static_cast<std::ptrdiff_t>(x.size());
+      out[c].push_back(x);
+    }
+}
+
+Evaluation evaluate(const Schedule& schedule, const std::vector<NamedController>& controllers,
+                    const std::vector<uint64_t>& seeds, SimulationOptions base, int threads) {
+  Evaluation ev;
+  for (const auto& c : controllers) ev.controllers.push_back(c.name);
+  ev.seeds = seeds;
+  ev.noise_floor = noise_floor(schedule);
+  threads = parallel::default_threads(threads);
+  if (parallel::size() == 1) {
+    ev.measures = evaluate_here(schedule, controllers, seeds, base, threads);
+    return ev;
+  }
+  // One contiguous block of seeds per rank; blocks gathered in rank order = seed order.
+  const auto [begin, end] = parallel::share(seeds.size());
+  const std::vector<uint64_t> mine(seeds.begin() + static_cast<std::ptrdiff_t>(begin),
+                                   seeds.begin() + static_cast<std::ptrdiff_t>(end));
+  const auto all = parallel::all_gather(pack_measures(evaluate_here(schedule, controllers, mine, base, threads)));
+  for (const auto& block : all) unpack_measures(block, controllers.size(), ev.measures);
   return ev;
 }
 

@@ -10,6 +10,7 @@
 
 #include "debunch/experiments.hpp"
 #include "debunch/simulation.hpp"
+#include "debunch/sweep.hpp"
 #include "debunch/trainer.hpp"
 
 namespace debunch::detail {
@@ -76,6 +77,27 @@ ExperimentRun run_experiment(const ExperimentSpec& spec, const std::vector<Model
 std::string headline_table(const std::vector<ExperimentRun>& runs);
 std::vector<std::string> disagreements(const std::vector<ExperimentRun>& runs, bool quick);
 std::string report_markdown(const ReportInput& input);
+
+// The sensitivity analyses beyond the paper's single runs (experiments_sensitivity.cpp):
+// one 1-D sweep per factor on the Table 2 scenario, every controller on the same seeds.
+struct SensitivityRun {
+  std::string id;     // directory under sensitivity/: volume_cost, speed_max, signals
+  std::string title;  // "Volume cost", ...
+  std::string claim;  // what the paper says about this factor
+  SweepResult result;
+  double seconds = 0.0;
+};
+// `tick(label, fraction done)` after each sweep.
+std::vector<SensitivityRun> run_sensitivity(const std::vector<ModelRun>& models, const std::vector<uint64_t>& seeds,
+                                            bool quick, int threads,
+                                            const std::function<void(const std::string&, double)>& tick);
+// sensitivity/<id>/sweep.csv and sweep_seeds.csv.
+void write_sensitivity_files(const std::vector<SensitivityRun>& runs, const std::filesystem::path& out);
+// The sensitivity/<id>/sweep.png figures via figures/sweep.py ("" when drawn, else why not).
+std::string draw_sensitivity_figures(const std::vector<SensitivityRun>& runs, const std::string& python,
+                                     const std::filesystem::path& sweep_script, const std::filesystem::path& out);
+// The report's section "Beyond the paper: sensitivity analyses".
+std::string sensitivity_markdown(const std::vector<SensitivityRun>& runs, bool figures);
 
 // The figures plot.py draws: file stem (under figures/) and caption, in report order.
 struct FigureSpec {

@@ -21,6 +21,7 @@
 #include "debunch/experiments.hpp"
 #include "debunch/evaluation.hpp"
 #include "debunch/io.hpp"
+#include "debunch/parallel.hpp"
 #include "debunch/output.hpp"
 #include "debunch/scenario_io.hpp"
 #include "debunch/trainer.hpp"
@@ -166,7 +167,10 @@ std::vector<detail::ModelRun> reuse_models(const fs::path& dir, const std::strin
 std::vector<detail::ModelRun> train_models(const Scenario& scenario, int64_t episodes, int workers, uint64_t seed,
                                            const fs::path& out, const Reporter& report) {
   const std::vector<ModelSpec> specs = reproduce_models();
-  const int concurrent = std::max(1, std::min<int>(workers, static_cast<int>(specs.size())));
+  // Under MPI the ranks share each model's episodes (trainer.hpp), one model at a time:
+  // the ranks' collectives must come in the same order.
+  const int concurrent =
+      parallel::size() > 1 ? 1 : std::max(1, std::min<int>(workers, static_cast<int>(specs.size())));
   const int per = std::max(1, workers / concurrent);
   std::vector<detail::ModelRun> runs(specs.size());
   const int64_t total = episodes * static_cast<int64_t>(specs.size());
@@ -357,18 +361,6 @@ void write_summary_files(const std::vector<detail::ExperimentRun>& runs, const f
 
 // ---- Figures ---------------------------------------------------------------------------
 
-std::string shell_quote(const std::string& s) {
-  std::string q = "'";
-  for (char c : s) q += c == '\'' ? std::string("'\\''") : std::string(1, c);
-  return q + "'";
-}
-
-int run_command(const std::string& cmd) {
-  const int st = std::system(cmd.c_str());
-  if (st == -1) return -1;
-  return WIFEXITED(st) ? WEXITSTATUS(st) : -1;
-}
-
 std::string tail(const std::string& text, size_t lines) {
   size_t pos = text.size();
   for (size_t n = 0; n <= lines && pos > 0; ++n) {
@@ -381,9 +373,13 @@ std::string tail(const std::string& text, size_t lines) {
 
 // Draws the figures; returns "" when every one was drawn, else why not. Throws Error
 // when plot.py itself fails.
+std::string python_of(const ReproduceOptions& o) {
+  if (!o.python.empty()) return o.python;
+  return fs::exists("/usr/bin/python3") ? "/usr/bin/python3" : "python3";
+}
+
 std::string draw_figures(const ReproduceOptions& o, const fs::path& out) {
-  std::string python = o.python;
-  if (python.empty()) python = fs::exists("/usr/bin/python3") ? "/usr/bin/python3" : "python3";
+  const std::string python = python_of(o);
   if (o.plot_script.empty() || !fs::exists(o.plot_script)) {
     return fmt::format("the plotting script figures/plot.py was not found{}; pass --plot-script FILE",
                        o.plot_script.empty() ? "" : " at " + o.plot_script.string());
@@ -419,6 +415,23 @@ std::string draw_figures(const ReproduceOptions& o, const fs::path& out) {
   return m;
 }
 
+// A private temporary directory, removed with the object (`make` false: none).
+struct ScratchDir {
+  fs::path path;
+  explicit ScratchDir(bool make) {
+    if (!make) return;
+    std::string templ = (fs::temp_directory_path() / "debunch-rank-XXXXXX").string();
+    if (::mkdtemp(templ.data()) == nullptr) throw Error("cannot create a temporary directory in " + fs::temp_directory_path().string());
+    path = templ;
+  }
+  ~ScratchDir() {
+    std::error_code ec;
+    if (!path.empty()) fs::remove_all(path, ec);
+  }
+  ScratchDir(const ScratchDir&) = delete;
+  ScratchDir& operator=(const ScratchDir&) = delete;
+};
+
 }  // namespace
 
 ReproduceResult reproduce(const ReproduceOptions& options, const ReproduceCallback& progress) {
@@ -430,7 +443,14 @@ ReproduceResult reproduce(const ReproduceOptions& options, const ReproduceCallba
   if (o.workers < 0) throw Error("--workers must not be negative");
   if (o.seeds == 0) o.seeds = o.quick ? 5 : 100;
   if (o.episodes == 0) o.episodes = o.quick ? 60 : 2000;
-  if (o.workers == 0) o.workers = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  if (o.workers == 0) o.workers = parallel::default_threads(0);
+  // Under MPI every rank does the same steps (the training and the sensitivity sweeps are
+  // shared out, parallel.hpp); rank 0 writes --out, the others a scratch directory.
+  const ScratchDir scratch(!parallel::root());
+  if (!parallel::root()) {
+    o.out = scratch.path;
+    o.figures = false;
+  }
 
   ReproduceResult result;
   const Scenario training = load_scenario(kTrainingScenario);
@@ -485,20 +505,35 @@ ReproduceResult reproduce(const ReproduceOptions& options, const ReproduceCallba
   result.timings.push_back(t.done("evaluate"));
   for (const auto& r : runs) result.timings.push_back({"  experiment " + r.spec.id, r.seconds, -1.0});
 
+  // Beyond the paper: the sensitivity sweeps (experiments_sensitivity.cpp).
+  t = Stopwatch();
+  report({"sensitivity", "sweeping volume cost, desired speed and signals", 0.0, -1.0, true});
+  const std::vector<detail::SensitivityRun> sensitivity =
+      detail::run_sensitivity(models, seeds, o.quick, o.workers, [&](const std::string& label, double f) {
+        report({"sensitivity", label + " swept", f, -1.0, f >= 1.0});
+      });
+  result.timings.push_back(t.done("sensitivity"));
+
   t = Stopwatch();
   for (const auto& r : runs) write_experiment_files(r, o.out / r.spec.dir());
   write_summary_files(runs, o.out);
+  detail::write_sensitivity_files(sensitivity, o.out);
   result.timings.push_back(t.done("write CSV files"));
 
   // Figures: stale ones of an earlier run in the same directory go first.
   t = Stopwatch();
   for (const auto& f : detail::figure_specs())
     for (const char* ext : {".png", ".svg"}) fs::remove(o.out / "figures" / (f.stem + ext));
+  bool sensitivity_figures = false;
   if (o.figures) {
     report({"figures", "drawing the figures (figures/plot.py)", 0.0, -1.0, true});
     std::string failure;
     try {
       result.figures_message = draw_figures(o, o.out);
+      sensitivity_figures = result.figures_message.empty() &&
+                            detail::draw_sensitivity_figures(sensitivity, python_of(o), o.plot_script.parent_path() / "sweep.py",
+                                                             o.out)
+                                .empty();
     } catch (const Error& e) {
       failure = e.what();
       result.figures_message = "plot.py failed";
@@ -509,7 +544,8 @@ ReproduceResult reproduce(const ReproduceOptions& options, const ReproduceCallba
       // Still write the report (without figures) before failing.
       detail::ReportInput in{&o, o.seeds, o.episodes, o.workers, &models, &runs, training_hash, &result.timings,
                              false, result.figures_message, {}};
-      write_file_atomic(o.out / "report.md", detail::report_markdown(in));
+      write_file_atomic(o.out / "report.md",
+                        detail::report_markdown(in) + detail::sensitivity_markdown(sensitivity, false));
       throw Error(failure);
     }
     report({"figures", result.figures_drawn ? "figures drawn" : "figures not drawn", 1.0, 0.0, true});
@@ -528,7 +564,8 @@ ReproduceResult reproduce(const ReproduceOptions& options, const ReproduceCallba
   detail::ReportInput in{&o, o.seeds, o.episodes, o.workers, &models, &runs, training_hash, &result.timings,
                          result.figures_drawn, result.figures_message, present};
   result.report = o.out / "report.md";
-  write_file_atomic(result.report, detail::report_markdown(in));
+  write_file_atomic(result.report,
+                    detail::report_markdown(in) + detail::sensitivity_markdown(sensitivity, sensitivity_figures));
   result.timings.pop_back();
   result.timings.push_back(t.done("report"));
   result.timings.push_back(start.done("total"));

@@ -1,11 +1,13 @@
 // File helpers shared by every writer (SPEC 6: times printed so they read back exactly).
 #include "debunch/io.hpp"
 
+#include <sys/wait.h>
 #include <unistd.h>
 
 #include <cerrno>
 #include <charconv>
 #include <cmath>
+#include <cstdlib>
 #include <cstring>
 #include <fstream>
 #include <sstream>
@@ -77,6 +79,18 @@ std::string format_double(double x) {
   auto [end, ec] = std::to_chars(buf, buf + sizeof buf, x);
   if (ec != std::errc{}) return "nan";  // cannot happen with 64 bytes
   return std::string(buf, end);
+}
+
+std::string shell_quote(const std::string& s) {
+  std::string q = "'";
+  for (char c : s) q += c == '\'' ? std::string("'\\''") : std::string(1, c);
+  return q + "'";
+}
+
+int run_command(const std::string& cmd) {
+  const int st = std::system(cmd.c_str());
+  if (st == -1) return -1;
+  return WIFEXITED(st) ? WEXITSTATUS(st) : -1;
 }
 
 }  // namespace debunch

@@ -12,6 +12,7 @@
 #include "debunch/builtin_scenarios.hpp"
 #include "debunch/error.hpp"
 #include "debunch/io.hpp"
+#include "scenario_edit.hpp"
 
 namespace debunch {
 
@@ -334,7 +335,7 @@ void read_control_and_reward(const Reader& rd, const toml::table& root, Scenario
 }  // namespace
 
 Scenario parse_scenario(std::string_view toml_text, const std::string& source, const fs::path& base_dir,
-                        const ScenarioLimits& limits) {
+                        const ScenarioLimits& limits, const std::vector<KeyEdit>& edits) {
   toml::table root;
   try {
     root = toml::parse(toml_text, source);
@@ -343,6 +344,7 @@ Scenario parse_scenario(std::string_view toml_text, const std::string& source, c
     throw Error(source + ":" + std::to_string(at.line) + ":" + std::to_string(at.column) + ": " +
                 std::string(e.description()));
   }
+  detail::apply_edits(root, edits, source);
   const Reader rd(source);
   rd.check_keys(root, "", "", {"name", "description"}, {"service", "stations", "disturbance", "control", "reward"});
 
@@ -369,14 +371,15 @@ std::vector<std::string> builtin_scenario_names() {
   return names;
 }
 
-Scenario load_scenario(const std::string& name_or_path, const ScenarioLimits& limits) {
+Scenario load_scenario(const std::string& name_or_path, const ScenarioLimits& limits,
+                       const std::vector<KeyEdit>& edits) {
   for (const BuiltinScenario& b : builtin_scenarios())
-    if (name_or_path == b.name) return parse_scenario(b.toml, "builtin:" + name_or_path, {}, limits);
+    if (name_or_path == b.name) return parse_scenario(b.toml, "builtin:" + name_or_path, {}, limits, edits);
   const fs::path path(name_or_path);
   std::error_code ec;
   if (!name_or_path.empty() && fs::exists(path, ec)) {
     const std::string text = read_file(path);
-    return parse_scenario(text, name_or_path, path.parent_path(), limits);
+    return parse_scenario(text, name_or_path, path.parent_path(), limits, edits);
   }
   std::string names;
   for (const std::string& n : builtin_scenario_names()) names += (names.empty() ? "" : ", ") + n;

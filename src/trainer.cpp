@@ -18,6 +18,7 @@
 
 #include "debunch/error.hpp"
 #include "debunch/io.hpp"
+#include "debunch/parallel.hpp"
 #include "debunch/random.hpp"
 #include "debunch/simulation.hpp"
 
@@ -294,6 +295,46 @@ void Trainer::run_episode(Worker& w, int64_t episode, EpisodeResult& out) const 
   out.reward = {episode, r.rewards.mean(), r.rewards.minCoeff(), r.rewards.maxCoeff()};
 }
 
+// Every rank sends its block of episodes to every other (MPI all-gather), so that every
+// rank holds the whole batch and makes the same update. Per episode, as doubles: its
+// move count n, states, actions and active flags (3 n each), rewards (n), the trajectory
+// starts, and its reward-log row.
+void Trainer::share_episodes(std::vector<EpisodeResult>& results) const {
+  const auto [begin, end] = parallel::share(results.size());
+  std::vector<double> mine;
+  for (size_t i = begin; i < end; ++i) {
+    const Rollout& r = results[i].rollout;
+    const EpisodeReward& w = results[i].reward;
+    mine.push_back(static_cast<double>(r.size()));
+    for (const Eigen::MatrixXd* m : {&r.states, &r.actions, &r.active}) mine.insert(mine.end(), m->data(), m->data() + m->size());
+    mine.insert(mine.end(), r.rewards.data(), r.rewards.data() + r.rewards.size());
+    mine.push_back(static_cast<double>(r.starts.size()));
+    for (Eigen::Index t : r.starts) mine.push_back(static_cast<double>(t));
+    mine.insert(mine.end(), {static_cast<double>(w.episode), w.mean_reward, w.min_reward, w.max_reward});
+  }
+  const auto all = parallel::all_gather(mine);
+  for (int q = 0; q < parallel::size(); ++q) {
+    const auto [b, e] = parallel::share(results.size(), q, parallel::size());
+    const double* at = all[static_cast<size_t>(q)].data();
+    for (size_t i = b; i < e; ++i) {
+      Rollout& r = results[i].rollout;
+      const auto n = static_cast<Eigen::Index>(*at++);
+      for (Eigen::MatrixXd* m : {&r.states, &r.actions, &r.active}) {
+        m->resize(m == &r.states ? kStateSize : kActionSize, n);
+        std::copy_n(at, m->size(), m->data());
+        at += m->size();
+      }
+      r.rewards.resize(n);
+      std::copy_n(at, n, r.rewards.data());
+      at += n;
+      r.starts.resize(static_cast<size_t>(*at++));
+      for (Eigen::Index& t : r.starts) t = static_cast<Eigen::Index>(*at++);
+      results[i].reward = {static_cast<int64_t>(at[0]), at[1], at[2], at[3]};
+      at += 4;
+    }
+  }
+}
+
 void Trainer::train(const ProgressCallback& progress, int64_t until) {
   using Clock = std::chrono::steady_clock;
   const int64_t total = options_.episodes;
@@ -309,18 +350,23 @@ void Trainer::train(const ProgressCallback& progress, int64_t until) {
     const int batch_episodes = static_cast<int>(std::min<int64_t>(per_update, total - episode_));
     std::vector<EpisodeResult> results(static_cast<size_t>(batch_episodes));
 
-    // Collect in parallel: any thread may run any episode; results go to fixed slots.
+    // Collect in parallel: under MPI each rank takes one contiguous block of the batch's
+    // episodes (parallel.hpp); within a rank any thread may run any of its episodes.
+    // Results go to fixed slots, so the batch does not depend on who ran what.
+    const auto [mine_begin, mine_end] = parallel::share(static_cast<size_t>(batch_episodes));
+    const int first = static_cast<int>(mine_begin), mine = static_cast<int>(mine_end - mine_begin);
     std::atomic<int> next{0};
-    const int threads = std::min<int>(options_.workers, batch_episodes);
+    const int threads = std::max(1, std::min<int>(options_.workers, mine));
     std::vector<std::exception_ptr> errors(static_cast<size_t>(threads));
     auto collect = [&](int w) {
       try {
-        for (int i = next.fetch_add(1); i < batch_episodes; i = next.fetch_add(1)) {
-          run_episode(*workers_[static_cast<size_t>(w)], episode_ + 1 + i, results[static_cast<size_t>(i)]);
+        for (int i = next.fetch_add(1); i < mine; i = next.fetch_add(1)) {
+          run_episode(*workers_[static_cast<size_t>(w)], episode_ + 1 + first + i,
+                      results[static_cast<size_t>(first + i)]);
         }
       } catch (...) {
         errors[static_cast<size_t>(w)] = std::current_exception();
-        next.store(batch_episodes);
+        next.store(mine);
       }
     };
     std::vector<std::thread> pool;
@@ -329,6 +375,7 @@ void Trainer::train(const ProgressCallback& progress, int64_t until) {
     for (auto& t : pool) t.join();
     for (auto& e : errors)
       if (e) std::rethrow_exception(e);
+    if (parallel::size() > 1) share_episodes(results);
 
     // The global batch, in episode order.
     Eigen::Index n = 0;
@@ -361,10 +408,10 @@ void Trainer::train(const ProgressCallback& progress, int64_t until) {
     ++updates_;
 
     const int64_t every = options_.checkpoint_every;
-    if (every > 0 && !options_.checkpoint_file.empty() && episode_ / every > before / every) {
+    if (every > 0 && !options_.checkpoint_file.empty() && episode_ / every > before / every && parallel::root()) {
       write_file_atomic(options_.checkpoint_file, checkpoint_json());
     }
-    if (progress) {
+    if (progress && parallel::root()) {
       TrainProgress p;
       p.episode = episode_;
       p.episodes = total;
@@ -430,6 +477,7 @@ std::string Trainer::checkpoint_json() const {
 }
 
 void Trainer::write_outputs(const std::filesystem::path& dir) const {
+  if (!parallel::root()) return;  // under MPI, rank 0 writes
   write_file_atomic(dir / "model.json", model_json());
   write_file_atomic(dir / "rewards.csv", rewards_csv());
   write_file_atomic(dir / "checkpoint.json", checkpoint_json());

@@ -31,10 +31,26 @@ struct Evaluation {
   double noise_floor = 0.0;
 };
 
-// Runs every controller on seeds `seeds`; `threads` <= 0 means hardware threads.
+// Runs every controller on seeds `seeds`; `threads` <= 0 means hardware threads (shared
+// among the MPI ranks of a machine). Under MPI the seeds are split into one contiguous
+// block per rank and the measures gathered, so every rank returns the same Evaluation
+// as one process would (parallel.hpp).
 Evaluation evaluate(const Schedule& schedule, const std::vector<NamedController>& controllers,
                     const std::vector<uint64_t>& seeds, SimulationOptions base = {},
                     int threads = 0);
+
+// The measures of every controller on `seeds`, [controller][seed index], computed in this
+// process only, on `threads` threads (>= 1).
+std::vector<std::vector<Measures>> evaluate_here(const Schedule& schedule,
+                                                 const std::vector<NamedController>& controllers,
+                                                 const std::vector<uint64_t>& seeds,
+                                                 const SimulationOptions& base, int threads);
+
+// Measures flattened for sending between ranks: [controller][seed][measure].
+std::vector<double> pack_measures(const std::vector<std::vector<Measures>>& m);
+// The inverse, for `controllers` rows; appends each row's seeds to `out[c]`.
+void unpack_measures(const std::vector<double>& flat, size_t controllers,
+                     std::vector<std::vector<Measures>>& out);
 
 // The least RMS schedule deviation a causal controller can reach: it cannot cancel the
 // delay drawn after its decision, so e_{p+1} has at least the std of w_p. RMS over moves.

@@ -16,4 +16,10 @@ std::string read_file(const std::filesystem::path& path);
 // Shortest text that reads back to the same double ("%.17g" trimmed: std::to_chars).
 std::string format_double(double x);
 
+// `s` quoted for a POSIX shell ('...').
+std::string shell_quote(const std::string& s);
+
+// Runs a shell command; its exit status, or -1 when it did not exit normally.
+int run_command(const std::string& cmd);
+
 }  // namespace debunch

@@ -13,14 +13,27 @@
 
 namespace debunch {
 
+// One edit of a scenario before it is read: a dotted key as in scenarios/README.md
+// ("service.headway", "stations.volume_cost", "disturbance.delay.std") and its value as
+// text (an integer, a float, true/false, else a string). A [stations] field given one
+// value gets it at every station; a `stations.volume_cost` edit replaces `volume_vc`.
+// Missing tables are created. The edited scenario is validated like a file.
+struct KeyEdit {
+  std::string key;
+  std::string value;
+};
+
 // Parses and validates a scenario from TOML text. `source` names the file in messages;
 // relative paths inside it (the empirical delay file) are resolved against `base_dir`.
 // `limits`: see validate().
+// `edits` are applied to the TOML before it is read.
 Scenario parse_scenario(std::string_view toml_text, const std::string& source,
-                        const std::filesystem::path& base_dir = {}, const ScenarioLimits& limits = {});
+                        const std::filesystem::path& base_dir = {}, const ScenarioLimits& limits = {},
+                        const std::vector<KeyEdit>& edits = {});
 
 // A built-in scenario by name, or else a TOML file by path.
-Scenario load_scenario(const std::string& name_or_path, const ScenarioLimits& limits = {});
+Scenario load_scenario(const std::string& name_or_path, const ScenarioLimits& limits = {},
+                       const std::vector<KeyEdit>& edits = {});
 
 // Names of the built-in scenarios, sorted.
 std::vector<std::string> builtin_scenario_names();

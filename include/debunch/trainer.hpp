@@ -13,6 +13,11 @@
 // (The streams are deliberately not keyed by worker index: that would tie the result to
 // W and to the assignment of episodes to threads.)
 //
+// Under MPI (parallel.hpp) the ranks collect disjoint blocks of each batch's episodes
+// and exchange them, and every rank makes the same update on the whole batch, so every
+// rank holds the same weights and the model is the one of a single process; rank 0
+// writes the checkpoints.
+//
 // Checkpoints hold everything needed to continue (networks, Adam moments and step
 // counts, log-std, the update stream's state, the episode counter and the reward log), so
 // a resumed run ends with exactly the model of an uninterrupted one.
@@ -105,7 +110,8 @@ class Trainer {
   std::string model_json() const { return format_model(model()); }
   std::string rewards_csv() const;  // header episode,mean_reward,min_reward,max_reward
   std::string checkpoint_json() const;
-  // model.json, rewards.csv and checkpoint.json in `dir`, each written atomically.
+  // model.json, rewards.csv and checkpoint.json in `dir`, each written atomically (by
+  // rank 0 only under MPI).
   void write_outputs(const std::filesystem::path& dir) const;
 
   // The seeds of episode e (1-based), derived from the run seed only.
@@ -117,6 +123,7 @@ class Trainer {
   struct EpisodeResult;
   void setup_workers();
   void run_episode(Worker& w, int64_t episode, EpisodeResult& out) const;
+  void share_episodes(std::vector<EpisodeResult>& results) const;
 
   Scenario scenario_;
   std::string scenario_hash_;
