@@ -169,6 +169,7 @@ TEST(Sweep, ResumeKeepsFinishedPointsAndGivesTheSameFiles) {
   EXPECT_EQ(debunch::sweep_csv(resumed), csv);
   EXPECT_EQ(debunch::sweep_seeds_csv(resumed), seeds);
   EXPECT_TRUE(fs::exists(dir / "points" / "000004.csv"));
+  o.progress = {};
 
   // Finished points are read, not recomputed: a value changed in one shows in the output.
   const fs::path p0 = dir / "points" / "000000.csv";
