@@ -104,16 +104,18 @@ def heatmap_figure(keys, rows, measure, title, out):
     vmax = max(g.max() for g in grids)
     cols = min(len(controllers), 4)
     nrows = (len(controllers) + cols - 1) // cols
-    fig, axes = plt.subplots(nrows, cols, figsize=(3.6 * cols + 1, 3.2 * nrows), squeeze=False)
+    fig, axes = plt.subplots(nrows, cols, figsize=(3.3 * cols + 1.4, 3.3 * nrows + 0.6), squeeze=False,
+                             layout="constrained")
     for ax in axes.flat[len(controllers):]:
         ax.axis("off")
     im = None
-    for ax, c, g in zip(axes.flat, controllers, grids):
+    for i, (ax, c, g) in enumerate(zip(axes.flat, controllers, grids)):
         im = ax.imshow(g, origin="lower", aspect="auto", vmin=vmin, vmax=vmax, cmap="viridis")
         ax.set_xticks(range(len(xv)), xv, fontsize=7, rotation=45)
         ax.set_yticks(range(len(yv)), yv, fontsize=7)
         ax.set_xlabel(kx, fontsize=8)
-        ax.set_ylabel(ky, fontsize=8)
+        if i % cols == 0:
+            ax.set_ylabel(ky, fontsize=8)
         ax.set_title(c, fontsize=10)
         if len(xv) * len(yv) <= 64:
             for (i, j), v in np.ndenumerate(g):
