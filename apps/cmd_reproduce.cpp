@@ -30,11 +30,7 @@ struct Flags {
 // beside the executable (build/debunch -> ../figures), else under the current directory.
 fs::path find_plot_script(const std::string& given) { return debunch::cli::find_figure_script("plot.py", given); }
 
-std::string duration(double s) {
-  if (s < 0) return "?";
-  const int t = static_cast<int>(s + 0.5);
-  return t >= 60 ? fmt::format("{}m{:02d}s", t / 60, t % 60) : fmt::format("{}s", t);
-}
+std::string duration(double s) { return debunch::cli::format_duration(s); }
 
 // A single redrawn line on a terminal; milestones only (a few plain lines) otherwise.
 class ProgressDisplay {

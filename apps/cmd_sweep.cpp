@@ -18,13 +18,13 @@ namespace fs = std::filesystem;
 
 namespace debunch::cli {
 
-namespace {
-
-std::string duration(double s) {
+std::string format_duration(double s) {
   if (s < 0) return "?";
   const int t = static_cast<int>(s + 0.5);
   return t >= 60 ? fmt::format("{}m{:02d}s", t / 60, t % 60) : fmt::format("{}s", t);
 }
+
+namespace {
 
 // A bar redrawn in place on a terminal (at most 10 times a second); into a log file or
 // pipe, one plain line at most every 10 seconds and one at the end.
@@ -42,8 +42,8 @@ class SweepDisplay {
     std::string line = fmt::format("sweep [{}{}] {:3.0f}% {}/{} points", std::string(filled, '#'),
                                    std::string(kWidth - filled, '.'), 100 * f, p.done, p.total);
     if (p.resumed) line += fmt::format(" ({} resumed)", p.resumed);
-    line += last ? fmt::format(", {} elapsed", duration(p.elapsed_seconds))
-                 : fmt::format(", {} left", duration(p.eta_seconds));
+    line += last ? fmt::format(", {} elapsed", format_duration(p.elapsed_seconds))
+                 : fmt::format(", {} left", format_duration(p.eta_seconds));
     if (tty_) std::fprintf(stderr, "\r\033[K%s%s", line.c_str(), last ? "\n" : "");
     else std::fprintf(stderr, "%s\n", line.c_str());
     std::fflush(stderr);

@@ -35,6 +35,9 @@ std::vector<std::string> split(const std::string& s);
 // figures/FILE next to the sources or the executable ("" when not found); `given` wins.
 std::filesystem::path find_figure_script(const std::string& file, const std::string& given);
 
+// "42s", "3m05s"; "?" for a negative time.
+std::string format_duration(double seconds);
+
 void register_simulate(CLI::App& app);
 void register_evaluate(CLI::App& app);
 void register_bound(CLI::App& app);

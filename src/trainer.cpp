@@ -362,7 +362,7 @@ void Trainer::train(const ProgressCallback& progress, int64_t until) {
       try {
         for (int i = next.fetch_add(1); i < mine; i = next.fetch_add(1)) {
           run_episode(*workers_[static_cast<size_t>(w)], episode_ + 1 + first + i,
-                      results[static_cast<size_t>(first + i)]);
+                      results[static_cast<size_t>(first) + static_cast<size_t>(i)]);
         }
       } catch (...) {
         errors[static_cast<size_t>(w)] = std::current_exception();
