@@ -8,8 +8,12 @@ dir=$(mktemp -d "${TMPDIR:-/tmp}/debunch-mpi-test-XXXXXX")
 trap 'rm -rf "$dir"' EXIT
 mpi=(mpirun -np 2 --oversubscribe)
 [ "$(id -u)" -eq 0 ] && mpi+=(--allow-run-as-root)
-# Open MPI's leak reports are not ours: an ASan build checks leaks with this list.
-export LSAN_OPTIONS="suppressions=$(cd "$(dirname "$0")" && pwd)/lsan.supp:print_suppressions=0${LSAN_OPTIONS:+:$LSAN_OPTIONS}"
+# Open MPI's leaks are not ours: in an ASan build this test checks memory errors but not
+# leaks. Most of Open MPI's allocations at exit come from components it has unloaded
+# (dlclose), which LeakSanitizer reports as "<unknown module>", so a suppression list
+# cannot name them; every code path of debunch run here is also leak-checked by the
+# one-process tests.
+export ASAN_OPTIONS="${ASAN_OPTIONS:+$ASAN_OPTIONS:}detect_leaks=0"
 fail() { echo "FAIL: $*" >&2; exit 1; }
 same() { cmp "$1" "$2" || fail "$1 and $2 differ"; }
 
