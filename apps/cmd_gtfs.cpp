@@ -69,7 +69,7 @@ struct PlotArgs {
 // drawn to a temporary file beside `out` and renamed, so a failure leaves nothing.
 void run_plot(const PlotArgs& a) {
   namespace fs = std::filesystem;
-  const Scenario s = load_scenario(a.scenario);
+  const Scenario s = debunch::load_scenario(a.scenario);
   if (s.labels.lat.empty())
     throw Error(s.source + ": [stations].lat and lon are missing; plot-line draws stops by their coordinates");
   const fs::path out(a.out);
@@ -161,7 +161,7 @@ void register_gtfs(CLI::App& app) {
   avl->add_option("--out", v->out, "Delay file to write (segment,delay)")->required();
   avl->add_flag("--fill-missing", v->fill_missing, "Give segments without observations one delay of 0 s");
   avl->callback([v] {
-    const Scenario s = load_scenario(v->scenario);
+    const Scenario s = debunch::load_scenario(v->scenario);
     const gtfs::AvlResult r = gtfs::import_avl(v->log, s, v->fill_missing);
     write_file_atomic(v->out, r.csv);
     std::fputs(r.summary.c_str(), stdout);

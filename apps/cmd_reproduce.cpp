@@ -26,13 +26,10 @@ struct Flags {
   bool no_figures = false;
 };
 
+// figures/plot.py: --plot-script, else where find_figure_script looks.
 fs::path find_plot_script(const std::string& given) { return debunch::cli::find_figure_script(given, "plot.py"); }
 
-std::string duration(double s) {
-  if (s < 0) return "?";
-  const int t = static_cast<int>(s + 0.5);
-  return t >= 60 ? fmt::format("{}m{:02d}s", t / 60, t % 60) : fmt::format("{}s", t);
-}
+std::string duration(double s) { return debunch::cli::format_duration(s); }
 
 // A single redrawn line on a terminal; milestones only (a few plain lines) otherwise.
 class ProgressDisplay {

@@ -2,6 +2,7 @@
 
 #include <fmt/format.h>
 
+#include <algorithm>
 #include <atomic>
 #include <cmath>
 #include <exception>
@@ -9,6 +10,7 @@
 #include <thread>
 
 #include "debunch/io.hpp"
+#include "debunch/parallel.hpp"
 
 namespace debunch {
 
@@ -55,16 +57,56 @@ void run_seeds(const Schedule& schedule, const std::vector<NamedController>& con
   if (error) std::rethrow_exception(error);
 }
 
+std::vector<std::vector<Measures>> evaluate_here(const Schedule& schedule,
+                                                 const std::vector<NamedController>& controllers,
+                                                 const std::vector<uint64_t>& seeds,
+                                                 const SimulationOptions& base, int threads) {
+  std::vector<std::vector<Measures>> measures(controllers.size(), std::vector<Measures>(seeds.size()));
+  run_seeds(schedule, controllers, seeds, base, threads, nullptr,
+            [&](size_t c, size_t s, const Simulation& sim) { measures[c][s] = measure(schedule, sim.records()); });
+  return measures;
+}
+
+std::vector<double> pack_measures(const std::vector<std::vector<Measures>>& m) {
+  std::vector<double> flat;
+  for (const auto& row : m)
+    for (const Measures& x : row) flat.insert(flat.end(), x.begin(), x.end());
+  return flat;
+}
+
+void unpack_measures(const std::vector<double>& flat, size_t controllers,
+                     std::vector<std::vector<Measures>>& out) {
+  out.resize(controllers);
+  if (controllers == 0) return;
+  const size_t per_row = flat.size() / controllers / kMeasureSlots;
+  auto it = flat.begin();
+  for (size_t c = 0; c < controllers; ++c)
+    for (size_t s = 0; s < per_row; ++s) {
+      Measures x{};
+      std::copy_n(it, x.size(), x.begin());
+      it += static_cast<std::ptrdiff_t>(x.size());
+      out[c].push_back(x);
+    }
+}
+
 Evaluation evaluate(const Schedule& schedule, const std::vector<NamedController>& controllers,
                     const std::vector<uint64_t>& seeds, SimulationOptions base, int threads) {
   Evaluation ev;
   for (const auto& c : controllers) ev.controllers.push_back(c.name);
   ev.seeds = seeds;
-  ev.measures.assign(controllers.size(), std::vector<Measures>(seeds.size()));
   ev.noise_floor = noise_floor(schedule);
   ev.measure_count = measure_count(schedule.scenario());
-  run_seeds(schedule, controllers, seeds, base, threads, nullptr,
-            [&](size_t c, size_t s, const Simulation& sim) { ev.measures[c][s] = measure(schedule, sim.records()); });
+  threads = parallel::default_threads(threads);
+  if (parallel::size() == 1) {
+    ev.measures = evaluate_here(schedule, controllers, seeds, base, threads);
+    return ev;
+  }
+  // One contiguous block of seeds per rank; blocks gathered in rank order = seed order.
+  const auto [begin, end] = parallel::share(seeds.size());
+  const std::vector<uint64_t> mine(seeds.begin() + static_cast<std::ptrdiff_t>(begin),
+                                   seeds.begin() + static_cast<std::ptrdiff_t>(end));
+  const auto all = parallel::all_gather(pack_measures(evaluate_here(schedule, controllers, mine, base, threads)));
+  for (const auto& block : all) unpack_measures(block, controllers.size(), ev.measures);
   return ev;
 }
 

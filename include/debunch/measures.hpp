@@ -31,6 +31,9 @@ inline constexpr std::array<std::string_view, 11> kRiderMeasureNames = {
 // Values in the order of kMeasureNames, then kRiderMeasureNames (0 in the paper's mode).
 using Measures = std::array<double, kMeasureNames.size() + kRiderMeasureNames.size()>;
 
+// Slots of Measures: the stride of a flat array of many runs' measures.
+inline constexpr size_t kMeasureSlots = std::tuple_size_v<Measures>;
+
 // How many of a run's measures are reported: SPEC 7's, plus SPEC 9's in passenger mode.
 inline size_t measure_count(const Scenario& s) {
   return kMeasureNames.size() + (s.passengers ? kRiderMeasureNames.size() : 0);
