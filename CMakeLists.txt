@@ -32,7 +32,10 @@ add_custom_command(
   DEPENDS ${DEBUNCH_SCENARIO_FILES} ${CMAKE_SOURCE_DIR}/cmake/embed_scenarios.cmake
   COMMENT "Embedding built-in scenarios")
 
-file(GLOB DEBUNCH_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/src/*.cpp)
+# src/serve/live_corridor.cpp is the decision core of `debunch serve` (no HTTP, no
+# database), so it is part of the library; the service itself is optional (below).
+file(GLOB DEBUNCH_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/src/*.cpp
+     ${CMAKE_SOURCE_DIR}/src/serve/live_corridor.cpp)
 add_library(debunch_core STATIC ${DEBUNCH_SOURCES} ${DEBUNCH_EMBEDDED})
 target_include_directories(debunch_core PUBLIC ${CMAKE_SOURCE_DIR}/include)
 target_link_libraries(debunch_core

@@ -46,12 +46,61 @@ Simulation::Simulation(const Schedule& schedule, SimulationOptions options)
   landed_.reserve(static_cast<size_t>(s.buses));
 }
 
-// Arrival lists: station j > 0 is list j; at the terminal, first-trip arrivals (visit 0)
-// are list 0 and returns (visits N, 2N, ...) are list N (SPEC 2.4).
-int Simulation::group(int visit) const {
-  const int j = visit % n_;
-  if (j != 0) return j;
-  return visit == 0 ? 0 : n_;
+Headways measure_headways(std::span<const double> previous, double arrival, double scheduled,
+                          double headway, int downstream) {
+  const double H = headway;
+  const double a = arrival;
+  const double e = a - scheduled;                                 // Eq. 5
+  const int count = static_cast<int>(previous.size());
+  const double h = count > 0 ? a - previous.back() : H + e;      // dummy bus on schedule
+  const int kk = std::min(downstream, count);                     // k'
+  double d_tilde = e;                                             // k' = 0: the dummy
+  if (kk > 0) {
+    d_tilde = 0.0;
+    for (int m = 1; m <= kk; ++m) {
+      const double d_m = a - previous[static_cast<size_t>(count - m)] - m * H;  // Eq. 7-8
+      const double w_m = std::ldexp(1.0, m < kk ? -m : -(kk - 1));              // Eq. 10
+      d_tilde += w_m * d_m;                                                     // Eq. 9
+    }
+  }
+  return {h, e, d_tilde};
+}
+
+DecisionContext decision_context(const Schedule& schedule, const CorridorHistory& history,
+                                 int bus, int visit, double time, const Headways& m,
+                                 double dwell) {
+  const Scenario& s = schedule.scenario();
+  const int j = visit % schedule.stations();
+  const bool terminal = j == 0;
+  const double layover =
+      terminal && s.terminal == TerminalRule::Layover ? schedule.recovery() : 0.0;
+  DecisionContext c;
+  c.bus = bus;
+  c.visit = visit;
+  c.station = j;
+  c.trip = visit / schedule.stations();
+  c.terminal = terminal;
+  c.time = time;
+  c.ready = time + dwell + layover;
+  c.scheduled_arrival = schedule.arrival(bus, visit);
+  c.scheduled_departure = schedule.departure(bus, visit);
+  c.schedule_deviation = m.schedule_deviation;
+  c.headway = m.headway;
+  c.headway_deviation = m.headway - s.headway;  // Eq. 6
+  c.weighted_headway_deviation = m.weighted_headway_deviation;
+  c.dwell = dwell;
+  c.ranges = &schedule.ranges(j);
+  c.schedule = &schedule;
+  c.history = &history;
+  return c;
+}
+
+double departure_time(const DecisionContext& c, const Forces& u) {
+  double dep = c.ready + u.hold;
+  if (c.terminal && c.schedule->scenario().terminal == TerminalRule::Schedule) {
+    dep = std::max(dep, c.scheduled_departure);  // the terminal rule, whatever the controller
+  }
+  return dep;
 }
 
 double Simulation::arrival(int bus, int visit) const {
@@ -69,7 +118,7 @@ double Simulation::arrival(int bus, int visit) const {
 }
 
 const std::vector<double>& Simulation::arrivals_at(int visit) const {
-  return arrivals_[static_cast<size_t>(group(visit))];
+  return arrivals_[static_cast<size_t>(arrival_group(visit, n_))];
 }
 
 void Simulation::push(Event e) {
@@ -123,20 +172,9 @@ const DecisionContext* Simulation::next() {
 
     // Headways against the previous arrivals A(1), A(2), ... (SPEC 2.4, Eq. 5-10).
     const double t = schedule_->arrival(i, p);
-    const double e = a - t;                                         // Eq. 5
-    std::vector<double>& prev = arrivals_[static_cast<size_t>(group(p))];
-    const int count = static_cast<int>(prev.size());
-    const double h = count > 0 ? a - prev.back() : H + e;          // dummy bus on schedule
-    const int kk = std::min(options_.downstream, count);           // k'
-    double d_tilde = e;                                             // k' = 0: the dummy
-    if (kk > 0) {
-      d_tilde = 0.0;
-      for (int m = 1; m <= kk; ++m) {
-        const double d_m = a - prev[static_cast<size_t>(count - m)] - m * H;  // Eq. 7-8
-        const double w_m = std::ldexp(1.0, m < kk ? -m : -(kk - 1));          // Eq. 10
-        d_tilde += w_m * d_m;                                                 // Eq. 9
-      }
-    }
+    std::vector<double>& prev = arrivals_[static_cast<size_t>(arrival_group(p, n_))];
+    const Headways m = measure_headways(prev, a, t, H, options_.downstream);
+    const double e = m.schedule_deviation, h = m.headway, d_tilde = m.weighted_headway_deviation;
     prev.push_back(a);
     last_visit_[static_cast<size_t>(i)] = p;
     last_arrival_[static_cast<size_t>(i)] = a;
@@ -167,30 +205,10 @@ const DecisionContext* Simulation::next() {
     const size_t k = trace_->index(i, p);
     const double demand_noise = trace_->demand_noise[k];
     const double dwell = std::max(0.0, (st.demand_rate + demand_noise) * h);  // beta~ h
-    const bool terminal = j == 0;
-    const double layover =
-        terminal && s.terminal == TerminalRule::Layover ? schedule_->recovery() : 0.0;
     r.dwell = dwell;  // the delay w of the move is recorded in act(), when it happens
     r.demand_noise = demand_noise;
     r.has_move = true;
-
-    ctx_.bus = i;
-    ctx_.visit = p;
-    ctx_.station = j;
-    ctx_.trip = p / n_;
-    ctx_.terminal = terminal;
-    ctx_.time = a;
-    ctx_.ready = a + dwell + layover;
-    ctx_.scheduled_arrival = t;
-    ctx_.scheduled_departure = schedule_->departure(i, p);
-    ctx_.schedule_deviation = e;
-    ctx_.headway = h;
-    ctx_.headway_deviation = h - H;
-    ctx_.weighted_headway_deviation = d_tilde;
-    ctx_.dwell = dwell;
-    ctx_.ranges = &schedule_->ranges(j);
-    ctx_.schedule = schedule_;
-    ctx_.history = this;
+    ctx_ = decision_context(*schedule_, *this, i, p, a, m, dwell);
     pending_ = true;
     return &ctx_;
   }
@@ -207,10 +225,7 @@ void Simulation::act(const Forces& u) {
                             static_cast<size_t>(p)];
   const Forces c = clip_forces(u, *ctx_.ranges, options_.mask);  // SPEC 2.5
   r.u = c;
-  double dep = ctx_.ready + c.hold;
-  if (ctx_.terminal && s.terminal == TerminalRule::Schedule) {
-    dep = std::max(dep, ctx_.scheduled_departure);  // the terminal rule, whatever the controller
-  }
+  const double dep = departure_time(ctx_, c);
   r.departure = dep;
   r.delay = trace_->delay[trace_->index(i, p)];  // w, drawn for this move (SPEC 2.3)
   // Eq. 3-4: a_{p+1} = dep + r_j + u_k + u_c + w.

@@ -69,6 +69,39 @@ struct SimulationOptions {
   StrategyMask mask;    // forces switched off are forced to 0
 };
 
+// The rules of one arrival, shared by every corridor (Simulation, serve's LiveCorridor) so
+// that they cannot disagree.
+
+// Arrival lists: station j > 0 is list j; at the terminal, first-trip arrivals (visit 0)
+// are list 0 and returns (visits N, 2N, ...) are list N (SPEC 2.4).
+inline int arrival_group(int visit, int stations) {
+  const int j = visit % stations;
+  if (j != 0) return j;
+  return visit == 0 ? 0 : stations;
+}
+
+struct Headways {
+  double headway = 0.0;                     // h
+  double schedule_deviation = 0.0;          // e (Eq. 5)
+  double weighted_headway_deviation = 0.0;  // d-tilde (Eq. 9-10)
+};
+
+// Headways of an arrival at `arrival` (scheduled `scheduled`) against the previous
+// arrivals at its station, oldest first (SPEC 2.4, Eq. 5-10); the headway deviation d is
+// headway - H (Eq. 6).
+Headways measure_headways(std::span<const double> previous, double arrival, double scheduled,
+                          double headway, int downstream);
+
+// The context of bus `bus` deciding at `visit` after arriving at `time` with headways `m`
+// and dwell `dwell` (SPEC 2.4: ready = a + D, + R at a layover terminal).
+DecisionContext decision_context(const Schedule& schedule, const CorridorHistory& history,
+                                 int bus, int visit, double time, const Headways& m,
+                                 double dwell);
+
+// The departure of a decision with clipped forces `u`: y + u_b, and at a terminal with
+// terminal = "schedule" not before the scheduled departure (SPEC 2.4).
+double departure_time(const DecisionContext& c, const Forces& u);
+
 class Simulation final : public Corridor {
  public:
   Simulation(const Schedule& schedule, SimulationOptions options = {});
@@ -111,7 +144,6 @@ class Simulation final : public Corridor {
   };
   void push(Event e);
   Event pop();
-  int group(int visit) const;
 
   const Schedule* schedule_;
   SimulationOptions options_;
