@@ -43,9 +43,40 @@ target_link_libraries(debunch_core
   PRIVATE tomlplusplus::tomlplusplus nlohmann_json::nlohmann_json fmt::fmt)
 set_target_properties(debunch_core PROPERTIES POSITION_INDEPENDENT_CODE ON)
 
+# `debunch serve` / `debunch replay` (issue 15): optional, built when cpp-httplib (its
+# pkg-config flags used as given: OpenSSL, zlib, brotli) and SQLite are found.
+option(DEBUNCH_BUILD_SERVE "Build debunch serve (needs libcpp-httplib-dev, libsqlite3-dev)" ON)
+set(DEBUNCH_HAVE_SERVE OFF)
+if(DEBUNCH_BUILD_SERVE)
+  find_package(PkgConfig QUIET)
+  find_package(SQLite3 QUIET)
+  if(PkgConfig_FOUND)
+    pkg_check_modules(HTTPLIB QUIET IMPORTED_TARGET cpp-httplib)
+  endif()
+  if(HTTPLIB_FOUND AND SQLite3_FOUND)
+    set(DEBUNCH_HAVE_SERVE ON)
+  else()
+    message(STATUS "debunch serve: skipped (needs libcpp-httplib-dev and libsqlite3-dev; scripts/setup.sh)")
+  endif()
+endif()
+if(DEBUNCH_HAVE_SERVE)
+  file(GLOB DEBUNCH_SERVE_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/src/serve/*.cpp)
+  list(REMOVE_ITEM DEBUNCH_SERVE_SOURCES ${CMAKE_SOURCE_DIR}/src/serve/live_corridor.cpp)
+  add_library(debunch_serve STATIC ${DEBUNCH_SERVE_SOURCES})
+  target_link_libraries(debunch_serve PUBLIC debunch_core PkgConfig::HTTPLIB SQLite::SQLite3
+                        PRIVATE nlohmann_json::nlohmann_json fmt::fmt)
+endif()
+
 file(GLOB DEBUNCH_APP_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/apps/*.cpp)
+if(NOT DEBUNCH_HAVE_SERVE)
+  list(REMOVE_ITEM DEBUNCH_APP_SOURCES ${CMAKE_SOURCE_DIR}/apps/cmd_serve.cpp)
+endif()
 add_executable(debunch ${DEBUNCH_APP_SOURCES})
 target_link_libraries(debunch PRIVATE debunch_core CLI11::CLI11 fmt::fmt nlohmann_json::nlohmann_json)
+if(DEBUNCH_HAVE_SERVE)
+  target_link_libraries(debunch PRIVATE debunch_serve)
+  target_compile_definitions(debunch PRIVATE DEBUNCH_HAVE_SERVE)
+endif()
 
 if(DEBUNCH_BUILD_TESTS)
   enable_testing()
@@ -59,6 +90,18 @@ if(DEBUNCH_BUILD_TESTS)
     DEBUNCH_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
     DEBUNCH_CLI="$<TARGET_FILE:debunch>")
   add_dependencies(debunch_tests debunch)
+  # The service's tests (tests/serve/) are their own executable: they need cpp-httplib's
+  # flags, which the rest of the suite does not.
+  if(DEBUNCH_HAVE_SERVE)
+    file(GLOB DEBUNCH_SERVE_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/tests/serve/*_test.cpp)
+    add_executable(debunch_serve_tests ${DEBUNCH_SERVE_TEST_SOURCES})
+    target_link_libraries(debunch_serve_tests PRIVATE debunch_serve GTest::gtest_main nlohmann_json::nlohmann_json)
+    target_compile_definitions(debunch_serve_tests PRIVATE
+      DEBUNCH_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
+      DEBUNCH_CLI="$<TARGET_FILE:debunch>")
+    add_dependencies(debunch_serve_tests debunch)
+    gtest_discover_tests(debunch_serve_tests DISCOVERY_TIMEOUT 60)
+  endif()
   gtest_discover_tests(debunch_tests DISCOVERY_TIMEOUT 60)
 endif()
 

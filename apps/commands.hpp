@@ -11,6 +11,11 @@ void register_simulate(CLI::App& app);
 void register_evaluate(CLI::App& app);
 void register_bound(CLI::App& app);
 
+// `debunch serve` and `debunch replay` (cmd_serve.cpp; built when cpp-httplib and SQLite
+// are found, DEBUNCH_HAVE_SERVE).
+void register_serve(CLI::App& app);
+void register_replay(CLI::App& app);
+
 // Adds --max-visits N: the scenario's visit limit (ScenarioLimits), stored in `max_visits`.
 void add_max_visits_option(CLI::App& cmd, long long& max_visits);
 

@@ -14,6 +14,10 @@ int main(int argc, char** argv) {
   debunch::cli::register_simulate(app);
   debunch::cli::register_evaluate(app);
   debunch::cli::register_bound(app);
+#ifdef DEBUNCH_HAVE_SERVE
+  debunch::cli::register_serve(app);
+  debunch::cli::register_replay(app);
+#endif
   register_train(app);
   register_reproduce(app);
   try {

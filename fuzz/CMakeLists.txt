@@ -27,9 +27,15 @@ set_source_files_properties(${CMAKE_SOURCE_DIR}/src/scenario_io.cpp TARGET_DIREC
                             PROPERTIES COMPILE_OPTIONS -fno-sanitize=unreachable)
 
 set(DEBUNCH_FUZZ_TARGETS scenario trace empirical model checkpoint)
+if(DEBUNCH_HAVE_SERVE)
+  list(APPEND DEBUNCH_FUZZ_TARGETS request)  # request bodies of `debunch serve`
+endif()
 foreach(name IN LISTS DEBUNCH_FUZZ_TARGETS)
   add_executable(fuzz_${name} fuzz_${name}.cpp)
   target_link_libraries(fuzz_${name} PRIVATE debunch_core nlohmann_json::nlohmann_json)
+  if(name STREQUAL "request")
+    target_link_libraries(fuzz_${name} PRIVATE debunch_serve)
+  endif()
   target_compile_options(fuzz_${name} PRIVATE -fsanitize=fuzzer,${_debunch_sanitize}
                          -fno-sanitize-recover=all -fno-omit-frame-pointer)
   target_link_options(fuzz_${name} PRIVATE -fsanitize=fuzzer,${_debunch_sanitize})

@@ -85,7 +85,7 @@ for step in "${steps[@]}"; do
     fuzz)
       mkdir -p build-fuzz
       run "fuzz: build" build-fuzz/check-build.log configure_and_build fuzz &&
-        for t in scenario trace empirical model checkpoint; do
+        for t in scenario trace empirical model checkpoint request; do
           run "fuzz: $t (${fuzz_seconds}s)" build-fuzz/check-fuzz-$t.log fuzz/run.sh "$t" "$fuzz_seconds"
         done
       ;;

@@ -1,0 +1,29 @@
+// The HTTP/1.1 face of `debunch serve` (issue 15), on cpp-httplib: routes to Service, a
+// sized thread pool (one connection per thread), read/write and keep-alive timeouts,
+// bodies over kMaxRequestBody refused with 413, TLS when given a certificate, and a clean
+// drain on SIGTERM or SIGINT.
+#pragma once
+
+#include <functional>
+#include <string>
+
+#include "debunch/serve/service.hpp"
+
+namespace debunch {
+
+struct HttpOptions {
+  std::string host = "127.0.0.1";
+  int port = 8080;              // 0: any free port (printed)
+  int threads = 32;             // connections served at once
+  int timeout_s = 5;            // read, write and keep-alive idle timeout
+  std::string cert, key;        // TLS when both are given
+};
+
+// The dashboard page of GET / (dashboard.cpp).
+const std::string& dashboard_html();
+
+// Serves until SIGTERM or SIGINT, then finishes the requests in flight and returns.
+// `on_listening(port)` is called once the socket is bound.
+void serve_http(Service& service, const HttpOptions& options, const std::function<void(int)>& on_listening);
+
+}  // namespace debunch

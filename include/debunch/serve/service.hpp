@@ -1,0 +1,97 @@
+// `debunch serve` without the network (issue 15): the requests of the HTTP API as plain
+// calls, so the rules (auth, validation, idempotency, durability) are tested and fuzzed
+// without sockets. http.hpp puts it behind cpp-httplib.
+//
+// POST /v1/lines/{line}/arrivals: {"event_id", "bus", "visit" or "station", "time",
+// "dwell"} -> the decision (LiveDecision as JSON). The event is in the database before the
+// reply; a retried event_id returns the stored decision (looked up before any check); an
+// arrival that contradicts the line's state (stale, seen, out of order) is 409.
+#pragma once
+
+#include <atomic>
+#include <chrono>
+#include <filesystem>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "debunch/controllers.hpp"
+#include "debunch/serve/live_corridor.hpp"
+#include "debunch/serve/store.hpp"
+
+namespace debunch {
+
+inline constexpr std::size_t kMaxRequestBody = 64 * 1024;  // larger bodies: 413
+
+struct LineSpec {
+  std::string name;      // the {line} of the URLs
+  std::string scenario;  // built-in name or TOML file
+};
+
+struct ServeConfig {
+  std::vector<LineSpec> lines;
+  std::string controller = "none";
+  ControllerOptions controller_options;
+  int downstream = 5;
+  std::filesystem::path db;
+  std::string token;           // bearer token for writes (non-empty)
+  bool private_reads = false;  // reads need the token too
+  bool durable = true;         // fsync each event (false only for fuzzing)
+};
+
+struct Reply {
+  int status = 200;
+  std::string body;
+  std::string content_type = "application/json";
+};
+
+// The token in a token file: its content with trailing newlines (\n, \r\n) stripped;
+// refused when empty or holding other control characters or spaces.
+std::string read_token_file(const std::filesystem::path& file);
+
+// Constant-time equality (the time depends on the lengths only).
+bool constant_time_equal(std::string_view a, std::string_view b);
+
+class Service {
+ public:
+  // Loads the scenarios, opens the database and replays each line's stored events (so a
+  // restart resumes the state); throws debunch::Error naming what is wrong.
+  explicit Service(const ServeConfig& config);
+  ~Service();
+  Service(const Service&) = delete;
+  Service& operator=(const Service&) = delete;
+
+  Reply post_arrival(std::string_view line, std::string_view body, std::string_view authorization);
+  Reply get_state(std::string_view line, std::string_view authorization);
+  Reply get_events(std::string_view line, std::string_view since, std::string_view authorization);
+  Reply get_lines(std::string_view authorization);
+  Reply healthz() const;
+  // Prometheus text format: requests by route and status, latency histogram, decisions by
+  // line.
+  Reply metrics() const;
+  // Counts a request for /metrics (the HTTP layer calls it for every request).
+  void record_request(const std::string& route, int status, double seconds);
+
+  static Reply error(int status, const std::string& field, const std::string& message);
+
+ private:
+  struct Line;
+  Line* find(std::string_view name);
+  bool authorized(std::string_view authorization) const;
+
+  ServeConfig config_;
+  std::unique_ptr<Store> store_;
+  std::vector<std::unique_ptr<Line>> lines_;
+  std::chrono::steady_clock::time_point started_;
+
+  mutable std::mutex metrics_mutex_;
+  std::map<std::pair<std::string, int>, long long> requests_;
+  std::vector<long long> latency_buckets_;  // cumulative at the end only
+  double latency_sum_ = 0.0;
+  long long latency_count_ = 0;
+};
+
+}  // namespace debunch

@@ -1,0 +1,141 @@
+#include "debunch/serve/http.hpp"
+
+#include <httplib.h>
+#include <pthread.h>
+#include <sys/resource.h>
+
+#include <atomic>
+#include <csignal>
+#include <ctime>
+#include <memory>
+#include <thread>
+
+#include "debunch/error.hpp"
+
+namespace debunch {
+
+namespace {
+// Many clients each hold a descriptor: take the hard limit.
+void raise_descriptor_limit() {
+  rlimit r{};
+  if (getrlimit(RLIMIT_NOFILE, &r) == 0 && r.rlim_cur < r.rlim_max) {
+    r.rlim_cur = r.rlim_max;
+    setrlimit(RLIMIT_NOFILE, &r);
+  }
+}
+
+void send(httplib::Response& res, const Reply& r) {
+  res.status = r.status;
+  res.set_content(r.body, r.content_type.c_str());
+}
+
+std::string header(const httplib::Request& req, const char* name) {
+  return req.has_header(name) ? req.get_header_value(name) : std::string();
+}
+}  // namespace
+
+void serve_http(Service& service, const HttpOptions& o, const std::function<void(int)>& on_listening) {
+  raise_descriptor_limit();
+  std::unique_ptr<httplib::Server> server;
+  if (!o.cert.empty() || !o.key.empty()) {
+    if (o.cert.empty() || o.key.empty()) throw Error("serve: TLS needs both --cert and --key");
+    auto tls = std::make_unique<httplib::SSLServer>(o.cert.c_str(), o.key.c_str());
+    if (!tls->is_valid()) throw Error("serve: cannot use the TLS certificate " + o.cert + " and key " + o.key);
+    server = std::move(tls);
+  } else {
+    server = std::make_unique<httplib::Server>();
+  }
+  httplib::Server& s = *server;
+  const auto threads = static_cast<std::size_t>(o.threads);
+  s.new_task_queue = [threads] { return new httplib::ThreadPool(threads); };
+  s.set_read_timeout(o.timeout_s, 0);
+  s.set_write_timeout(o.timeout_s, 0);
+  s.set_keep_alive_timeout(o.timeout_s);
+  s.set_keep_alive_max_count(100000);
+  s.set_tcp_nodelay(true);  // small replies: no Nagle delay
+  s.set_payload_max_length(kMaxRequestBody);
+
+  // Every route is timed and counted for /metrics.
+  const auto timed = [&service](std::string route, auto handler) {
+    return [&service, route = std::move(route), handler](const httplib::Request& req, httplib::Response& res) {
+      const auto t0 = std::chrono::steady_clock::now();
+      send(res, handler(req));
+      service.record_request(route, res.status,
+                             std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+    };
+  };
+  s.Post(R"(/v1/lines/([^/]+)/arrivals)", timed("arrivals", [&service](const httplib::Request& req) {
+           return service.post_arrival(req.matches[1].str(), req.body, header(req, "Authorization"));
+         }));
+  s.Get(R"(/v1/lines/([^/]+)/state)", timed("state", [&service](const httplib::Request& req) {
+          return service.get_state(req.matches[1].str(), header(req, "Authorization"));
+        }));
+  s.Get(R"(/v1/lines/([^/]+)/events)", timed("events", [&service](const httplib::Request& req) {
+          const std::string since = req.has_param("since") ? req.get_param_value("since") : std::string();
+          return service.get_events(req.matches[1].str(), since, header(req, "Authorization"));
+        }));
+  s.Get("/v1/lines", timed("lines", [&service](const httplib::Request& req) {
+          return service.get_lines(header(req, "Authorization"));
+        }));
+  s.Get("/healthz", timed("healthz", [&service](const httplib::Request&) { return service.healthz(); }));
+  s.Get("/metrics", timed("metrics", [&service](const httplib::Request&) { return service.metrics(); }));
+  s.Get("/", timed("dashboard", [](const httplib::Request&) {
+          return Reply{200, dashboard_html(), "text/html; charset=utf-8"};
+        }));
+  // Errors httplib answers itself (no route, 413, a bad request line) get a JSON body too.
+  s.set_error_handler([&service](const httplib::Request&, httplib::Response& res) {
+    if (!res.body.empty()) return;
+    std::string message = "no such route";
+    std::string field = "path";
+    if (res.status == 413) {
+      message = "the body is larger than " + std::to_string(kMaxRequestBody) + " bytes";
+      field = "body";
+    } else if (res.status != 404) {
+      message = "bad request";
+      field = "";
+    }
+    send(res, Service::error(res.status, field, message));
+    service.record_request("other", res.status, 0.0);
+  });
+  s.set_exception_handler([](const httplib::Request&, httplib::Response& res, std::exception_ptr ep) {
+    std::string what = "internal error";
+    try {
+      std::rethrow_exception(ep);
+    } catch (const std::exception& e) {
+      what = std::string("internal error: ") + e.what();
+    } catch (...) {
+    }
+    send(res, Service::error(500, "", what));
+  });
+
+  // SIGTERM / SIGINT: stop accepting, drain, return. Blocked here so that only the watcher
+  // thread takes them (the pool threads inherit the mask).
+  sigset_t set;
+  sigemptyset(&set);
+  sigaddset(&set, SIGTERM);
+  sigaddset(&set, SIGINT);
+  pthread_sigmask(SIG_BLOCK, &set, nullptr);
+  int port = o.port;
+  if (port == 0) {
+    port = s.bind_to_any_port(o.host);
+    if (port < 0) throw Error("serve: cannot listen on " + o.host);
+  } else if (!s.bind_to_port(o.host, port)) {
+    throw Error("serve: cannot listen on " + o.host + ":" + std::to_string(port) + " (in use?)");
+  }
+  std::atomic<bool> done{false};
+  std::thread watcher([&s, &done, set] {
+    const timespec tick{0, 200'000'000};
+    while (!done.load()) {
+      if (sigtimedwait(&set, nullptr, &tick) > 0) {
+        s.stop();
+        return;
+      }
+    }
+  });
+  on_listening(port);
+  s.listen_after_bind();
+  done = true;
+  watcher.join();
+}
+
+}  // namespace debunch

@@ -1,0 +1,132 @@
+#include "debunch/serve/store.hpp"
+
+#include <sqlite3.h>
+
+#include "debunch/error.hpp"
+
+namespace debunch {
+
+namespace {
+// Finalizes a statement when it goes out of scope.
+struct Statement {
+  sqlite3_stmt* s = nullptr;
+  ~Statement() { sqlite3_finalize(s); }
+};
+}  // namespace
+
+void Store::fail(const std::string& what) const {
+  throw Error(file_.string() + ": database: " + what + ": " + sqlite3_errmsg(db_));
+}
+
+void Store::exec(const char* sql) {
+  if (sqlite3_exec(db_, sql, nullptr, nullptr, nullptr) != SQLITE_OK) fail(sql);
+}
+
+Store::Store(const std::filesystem::path& file, bool durable) : file_(file) {
+  if (sqlite3_open_v2(file.c_str(), &db_, SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE | SQLITE_OPEN_FULLMUTEX,
+                      nullptr) != SQLITE_OK) {
+    const std::string msg = db_ ? sqlite3_errmsg(db_) : "out of memory";
+    sqlite3_close(db_);
+    db_ = nullptr;
+    throw Error(file.string() + ": cannot open the database: " + msg);
+  }
+  try {
+    sqlite3_busy_timeout(db_, 5000);
+    // WAL with synchronous = FULL: a committed event survives a crash of the process or
+    // of the machine (issue 15: nothing acknowledged is lost).
+    exec("PRAGMA journal_mode=WAL");
+    exec(durable ? "PRAGMA synchronous=FULL" : "PRAGMA synchronous=OFF");
+    exec("CREATE TABLE IF NOT EXISTS lines (line TEXT PRIMARY KEY, scenario_hash TEXT NOT NULL, "
+         "controller TEXT NOT NULL)");
+    exec("CREATE TABLE IF NOT EXISTS events (line TEXT NOT NULL, seq INTEGER NOT NULL, event_id TEXT NOT NULL, "
+         "bus INTEGER NOT NULL, visit INTEGER NOT NULL, time REAL NOT NULL, dwell REAL, decision TEXT NOT NULL, "
+         "PRIMARY KEY (line, seq), UNIQUE (line, event_id))");
+    if (sqlite3_prepare_v2(db_, "INSERT INTO events VALUES (?, ?, ?, ?, ?, ?, ?, ?)", -1, &insert_, nullptr) !=
+        SQLITE_OK) {
+      fail("prepare insert");
+    }
+  } catch (...) {
+    sqlite3_finalize(insert_);
+    sqlite3_close(db_);
+    throw;
+  }
+}
+
+Store::~Store() {
+  sqlite3_finalize(insert_);
+  sqlite3_close(db_);
+}
+
+void Store::check_line(const std::string& line, const std::string& scenario_hash, const std::string& controller) {
+  const std::lock_guard lock(mutex_);
+  Statement q;
+  if (sqlite3_prepare_v2(db_, "SELECT scenario_hash, controller FROM lines WHERE line = ?", -1, &q.s, nullptr) !=
+      SQLITE_OK) {
+    fail("prepare");
+  }
+  sqlite3_bind_text(q.s, 1, line.c_str(), static_cast<int>(line.size()), SQLITE_TRANSIENT);
+  const int rc = sqlite3_step(q.s);
+  if (rc == SQLITE_ROW) {
+    const std::string hash = reinterpret_cast<const char*>(sqlite3_column_text(q.s, 0));
+    const std::string ctl = reinterpret_cast<const char*>(sqlite3_column_text(q.s, 1));
+    if (hash != scenario_hash || ctl != controller) {
+      throw Error(file_.string() + ": line " + line + " was served with controller " + ctl +
+                  " on scenario hash " + hash + ", not " + controller + " on " + scenario_hash +
+                  "; use another --db (or the same --line and --controller)");
+    }
+    return;
+  }
+  if (rc != SQLITE_DONE) fail("select line");
+  Statement ins;
+  if (sqlite3_prepare_v2(db_, "INSERT INTO lines VALUES (?, ?, ?)", -1, &ins.s, nullptr) != SQLITE_OK) {
+    fail("prepare");
+  }
+  sqlite3_bind_text(ins.s, 1, line.c_str(), -1, SQLITE_TRANSIENT);
+  sqlite3_bind_text(ins.s, 2, scenario_hash.c_str(), -1, SQLITE_TRANSIENT);
+  sqlite3_bind_text(ins.s, 3, controller.c_str(), -1, SQLITE_TRANSIENT);
+  if (sqlite3_step(ins.s) != SQLITE_DONE) fail("insert line");
+}
+
+std::vector<StoredEvent> Store::events(const std::string& line) {
+  const std::lock_guard lock(mutex_);
+  Statement q;
+  if (sqlite3_prepare_v2(db_, "SELECT seq, event_id, bus, visit, time, dwell, decision FROM events "
+                              "WHERE line = ? ORDER BY seq", -1, &q.s, nullptr) != SQLITE_OK) {
+    fail("prepare");
+  }
+  sqlite3_bind_text(q.s, 1, line.c_str(), -1, SQLITE_TRANSIENT);
+  std::vector<StoredEvent> out;
+  int rc = 0;
+  while ((rc = sqlite3_step(q.s)) == SQLITE_ROW) {
+    StoredEvent e;
+    e.seq = sqlite3_column_int64(q.s, 0);
+    e.event_id = reinterpret_cast<const char*>(sqlite3_column_text(q.s, 1));
+    e.bus = sqlite3_column_int(q.s, 2);
+    e.visit = sqlite3_column_int(q.s, 3);
+    e.time = sqlite3_column_double(q.s, 4);
+    if (sqlite3_column_type(q.s, 5) != SQLITE_NULL) e.dwell = sqlite3_column_double(q.s, 5);
+    e.decision = reinterpret_cast<const char*>(sqlite3_column_text(q.s, 6));
+    out.push_back(std::move(e));
+  }
+  if (rc != SQLITE_DONE) fail("read events");
+  return out;
+}
+
+void Store::append(const std::string& line, const StoredEvent& e) {
+  const std::lock_guard lock(mutex_);
+  sqlite3_reset(insert_);
+  sqlite3_clear_bindings(insert_);
+  sqlite3_bind_text(insert_, 1, line.c_str(), static_cast<int>(line.size()), SQLITE_TRANSIENT);
+  sqlite3_bind_int64(insert_, 2, e.seq);
+  sqlite3_bind_text(insert_, 3, e.event_id.c_str(), static_cast<int>(e.event_id.size()), SQLITE_TRANSIENT);
+  sqlite3_bind_int(insert_, 4, e.bus);
+  sqlite3_bind_int(insert_, 5, e.visit);
+  sqlite3_bind_double(insert_, 6, e.time);
+  if (e.dwell) sqlite3_bind_double(insert_, 7, *e.dwell);
+  else sqlite3_bind_null(insert_, 7);
+  sqlite3_bind_text(insert_, 8, e.decision.c_str(), static_cast<int>(e.decision.size()), SQLITE_TRANSIENT);
+  // Autocommit: the statement is its own transaction, durable once step() returns.
+  if (sqlite3_step(insert_) != SQLITE_DONE) fail("store event " + e.event_id);
+}
+
+}  // namespace debunch

@@ -1,0 +1,155 @@
+// `debunch serve` over HTTP on 127.0.0.1 (issue 15): the service as a child process, the
+// replay equality, status codes on the wire, 413 without a reset, SIGTERM, and the crash
+// test (kill -9 under load, restart, the client retries: the same decisions and state as
+// an uninterrupted run). All traffic goes to 127.0.0.1, bounded in count and time.
+#include <httplib.h>
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <nlohmann/json.hpp>
+#include <thread>
+
+#include "debunch/serve/replay.hpp"
+#include "serve_support.hpp"
+
+namespace debunch {
+namespace {
+
+using json = nlohmann::json;
+const std::string kToken = "t0k3n";
+
+std::vector<std::string> serve_args(const testing::TempDir& dir, const std::string& db, const std::string& controller,
+                                    const std::vector<std::string>& lines = {"a"}) {
+  testing::write_text(dir / "token", kToken + "\n");
+  std::vector<std::string> args;
+  for (const auto& l : lines) {
+    args.push_back("--line");
+    args.push_back(l + "=beijing-line-16-train");
+  }
+  args.insert(args.end(), {"--controller", controller, "--db", (dir / db).string(), "--token-file",
+                           (dir / "token").string(), "--threads", "8", "--timeout", "2"});
+  return args;
+}
+
+ReplayOptions replay_options(const std::string& url, const std::string& controller,
+                             const std::vector<std::string>& lines = {"a"}) {
+  ReplayOptions o;
+  o.url = url;
+  o.lines = lines;
+  o.scenario = "beijing-line-16-train";
+  o.controller = controller;
+  o.seed = 3;
+  o.token = kToken;
+  o.retry_seconds = 20;
+  return o;
+}
+
+TEST(ServeHttp, StatusCodesOnTheWireAnd413KeepsTheConnection) {
+  testing::TempDir dir("http");
+  testing::ServeProcess server(serve_args(dir, "s.db", "headway"));
+  httplib::Client cli(server.url());
+  cli.set_keep_alive(true);
+  cli.set_read_timeout(10, 0);
+  const httplib::Headers auth = {{"Authorization", "Bearer " + kToken}};
+  auto r = cli.Get("/healthz");
+  ASSERT_TRUE(r);
+  EXPECT_EQ(r->status, 200);
+  const std::string ok = R"({"event_id":"1","bus":0,"visit":0,"time":0})";
+  r = cli.Post("/v1/lines/a/arrivals", ok, "application/json");
+  ASSERT_TRUE(r);
+  EXPECT_EQ(r->status, 401);
+  r = cli.Post("/v1/lines/zz/arrivals", auth, ok, "application/json");
+  ASSERT_TRUE(r);
+  EXPECT_EQ(r->status, 404);
+  r = cli.Post("/v1/lines/a/arrivals", auth, "{nope", "application/json");
+  ASSERT_TRUE(r);
+  EXPECT_EQ(r->status, 400);
+  EXPECT_EQ(json::parse(r->body).at("field"), "body");
+  r = cli.Post("/v1/lines/a/arrivals", auth, std::string(100 * 1024, 'x'), "application/json");
+  ASSERT_TRUE(r);
+  EXPECT_EQ(r->status, 413);
+  EXPECT_EQ(json::parse(r->body).at("field"), "body");
+  r = cli.Post("/v1/lines/a/arrivals", auth, ok, "application/json");  // the same client goes on
+  ASSERT_TRUE(r);
+  EXPECT_EQ(r->status, 200);
+  EXPECT_DOUBLE_EQ(json::parse(r->body).at("hold").get<double>(), 10.0);  // service_test's worked case
+  r = cli.Get("/v1/lines/a/state");
+  ASSERT_TRUE(r);
+  EXPECT_EQ(json::parse(r->body).at("events").get<int>(), 1);
+  r = cli.Get("/metrics");
+  ASSERT_TRUE(r);
+  EXPECT_NE(r->body.find("debunch_decisions_total{line=\"a\"} 1"), std::string::npos);
+  r = cli.Get("/no/such/route");
+  ASSERT_TRUE(r);
+  EXPECT_EQ(r->status, 404);
+  r = cli.Get("/");
+  ASSERT_TRUE(r);
+  EXPECT_NE(r->body.find("<svg id=\"ts\""), std::string::npos);
+  EXPECT_EQ(server.terminate(), 0);  // SIGTERM drains and exits cleanly
+}
+
+TEST(ServeHttp, ReplayOfEveryControllerEqualsTheOfflineDecisions) {
+  testing::TempDir dir("replay");
+  for (const std::string controller : {"none", "schedule", "backward", "two-way", "mpc"}) {
+    SCOPED_TRACE(controller);
+    testing::ServeProcess server(serve_args(dir, controller + ".db", controller, {"a", "b"}));
+    ReplayOptions o = replay_options(server.url(), controller, {"a", "b"});
+    o.connections = 2;
+    const ReplayReport r = replay(o);
+    EXPECT_EQ(r.decisions, 2 * 6 * 21);
+    EXPECT_EQ(r.mismatches, 0) << (r.problems.empty() ? "" : r.problems.front());
+    EXPECT_LE(r.max_difference, 1e-9);
+    // A second replay of the same day is all retries: the stored decisions, nothing new.
+    const ReplayReport again = replay(o);
+    EXPECT_EQ(again.mismatches, 0);
+    httplib::Client cli(server.url());
+    EXPECT_EQ(json::parse(cli.Get("/v1/lines/a/state")->body).at("events").get<int>(), 6 * 21);
+  }
+}
+
+// kill -9 while the replay runs; the replay keeps retrying the same event ids while the
+// service is restarted on the same database and port. Every decision must still equal
+// the offline one and the final state must equal an uninterrupted run's.
+TEST(ServeHttp, CrashUnderLoadLosesNothing) {
+  testing::TempDir dir("crash");
+  const int port = testing::free_port();
+  auto server = std::make_unique<testing::ServeProcess>(serve_args(dir, "crash.db", "mpc"), port);
+  ReplayOptions o = replay_options(server->url(), "mpc");
+  o.rate = 400;  // about 0.3 s for the day of 126 arrivals
+  std::atomic<bool> finished{false};
+  ReplayReport report;
+  std::string failure;
+  std::thread client([&] {
+    try {
+      report = replay(o);
+    } catch (const std::exception& e) {
+      failure = e.what();
+    }
+    finished = true;
+  });
+  // Kill once a third of the day is stored, then restart on the same database and port.
+  httplib::Client probe(server->url());
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(60);
+  while (std::chrono::steady_clock::now() < deadline) {
+    auto r = probe.Get("/v1/lines/a/state");
+    if (r && json::parse(r->body).at("events").get<int>() >= 40) break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  server->kill9();
+  EXPECT_FALSE(finished.load());
+  server = std::make_unique<testing::ServeProcess>(serve_args(dir, "crash.db", "mpc"), port);
+  client.join();
+  ASSERT_TRUE(failure.empty()) << failure;
+  EXPECT_EQ(report.mismatches, 0) << (report.problems.empty() ? "" : report.problems.front());
+  EXPECT_EQ(report.decisions, 6 * 21);
+  EXPECT_GT(report.retries, 0);
+
+  testing::ServeProcess straight(serve_args(dir, "straight.db", "mpc"));
+  ASSERT_EQ(replay(replay_options(straight.url(), "mpc")).mismatches, 0);
+  httplib::Client a(server->url()), b(straight.url());
+  EXPECT_EQ(json::parse(a.Get("/v1/lines/a/state")->body), json::parse(b.Get("/v1/lines/a/state")->body));
+  EXPECT_EQ(json::parse(a.Get("/v1/lines/a/events")->body), json::parse(b.Get("/v1/lines/a/events")->body));
+}
+
+}  // namespace
+}  // namespace debunch
