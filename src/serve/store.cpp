@@ -112,21 +112,62 @@ std::vector<StoredEvent> Store::events(const std::string& line) {
   return out;
 }
 
+void Store::commit(const std::vector<Pending>& batch) {
+  exec("BEGIN IMMEDIATE");
+  try {
+    for (const Pending& p : batch) {
+      const StoredEvent& e = *p.event;
+      sqlite3_reset(insert_);
+      sqlite3_clear_bindings(insert_);
+      sqlite3_bind_text(insert_, 1, p.line.c_str(), static_cast<int>(p.line.size()), SQLITE_TRANSIENT);
+      sqlite3_bind_int64(insert_, 2, e.seq);
+      sqlite3_bind_text(insert_, 3, e.event_id.c_str(), static_cast<int>(e.event_id.size()), SQLITE_TRANSIENT);
+      sqlite3_bind_int(insert_, 4, e.bus);
+      sqlite3_bind_int(insert_, 5, e.visit);
+      sqlite3_bind_double(insert_, 6, e.time);
+      if (e.dwell) sqlite3_bind_double(insert_, 7, *e.dwell);
+      else sqlite3_bind_null(insert_, 7);
+      sqlite3_bind_text(insert_, 8, e.decision.c_str(), static_cast<int>(e.decision.size()), SQLITE_TRANSIENT);
+      if (sqlite3_step(insert_) != SQLITE_DONE) fail("store event " + e.event_id);
+    }
+    exec("COMMIT");  // synchronous = FULL: durable once COMMIT returns
+  } catch (const Error&) {
+    sqlite3_exec(db_, "ROLLBACK", nullptr, nullptr, nullptr);
+    throw;
+  }
+}
+
 void Store::append(const std::string& line, const StoredEvent& e) {
-  const std::lock_guard lock(mutex_);
-  sqlite3_reset(insert_);
-  sqlite3_clear_bindings(insert_);
-  sqlite3_bind_text(insert_, 1, line.c_str(), static_cast<int>(line.size()), SQLITE_TRANSIENT);
-  sqlite3_bind_int64(insert_, 2, e.seq);
-  sqlite3_bind_text(insert_, 3, e.event_id.c_str(), static_cast<int>(e.event_id.size()), SQLITE_TRANSIENT);
-  sqlite3_bind_int(insert_, 4, e.bus);
-  sqlite3_bind_int(insert_, 5, e.visit);
-  sqlite3_bind_double(insert_, 6, e.time);
-  if (e.dwell) sqlite3_bind_double(insert_, 7, *e.dwell);
-  else sqlite3_bind_null(insert_, 7);
-  sqlite3_bind_text(insert_, 8, e.decision.c_str(), static_cast<int>(e.decision.size()), SQLITE_TRANSIENT);
-  // Autocommit: the statement is its own transaction, durable once step() returns.
-  if (sqlite3_step(insert_) != SQLITE_DONE) fail("store event " + e.event_id);
+  std::unique_lock lock(mutex_);
+  pending_.push_back({line, &e});
+  const unsigned long long ticket = ++enqueued_;
+  // Leader/follower: whoever finds no commit running commits everything pending; the
+  // others wait for it. Tickets are committed in order, in contiguous batches.
+  while (committed_ < ticket) {
+    if (committing_) {
+      done_.wait(lock);
+      continue;
+    }
+    committing_ = true;
+    std::vector<Pending> batch;
+    batch.swap(pending_);
+    const unsigned long long first = committed_ + 1, last = enqueued_;
+    lock.unlock();
+    std::string error;
+    try {
+      commit(batch);
+    } catch (const Error& err) {
+      error = err.what();
+    }
+    lock.lock();
+    if (!error.empty()) failed_.push_back({first, last, error});
+    committed_ = last;
+    committing_ = false;
+    done_.notify_all();
+  }
+  for (const Failure& f : failed_) {
+    if (ticket >= f.first && ticket <= f.last) throw Error(f.message);
+  }
 }
 
 }  // namespace debunch

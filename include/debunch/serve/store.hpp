@@ -3,7 +3,9 @@
 // replays the events through the line's controller and so resumes its state.
 #pragma once
 
+#include <condition_variable>
 #include <filesystem>
+#include <utility>
 #include <mutex>
 #include <optional>
 #include <string>
@@ -38,17 +40,33 @@ class Store {
   void check_line(const std::string& line, const std::string& scenario_hash, const std::string& controller);
   // The line's events in order.
   std::vector<StoredEvent> events(const std::string& line);
-  // Appends one event in its own transaction (durable when this returns).
+  // Appends one event; durable when this returns. Threads appending at the same time
+  // share one transaction (group commit: one fsync for all of them), so the rate is not
+  // bounded by the disk's fsyncs per second.
   void append(const std::string& line, const StoredEvent& event);
 
  private:
+  struct Pending {
+    std::string line;
+    const StoredEvent* event;
+  };
   void exec(const char* sql);
   [[noreturn]] void fail(const std::string& what) const;
+  void commit(const std::vector<Pending>& batch);  // throws debunch::Error
 
   std::filesystem::path file_;
   sqlite3* db_ = nullptr;
   sqlite3_stmt* insert_ = nullptr;
   std::mutex mutex_;
+  std::condition_variable done_;
+  std::vector<Pending> pending_;
+  bool committing_ = false;
+  unsigned long long enqueued_ = 0, committed_ = 0;
+  struct Failure {
+    unsigned long long first, last;  // the tickets of a batch whose commit failed
+    std::string message;
+  };
+  std::vector<Failure> failed_;
 };
 
 }  // namespace debunch
