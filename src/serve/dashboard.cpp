@@ -15,7 +15,7 @@ const std::string& dashboard_html() {
 body{font-family:system-ui,sans-serif;margin:0;padding:8px;background:#fafafa;color:#222}
 h1{font-size:1.2em;margin:4px 0}h2{font-size:1em;margin:6px 0}
 .grid{display:flex;flex-wrap:wrap;gap:8px}
-.panel{background:#fff;border:1px solid #ddd;border-radius:6px;padding:8px;flex:1 1 420px;min-width:0}
+.panel{background:#fff;border:1px solid #ddd;border-radius:6px;padding:8px;flex:1 1 420px;min-width:0;overflow-x:auto}
 .wide{flex-basis:100%}
 svg{width:100%;height:auto;display:block}
 table{border-collapse:collapse;width:100%;font-size:.85em}

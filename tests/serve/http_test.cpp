@@ -153,3 +153,41 @@ TEST(ServeHttp, CrashUnderLoadLosesNothing) {
 
 }  // namespace
 }  // namespace debunch
+
+namespace debunch {
+namespace {
+
+// The dashboard in a real browser (headless Chromium, Debian `chromium`): after a replay
+// of the 6-bus training day, the rendered page has one trace per bus, one headway row per
+// bus and the last 12 decisions.
+TEST(ServeDashboard, RendersOneTracePerBusInHeadlessChromium) {
+  testing::TempDir dir("dashboard");
+  testing::ServeProcess server(serve_args(dir, "d.db", "headway"));
+  ReplayOptions o = replay_options(server.url(), "headway");
+  o.limit = 60;  // visits 0 ... 9 of the 6 buses
+  ASSERT_EQ(replay(o).mismatches, 0);
+  const std::string cmd = "timeout 120 chromium --headless --no-sandbox --disable-gpu --user-data-dir=" +
+                          (dir / "profile").string() + " --virtual-time-budget=5000 --dump-dom " + server.url() +
+                          "/ 2>/dev/null";
+  FILE* pipe = popen(cmd.c_str(), "r");
+  ASSERT_NE(pipe, nullptr);
+  std::string dom;
+  char buf[4096];
+  size_t n = 0;
+  while ((n = fread(buf, 1, sizeof buf, pipe)) > 0) dom.append(buf, n);
+  ASSERT_EQ(pclose(pipe), 0) << "chromium failed (scripts/setup.sh installs it)";
+  const auto count = [&dom](const std::string& what) {
+    size_t k = 0;
+    for (size_t at = dom.find(what); at != std::string::npos; at = dom.find(what, at + 1)) ++k;
+    return k;
+  };
+  EXPECT_EQ(count("class=\"trace\""), 6U) << dom.substr(0, 2000);
+  EXPECT_EQ(count("<tr class=\"decision\">"), 12U);
+  EXPECT_EQ(count("class=\"bar\""), 6U);
+  EXPECT_NE(dom.find("60 events"), std::string::npos);
+  // The newest decision is the first row: event 60.
+  EXPECT_NE(dom.find("<tr class=\"decision\"><td>60</td>"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace debunch
