@@ -66,11 +66,7 @@ ControllerOptions controller_options(const Common& c) {
   o.backward_gain = c.backward_gain;
   o.two_way_gain = c.two_way_gain;
   o.mpc_horizon = c.horizon;
-  for (const auto& m : c.models) {
-    const auto eq = m.find('=');
-    if (eq == std::string::npos) o.models[""] = m;
-    else o.models[m.substr(0, eq)] = m.substr(eq + 1);
-  }
+  add_model_files(o, c.models);
   return o;
 }
 
@@ -94,6 +90,14 @@ std::vector<std::string> split(const std::string& s) {
 }
 
 }  // namespace
+
+void add_model_files(ControllerOptions& o, const std::vector<std::string>& models) {
+  for (const auto& m : models) {
+    const auto eq = m.find('=');
+    if (eq == std::string::npos) o.models[""] = m;
+    else o.models[m.substr(0, eq)] = m.substr(eq + 1);
+  }
+}
 
 void add_max_visits_option(CLI::App& cmd, long long& max_visits) {
   cmd.add_option("--max-visits", max_visits,

@@ -38,11 +38,7 @@ void add_controller_options(CLI::App* cmd, ControllerArgs& c) {
 ControllerOptions controller_options(const ControllerArgs& c) {
   ControllerOptions o;
   o.mpc_horizon = c.horizon;
-  for (const auto& m : c.models) {
-    const auto eq = m.find('=');
-    if (eq == std::string::npos) o.models[""] = m;
-    else o.models[m.substr(0, eq)] = m.substr(eq + 1);
-  }
+  add_model_files(o, c.models);
   return o;
 }
 }  // namespace

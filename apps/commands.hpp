@@ -4,6 +4,9 @@
 #include <CLI/CLI.hpp>
 
 #include <string>
+#include <vector>
+
+#include "debunch/controllers.hpp"
 
 namespace debunch::cli {
 
@@ -15,6 +18,9 @@ void register_bound(CLI::App& app);
 // are found, DEBUNCH_HAVE_SERVE).
 void register_serve(CLI::App& app);
 void register_replay(CLI::App& app);
+
+// --model values (FILE, or NAME=FILE per learned controller) into o.models.
+void add_model_files(ControllerOptions& o, const std::vector<std::string>& models);
 
 // Adds --max-visits N: the scenario's visit limit (ScenarioLimits), stored in `max_visits`.
 void add_max_visits_option(CLI::App& cmd, long long& max_visits);
