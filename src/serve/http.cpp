@@ -26,7 +26,7 @@ void raise_descriptor_limit() {
 
 void send(httplib::Response& res, const Reply& r) {
   res.status = r.status;
-  res.set_content(r.body, r.content_type.c_str());
+  res.set_content(r.body, r.content_type);
 }
 
 std::string header(const httplib::Request& req, const char* name) {
@@ -97,7 +97,7 @@ void serve_http(Service& service, const HttpOptions& o, const std::function<void
     send(res, Service::error(res.status, field, message));
     service.record_request("other", res.status, 0.0);
   });
-  s.set_exception_handler([](const httplib::Request&, httplib::Response& res, std::exception_ptr ep) {
+  s.set_exception_handler([](const httplib::Request&, httplib::Response& res, const std::exception_ptr& ep) {
     std::string what = "internal error";
     try {
       std::rethrow_exception(ep);

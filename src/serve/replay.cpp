@@ -193,6 +193,7 @@ ReplayReport replay(const ReplayOptions& o) {
   };
   std::vector<std::thread> threads;
   const int k = std::min<int>(o.connections, static_cast<int>(days.size()));
+  threads.reserve(static_cast<std::size_t>(k));
   for (int c = 0; c < k; ++c) threads.emplace_back(worker, c);
   for (auto& t : threads) t.join();
   report.seconds = std::chrono::duration<double>(Clock::now() - start).count();

@@ -64,9 +64,9 @@ class Service {
   Service(const Service&) = delete;
   Service& operator=(const Service&) = delete;
 
-  Reply post_arrival(std::string_view line, std::string_view body, std::string_view authorization);
-  Reply get_state(std::string_view line, std::string_view authorization);
-  Reply get_events(std::string_view line, std::string_view since, std::string_view authorization);
+  Reply post_arrival(std::string_view name, std::string_view body, std::string_view authorization);
+  Reply get_state(std::string_view name, std::string_view authorization);
+  Reply get_events(std::string_view name, std::string_view since, std::string_view authorization);
   Reply get_lines(std::string_view authorization);
   Reply healthz() const;
   // Prometheus text format: requests by route and status, latency histogram, decisions by
