@@ -188,9 +188,10 @@ Service::Service(const ServeConfig& config)
   if (config.lines.empty()) throw Error("serve: give at least one --line NAME=SCENARIO");
   if (config.token.empty()) throw Error("serve: the bearer token is empty");
   const NamedController named = make_controller(config.controller, config.controller_options);
-  store_ = std::make_unique<Store>(config.db, config.durable);
   SimulationOptions base;
   base.downstream = config.downstream;
+  std::vector<std::string> hashes;
+  // Every line and the controller are checked before the database file is created.
   for (const LineSpec& spec : config.lines) {
     if (spec.name.empty() ||
         !std::all_of(spec.name.begin(), spec.name.end(), [](char ch) {
@@ -202,11 +203,15 @@ Service::Service(const ServeConfig& config)
       if (l->name == spec.name) throw Error("--line " + spec.name + " is given twice");
     }
     Scenario scenario = load_scenario(spec.scenario);
-    const std::string hash = scenario_hash(scenario);
-    auto line = std::make_unique<Line>(spec.name, std::move(scenario), named.make(), base);
-    store_->check_line(spec.name, hash, named.name);
+    hashes.push_back(scenario_hash(scenario));
+    lines_.push_back(std::make_unique<Line>(spec.name, std::move(scenario), named.make(), base));
+  }
+  store_ = std::make_unique<Store>(config.db, config.durable);
+  for (std::size_t k = 0; k < lines_.size(); ++k) {
+    Line& line = *lines_[k];
+    store_->check_line(line.name, hashes[k], named.name);
     // Resume: the stored events through the same controller give the same decisions.
-    for (StoredEvent& e : store_->events(spec.name)) {
+    for (StoredEvent& e : store_->events(line.name)) {
       ArrivalEvent ev;
       ev.bus = e.bus;
       ev.visit = e.visit;
@@ -214,20 +219,19 @@ Service::Service(const ServeConfig& config)
       ev.dwell = e.dwell;
       LiveDecision d;
       try {
-        d = line->corridor.arrive(ev);
+        d = line.corridor.arrive(ev);
       } catch (const Error& err) {
-        throw Error(config.db.string() + ": line " + spec.name + ": stored event " + e.event_id +
+        throw Error(config.db.string() + ": line " + line.name + ": stored event " + e.event_id +
                     " does not replay: " + err.what());
       }
-      if (decision_json(spec.name, e.event_id, e.seq, d) != e.decision) {
-        throw Error(config.db.string() + ": line " + spec.name + ": stored event " + e.event_id +
+      if (decision_json(line.name, e.event_id, e.seq, d) != e.decision) {
+        throw Error(config.db.string() + ": line " + line.name + ": stored event " + e.event_id +
                     " replays to another decision than the one sent (another controller build or model?)");
       }
-      line->last[static_cast<std::size_t>(d.bus)] = d;
-      line->by_id.emplace(e.event_id, line->events.size());
-      line->events.push_back(std::move(e));
+      line.last[static_cast<std::size_t>(d.bus)] = d;
+      line.by_id.emplace(e.event_id, line.events.size());
+      line.events.push_back(std::move(e));
     }
-    lines_.push_back(std::move(line));
   }
 }
 
