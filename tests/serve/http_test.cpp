@@ -2,6 +2,10 @@
 // replay equality, status codes on the wire, 413 without a reset, SIGTERM, and the crash
 // test (kill -9 under load, restart, the client retries: the same decisions and state as
 // an uninterrupted run). All traffic goes to 127.0.0.1, bounded in count and time.
+// Eigen (through policy.hpp) before httplib.h: <resolv.h>, which httplib pulls in,
+// defines a macro `_res` that breaks Eigen's headers.
+#include "debunch/policy.hpp"
+
 #include <httplib.h>
 #include <gtest/gtest.h>
 
@@ -9,6 +13,8 @@
 #include <nlohmann/json.hpp>
 #include <thread>
 
+#include "debunch/random.hpp"
+#include "debunch/scenario_io.hpp"
 #include "debunch/serve/replay.hpp"
 #include "serve_support.hpp"
 
@@ -88,12 +94,34 @@ TEST(ServeHttp, StatusCodesOnTheWireAnd413KeepsTheConnection) {
   EXPECT_EQ(server.terminate(), 0);  // SIGTERM drains and exits cleanly
 }
 
+// An untrained but valid drl model for the training scenario, as `debunch train` writes.
+std::string save_test_model(const testing::TempDir& dir) {
+  const Scenario sc = load_scenario("beijing-line-16-train");
+  PolicyModel m;
+  m.policy = GaussianPolicy({8, 8});
+  Rng rng(5);
+  m.policy.initialize(rng);
+  m.critic = Mlp(kStateSize, {8, 8}, 1);
+  m.critic.initialize_orthogonal(rng, 1.0, 1.0);
+  m.downstream = 3;
+  m.scenario_name = sc.name;
+  m.scenario_hash = scenario_hash(sc);
+  m.episodes = 1;
+  const std::string file = (dir / "model.json").string();
+  save_model(file, m);
+  return file;
+}
+
 TEST(ServeHttp, ReplayOfEveryControllerEqualsTheOfflineDecisions) {
   testing::TempDir dir("replay");
-  for (const std::string controller : {"none", "schedule", "backward", "two-way", "mpc"}) {
+  const std::string model = save_test_model(dir);
+  for (const std::string controller : {"none", "schedule", "backward", "two-way", "mpc", "drl"}) {
     SCOPED_TRACE(controller);
-    testing::ServeProcess server(serve_args(dir, controller + ".db", controller, {"a", "b"}));
+    std::vector<std::string> args = serve_args(dir, controller + ".db", controller, {"a", "b"});
+    if (controller == "drl") args.insert(args.end(), {"--model", model});
+    testing::ServeProcess server(args);
     ReplayOptions o = replay_options(server.url(), controller, {"a", "b"});
+    if (controller == "drl") o.controller_options.models[""] = model;
     o.connections = 2;
     const ReplayReport r = replay(o);
     EXPECT_EQ(r.decisions, 2 * 6 * 21);
