@@ -36,7 +36,10 @@ add_custom_command(
   DEPENDS ${DEBUNCH_SCENARIO_FILES} ${CMAKE_SOURCE_DIR}/cmake/embed_scenarios.cmake
   COMMENT "Embedding built-in scenarios")
 
-file(GLOB DEBUNCH_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/src/*.cpp ${CMAKE_SOURCE_DIR}/src/gtfs/*.cpp)
+# src/serve/live_corridor.cpp is the decision core of `debunch serve` (no HTTP, no
+# database), so it is part of the library; the service itself is optional (below).
+file(GLOB DEBUNCH_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/src/*.cpp ${CMAKE_SOURCE_DIR}/src/gtfs/*.cpp
+     ${CMAKE_SOURCE_DIR}/src/serve/live_corridor.cpp)
 add_library(debunch_core STATIC ${DEBUNCH_SOURCES} ${DEBUNCH_EMBEDDED})
 target_include_directories(debunch_core PUBLIC ${CMAKE_SOURCE_DIR}/include)
 target_link_libraries(debunch_core
@@ -59,9 +62,40 @@ else()
   message(STATUS "debunch: no MPI: every command runs in one process")
 endif()
 
+# `debunch serve` / `debunch replay` (issue 15): optional, built when cpp-httplib (its
+# pkg-config flags used as given: OpenSSL, zlib, brotli) and SQLite are found.
+option(DEBUNCH_BUILD_SERVE "Build debunch serve (needs libcpp-httplib-dev, libsqlite3-dev)" ON)
+set(DEBUNCH_HAVE_SERVE OFF)
+if(DEBUNCH_BUILD_SERVE)
+  find_package(PkgConfig QUIET)
+  find_package(SQLite3 QUIET)
+  if(PkgConfig_FOUND)
+    pkg_check_modules(HTTPLIB QUIET IMPORTED_TARGET cpp-httplib)
+  endif()
+  if(HTTPLIB_FOUND AND SQLite3_FOUND)
+    set(DEBUNCH_HAVE_SERVE ON)
+  else()
+    message(STATUS "debunch serve: skipped (needs libcpp-httplib-dev and libsqlite3-dev; scripts/setup.sh)")
+  endif()
+endif()
+if(DEBUNCH_HAVE_SERVE)
+  file(GLOB DEBUNCH_SERVE_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/src/serve/*.cpp)
+  list(REMOVE_ITEM DEBUNCH_SERVE_SOURCES ${CMAKE_SOURCE_DIR}/src/serve/live_corridor.cpp)
+  add_library(debunch_serve STATIC ${DEBUNCH_SERVE_SOURCES})
+  target_link_libraries(debunch_serve PUBLIC debunch_core PkgConfig::HTTPLIB SQLite::SQLite3
+                        PRIVATE nlohmann_json::nlohmann_json fmt::fmt)
+endif()
+
 file(GLOB DEBUNCH_APP_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/apps/*.cpp)
+if(NOT DEBUNCH_HAVE_SERVE)
+  list(REMOVE_ITEM DEBUNCH_APP_SOURCES ${CMAKE_SOURCE_DIR}/apps/cmd_serve.cpp)
+endif()
 add_executable(debunch ${DEBUNCH_APP_SOURCES})
 target_link_libraries(debunch PRIVATE debunch_core CLI11::CLI11 fmt::fmt nlohmann_json::nlohmann_json)
+if(DEBUNCH_HAVE_SERVE)
+  target_link_libraries(debunch PRIVATE debunch_serve)
+  target_compile_definitions(debunch PRIVATE DEBUNCH_HAVE_SERVE)
+endif()
 
 if(DEBUNCH_BUILD_TESTS)
   enable_testing()
@@ -75,6 +109,18 @@ if(DEBUNCH_BUILD_TESTS)
     DEBUNCH_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
     DEBUNCH_CLI="$<TARGET_FILE:debunch>")
   add_dependencies(debunch_tests debunch)
+  # The service's tests (tests/serve/) are their own executable: they need cpp-httplib's
+  # flags, which the rest of the suite does not.
+  if(DEBUNCH_HAVE_SERVE)
+    file(GLOB DEBUNCH_SERVE_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/tests/serve/*_test.cpp)
+    add_executable(debunch_serve_tests ${DEBUNCH_SERVE_TEST_SOURCES})
+    target_link_libraries(debunch_serve_tests PRIVATE debunch_serve GTest::gtest_main nlohmann_json::nlohmann_json)
+    target_compile_definitions(debunch_serve_tests PRIVATE
+      DEBUNCH_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
+      DEBUNCH_CLI="$<TARGET_FILE:debunch>")
+    add_dependencies(debunch_serve_tests debunch)
+    gtest_discover_tests(debunch_serve_tests DISCOVERY_TIMEOUT 60)
+  endif()
   gtest_discover_tests(debunch_tests DISCOVERY_TIMEOUT 60)
   # The MPI build under `mpirun -np 2` against one process (needs mpirun on PATH).
   find_program(DEBUNCH_MPIRUN mpirun)

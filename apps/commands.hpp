@@ -55,6 +55,14 @@ inline CLI::Validator non_negative_seed() {
 }
 void register_sweep(CLI::App& app);
 
+// `debunch serve` and `debunch replay` (cmd_serve.cpp; built when cpp-httplib and SQLite
+// are found, DEBUNCH_HAVE_SERVE).
+void register_serve(CLI::App& app);
+void register_replay(CLI::App& app);
+
+// --model values (FILE, or NAME=FILE per learned controller) into o.models.
+void add_model_files(ControllerOptions& o, const std::vector<std::string>& models);
+
 // Adds --max-visits N: the scenario's visit limit (ScenarioLimits), stored in `max_visits`.
 void add_max_visits_option(CLI::App& cmd, long long& max_visits);
 

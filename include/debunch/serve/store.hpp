@@ -1,0 +1,72 @@
+// The durable state of `debunch serve` (issue 15): every accepted arrival in SQLite (WAL,
+// synchronous = FULL), committed before its reply is sent. A restart on the same file
+// replays the events through the line's controller and so resumes its state.
+#pragma once
+
+#include <condition_variable>
+#include <filesystem>
+#include <utility>
+#include <mutex>
+#include <optional>
+#include <string>
+#include <vector>
+
+struct sqlite3;
+struct sqlite3_stmt;
+
+namespace debunch {
+
+struct StoredEvent {
+  long long seq = 0;  // 1, 2, ... within the line
+  std::string event_id;
+  int bus = 0;
+  int visit = 0;
+  double time = 0.0;
+  std::optional<double> dwell;  // as received (absent: the planned dwell)
+  std::string decision;         // the reply, JSON
+};
+
+class Store {
+ public:
+  // Opens (creating) the database; throws debunch::Error naming the file on failure.
+  // `durable` = false skips the fsync of each commit (synchronous = OFF): for fuzzing only.
+  explicit Store(const std::filesystem::path& file, bool durable = true);
+  ~Store();
+  Store(const Store&) = delete;
+  Store& operator=(const Store&) = delete;
+
+  // The line's identity (scenario hash and controller): recorded the first time, and
+  // afterwards must match, so a database is never resumed with another line.
+  void check_line(const std::string& line, const std::string& scenario_hash, const std::string& controller);
+  // The line's events in order.
+  std::vector<StoredEvent> events(const std::string& line);
+  // Appends one event; durable when this returns. Threads appending at the same time
+  // share one transaction (group commit: one fsync for all of them), so the rate is not
+  // bounded by the disk's fsyncs per second.
+  void append(const std::string& line, const StoredEvent& event);
+
+ private:
+  struct Pending {
+    std::string line;
+    const StoredEvent* event;
+  };
+  void exec(const char* sql);
+  [[noreturn]] void fail(const std::string& what) const;
+  void commit(const std::vector<Pending>& batch);  // throws debunch::Error
+
+  std::filesystem::path file_;
+  sqlite3* db_ = nullptr;
+  sqlite3_stmt* insert_ = nullptr;
+  std::mutex mutex_;
+  std::condition_variable done_;
+  std::vector<Pending> pending_;
+  bool committing_ = false;
+  unsigned long long enqueued_ = 0, committed_ = 0;
+  struct Failure {
+    unsigned long long first, last;  // the tickets of a batch whose commit failed
+    std::string message;
+  };
+  std::vector<Failure> failed_;
+};
+
+}  // namespace debunch
