@@ -21,7 +21,7 @@ namespace {
 struct GtfsArgs {
   std::string feed, route, direction, date, from, to, out, boardings, speed_band = "0.97,1.035", name;
   bool list = false;
-  double demand_rate = 0.01, volume_cost = 1.0, signals_per_km = 1.0, radius = 150.0, joint_time = 0.0;
+  double demand_rate = 0.01, volume_cost = 1.0, signals_per_km = 1.0, radius = 150.0, joint_time = 0.0, alight_share = 0.2;
   int signals = -1;
 };
 
@@ -42,6 +42,7 @@ void run_import(const GtfsArgs& a) {
   if (a.joint_time > 0) o.joint_time = a.joint_time;
   o.demand_rate = a.demand_rate;
   o.boardings_file = a.boardings;
+  o.alight_share = a.alight_share;
   o.volume_cost = a.volume_cost;
   if (a.signals >= 0) o.signals = a.signals;
   o.signals_per_km = a.signals_per_km;
@@ -141,7 +142,13 @@ void register_gtfs(CLI::App& app) {
                   "Seconds between the directions where no trip has a matching block trip");
   cmd->add_option("--demand-rate", a->demand_rate, "beta_j at every station (default 0.01)")->capture_default_str();
   cmd->add_option("--boardings", a->boardings,
-                  "CSV stop_id,boardings_per_hour: lambda_j; written as demand_rate beta_j = lambda_j * 2 s");
+                  "CSV stop_id,boardings_per_hour: written as passenger mode's [passengers].arrival_rate "
+                  "lambda_j (SPEC 9), board_time 2 s");
+  cmd->add_option("--alight-share", a->alight_share,
+                  "With --boardings: [passengers].alight_share a_j at every station (GTFS has no "
+                  "alightings; 0.2 gives a mean ride of about five stops)")
+      ->capture_default_str()
+      ->check(CLI::Range(0.0, 1.0));
   cmd->add_option("--volume-cost", a->volume_cost, "q_j at every station")->capture_default_str();
   cmd->add_option("--signals", a->signals, "Signals on every segment (instead of --signals-per-km)");
   cmd->add_option("--signals-per-km", a->signals_per_km, "n_j = round(length_km * this)")->capture_default_str();

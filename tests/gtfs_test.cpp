@@ -27,6 +27,7 @@ using debunch::Scenario;
 using debunch::gtfs::CsvReader;
 using debunch::gtfs::ImportOptions;
 using ::testing::HasSubstr;
+using ::testing::Not;
 
 namespace {
 
@@ -593,5 +594,13 @@ TEST(GtfsImport, BoardingsGiveDemandRates) {
   EXPECT_EQ(run_times(s), (std::vector<double>{288, 276, 300, 360}));
   EXPECT_THAT(r.summary, HasSubstr("no boardings given for stops B, Y"));
   EXPECT_THAT(r.toml, HasSubstr("--boardings boardings.csv"));
+  // Passenger mode (SPEC 9): lambda_j written as [passengers].arrival_rate, no demand_rate.
+  ASSERT_TRUE(s.passengers.has_value());
+  EXPECT_DOUBLE_EQ(s.passengers->arrival_rate[0], 0.01);
+  EXPECT_DOUBLE_EQ(s.passengers->arrival_rate[1], 0.02);
+  EXPECT_EQ(s.passengers->arrival_rate[2], 0);
+  EXPECT_DOUBLE_EQ(s.passengers->alight_share[1], 0.2);
+  EXPECT_DOUBLE_EQ(s.passengers->board_time, 2.0);
+  EXPECT_THAT(r.toml, Not(HasSubstr("demand_rate = [")));
   fs::remove_all(feed);
 }

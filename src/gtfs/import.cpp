@@ -715,9 +715,9 @@ ImportResult import_route(const fs::path& feed_path, const ImportOptions& o) {
   const size_t n = st.size();
   if (n < 2) throw Error("route " + route_label + ": the line has " + std::to_string(n) + " station (at least 2 are needed)");
 
-  // Demand (SPEC 10): --demand-rate, or --boardings as lambda_j (beta_j = lambda_j b until
-  // passenger mode exists: see scenarios/README.md).
-  std::vector<double> beta(n, o.demand_rate);
+  // Demand (SPEC 10): --demand-rate as beta_j, or --boardings as passenger mode's lambda_j
+  // (SPEC 9; the run-time rule then uses beta_j = lambda_j b).
+  std::vector<double> beta(n, o.demand_rate), lambda(n, 0.0);
   std::vector<std::string> no_boardings;
   if (!o.boardings_file.empty()) {
     std::unordered_map<std::string, double> per_hour;
@@ -730,7 +730,8 @@ ImportResult import_route(const fs::path& feed_path, const ImportOptions& o) {
     }
     for (size_t j = 0; j < n; ++j) {
       const auto it = per_hour.find(stop(st[j].stop).id);
-      beta[j] = it == per_hour.end() ? 0.0 : it->second / 3600.0 * o.board_time;
+      lambda[j] = it == per_hour.end() ? 0.0 : it->second / 3600.0;
+      beta[j] = lambda[j] * o.board_time;
       if (it == per_hour.end()) no_boardings.push_back(stop(st[j].stop).id);
       if (beta[j] >= 1)
         throw Error(o.boardings_file + ": stop " + stop(st[j].stop).id + ": boardings give a demand rate >= 1");
@@ -922,6 +923,7 @@ ImportResult import_route(const fs::path& feed_path, const ImportOptions& o) {
   }
   std::vector<std::string> defaults;
   if (o.boardings_file.empty()) defaults.push_back("demand_rate " + format_double(o.demand_rate));
+  else defaults.push_back("alight_share " + format_double(o.alight_share) + ", board_time " + format_double(o.board_time));
   defaults.push_back("volume_cost " + format_double(o.volume_cost));
   defaults.push_back(o.signals ? "signals " + std::to_string(*o.signals) + " per segment"
                                : "signals " + format_double(o.signals_per_km) + " per km");
@@ -940,7 +942,9 @@ ImportResult import_route(const fs::path& feed_path, const ImportOptions& o) {
   // The importer's flags, so that [source] says how to regenerate the file.
   std::string flags = "--direction " + (o.direction.empty() ? std::string(dirs.size() > 1 ? "both" : dir_text) : o.direction);
   if (o.boardings_file.empty()) flags += " --demand-rate " + format_double(o.demand_rate);
-  else flags += " --boardings " + fs::path(o.boardings_file).filename().string();
+  else
+    flags += " --boardings " + fs::path(o.boardings_file).filename().string() + " --alight-share " +
+             format_double(o.alight_share);
   flags += " --volume-cost " + format_double(o.volume_cost);
   flags += o.signals ? " --signals " + std::to_string(*o.signals) : " --signals-per-km " + format_double(o.signals_per_km);
   flags += " --speed-band " + format_double(o.speed_min_ratio) + "," + format_double(o.speed_max_ratio);
@@ -966,13 +970,19 @@ ImportResult import_route(const fs::path& feed_path, const ImportOptions& o) {
   t += toml_array("lat", s.labels.lat, num);
   t += toml_array("lon", s.labels.lon, num);
   t += toml_array("run_time", run, num);
-  t += toml_array("demand_rate", beta, num);
+  if (o.boardings_file.empty()) t += toml_array("demand_rate", beta, num);  // else [passengers]
   t += toml_array("slack", slack, num);
   t += toml_array("length", length, num);
   t += toml_array("speed_min", field([](const Station& x) { return x.speed_min; }), num);
   t += toml_array("speed_max", field([](const Station& x) { return x.speed_max; }), num);
   t += toml_array("signals", field([](const Station& x) { return static_cast<double>(x.signals); }), num);
-  t += "volume_cost = " + format_double(o.volume_cost) + "\n\n[source]\n";
+  t += "volume_cost = " + format_double(o.volume_cost) + "\n\n";
+  if (!o.boardings_file.empty()) {  // passenger mode (SPEC 9): riders from the boardings
+    t += "[passengers]\n";
+    t += toml_array("arrival_rate", lambda, num);
+    t += "alight_share = " + format_double(o.alight_share) + "\nboard_time = " + format_double(o.board_time) + "\n\n";
+  }
+  t += "[source]\n";
   t += "feed = " + toml_string(feed_path.filename().string()) + "\n";
   t += "sha256 = " + toml_string(L.feed_.sha256()) + "\n";
   if (!feed_version.empty()) t += "feed_version = " + toml_string(feed_version) + "\n";

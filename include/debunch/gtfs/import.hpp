@@ -18,6 +18,7 @@ struct ImportOptions {
   double demand_rate = 0.01;       // beta_j at every station
   std::string boardings_file;      // stop_id,boardings_per_hour (instead of demand_rate)
   double board_time = 2.0;         // b, s per boarding: beta_j = lambda_j b
+  double alight_share = 0.2;       // a_j with --boardings (GTFS has no alightings): mean ride ~5 stops
   double volume_cost = 1.0;        // q_j
   std::optional<int> signals;      // n_j on every segment, instead of signals_per_km
   double signals_per_km = 1.0;
