@@ -26,7 +26,11 @@ constexpr long long kEventsPage = 1000;  // events per GET .../events
 constexpr double kBuckets[] = {0.0005, 0.001, 0.002, 0.005, 0.01, 0.02, 0.05, 0.1, 0.5, 1.0};
 constexpr std::size_t kBucketCount = std::size(kBuckets);
 
-Reply json_reply(int status, const json& j) { return {status, j.dump(), "application/json"}; }
+// Messages may quote the request's own bytes (a parse error shows where it stopped), which
+// need not be UTF-8: those bytes are replaced (U+FFFD), never a reason to throw.
+Reply json_reply(int status, const json& j) {
+  return {status, j.dump(-1, ' ', false, json::error_handler_t::replace), "application/json"};
+}
 
 // The reply to an accepted arrival (and what a retry of its event_id gets back).
 std::string decision_json(const std::string& line, const std::string& event_id, long long seq,

@@ -137,6 +137,9 @@ TEST(ServeArrivals, EachBadInputIsAClear4xxNamingTheField) {
       {R"({"event_id": "x", "bus": 0, "bus": 1, "visit": 0, "time": 0})", 400, "body"},
       {R"({"event_id": "x", "bus": 0, "visit": 1, "time": 10})", 409, "visit"},  // visit 0 first
       {std::string(kMaxRequestBody + 1, ' '), 413, "body"},
+      // A byte that is not UTF-8 where the parser stops: its message quotes it (fuzz finding).
+      {"{\"event_id\": \"x\", \"bus\": 0, \"visit\": 0, \"time\": 3\x89.5}", 400, "body"},
+      {"{\"event_id\": \"x\xff\", \"bus\": 0, \"visit\": 0, \"time\": 0}", 400, "body"},
   };
   for (const BadCase& c : cases) {
     const Reply r = s.post_arrival("a", c.body, kAuth);
