@@ -11,8 +11,8 @@ ranks=("$@")
 [ ${#ranks[@]} -eq 0 ] && ranks=(1 2)
 out=$(mktemp -d "${TMPDIR:-/tmp}/debunch-scaling-XXXXXX")
 trap 'rm -rf "$out"' EXIT
-seeds=${SEEDS:-400}
-# 6 x 2 points x 400 seeds = 4800 units of 5 controllers on the 19-bus Table 2 line.
+seeds=${SEEDS:-800}
+# 6 x 2 points x 800 seeds = 9600 units of 5 controllers on the 19-bus Table 2 line.
 args=(sweep --scenario beijing-line-16 -c none,schedule,headway,two-way,mpc -S "$seeds" --threads 1 --no-figures
       --set disturbance.delay.std=5:30:5 --set stations.signals=0,2)
 units=$((6 * 2 * seeds))
