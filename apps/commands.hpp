@@ -39,6 +39,7 @@ void register_simulate(CLI::App& app);
 void register_evaluate(CLI::App& app);
 void register_bound(CLI::App& app);
 void register_gtfs(CLI::App& app);  // import-gtfs, import-avl, plot-line
+void register_scenario(CLI::App& app);  // scenario random (issue 13)
 
 // A script of figures/ (e.g. "plot.py"): `given` if not empty, else beside the sources this
 // was built from, else beside the executable, else under the current directory; {} if none.

@@ -62,6 +62,7 @@ int main(int argc, char** argv) {
   debunch::cli::register_evaluate(app);
   debunch::cli::register_bound(app);
   debunch::cli::register_gtfs(app);
+  debunch::cli::register_scenario(app);
   debunch::cli::register_sweep(app);
 #ifdef DEBUNCH_HAVE_SERVE
   debunch::cli::register_serve(app);

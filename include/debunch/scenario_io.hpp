@@ -35,6 +35,11 @@ Scenario parse_scenario(std::string_view toml_text, const std::string& source,
 Scenario load_scenario(const std::string& name_or_path, const ScenarioLimits& limits = {},
                        const std::vector<KeyEdit>& edits = {});
 
+// The scenario as a TOML scenario file (SPEC 5) with every key written out: parse_scenario
+// reads it back to an equal Scenario (every field but `source`). An empirical delay model
+// keeps its `file` key (the samples stay in that file, relative to the TOML's directory).
+std::string format_scenario(const Scenario& scenario);
+
 // Names of the built-in scenarios, sorted.
 std::vector<std::string> builtin_scenario_names();
 
