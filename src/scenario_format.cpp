@@ -1,5 +1,6 @@
 // Scenario -> TOML (SPEC 5), the inverse of parse_scenario: every key written out, numbers
 // in their shortest round-trip form, so that the file reads back to an equal Scenario.
+#include <cmath>
 #include <cstdio>
 #include <string>
 #include <vector>
@@ -30,6 +31,9 @@ std::string quoted(const std::string& s) {  // a TOML basic string
 }
 
 // `key = [a, b, ...]`, wrapped before 100 columns.
+// format_double, but -0 as the float -0.0 (the integer -0 would read back as +0).
+std::string number(double x) { return x == 0 && std::signbit(x) ? "-0.0" : format_double(x); }
+
 std::string array_line(const std::string& key, const std::vector<std::string>& items) {
   std::string out = key + " = [";
   size_t col = out.size();
@@ -61,7 +65,7 @@ std::string station_array(const Scenario& s, const std::string& key, F field) {
 std::string numbers(const std::string& key, const std::vector<double>& v) {
   std::vector<std::string> items;
   items.reserve(v.size());
-  for (double x : v) items.push_back(format_double(x));
+  for (double x : v) items.push_back(number(x));
   return array_line(key, items);
 }
 
@@ -72,7 +76,7 @@ std::string strings(const std::string& key, const std::vector<std::string>& v) {
   return array_line(key, items);
 }
 
-std::string kv(const char* key, double v) { return std::string(key) + " = " + format_double(v) + "\n"; }
+std::string kv(const char* key, double v) { return std::string(key) + " = " + number(v) + "\n"; }
 
 const char* delay_name(DelayDistribution d) {
   switch (d) {
@@ -87,7 +91,7 @@ const char* delay_name(DelayDistribution d) {
 }  // namespace
 
 std::string format_scenario(const Scenario& s) {
-  const auto num = [](double x) { return format_double(x); };
+  const auto num = [](double x) { return number(x); };
   std::string t;
   t += "name = " + quoted(s.name) + "\n";
   t += "description = " + quoted(s.description) + "\n\n";

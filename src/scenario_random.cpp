@@ -78,7 +78,7 @@ Scenario random_scenario(uint64_t seed, const RandomScenarioOptions& o) {
   d.volume_shift = r.real(0.0, 20.0, 1.0);
   s.demand.distribution = DemandDistribution::Uniform;
   const double noise = r.real(0.0, 0.05, 0.005);
-  s.demand.min = -noise;
+  s.demand.min = noise > 0 ? -noise : 0.0;  // never -0
   s.demand.max = noise;
 
   s.stations.resize(static_cast<size_t>(n));

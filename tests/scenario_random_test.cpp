@@ -117,7 +117,9 @@ TEST(ScenarioRandom, ManySeedsValidateAndStayInTheDocumentedRanges) {
     // SPEC 2.2: a line that loops twice or more has the fleet to cover its cycle.
     double cycle = 0;
     for (const Station& st : s.stations) cycle += st.demand_rate * s.headway + st.slack + st.run_time;
-    if (s.loops >= 2) EXPECT_GE(s.buses * s.headway, cycle * (1 - 1e-12));
+    if (s.loops >= 2) {
+      EXPECT_GE(s.buses * s.headway, cycle * (1 - 1e-12));
+    }
     loops.insert(s.loops);
     terminals.insert(s.terminal);
     stations.insert(n);
@@ -192,8 +194,10 @@ TEST(FormatScenario, GeneratedAndOddValuesRoundTrip) {
   }
   Scenario s = random_scenario(5);
   s.name = "a \"quoted\" name\\ with\ttab";
-  s.headway = 0.1 + 0.2;  // not a short decimal
+  s.delay.volume_shift = 0.1 + 0.2;  // not a short decimal
+  s.stations[0].volume_cost = 1.0 / 3.0;
   s.stations[0].slack = 1e-7;
+  s.delay.mean = -0.0;  // the sign of zero survives (scenario_hash tells them apart)
   s.labels.name.assign(s.stations.size(), "stop \"x\"");
   s.provenance = {{"feed", "f.zip"}, {"odd key", "v"}};
   expect_same(s, parse_scenario(format_scenario(s), "again.toml"));
