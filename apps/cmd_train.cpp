@@ -20,6 +20,7 @@
 #include "debunch/policy.hpp"
 #include "debunch/ppo.hpp"
 #include "debunch/scenario_io.hpp"
+#include "debunch/scenario_random.hpp"
 #include "debunch/trainer.hpp"
 
 namespace fs = std::filesystem;
@@ -45,7 +46,52 @@ struct TrainArgs {
          max_grad_norm = 0, reward_scale = 0, initial_log_std = 0;
   int horizon = 0, epochs = 0, minibatch = 0, episodes_per_update = 0;
   bool gae = true, normalize = true, anneal = false;
+  // Issue 13: observation, reward, scenarios, cloning, residual, validation.
+  std::string observation = "paper", reward = "exp", scenarios;
+  int64_t clone = 0;
+  int clone_epochs = 20, validate_every = 0, validate_seeds = 4, mpc_horizon = 5;
+  bool residual = false;
+  double residual_scale = 0.25;
 };
+
+// A --scenarios list is stored in the checkpoint's scenario_source with this prefix.
+constexpr const char* kListPrefix = "scenarios:";
+
+// --scenarios: comma-separated built-in names, files, and random:K (generator seeds
+// 1 ... K) or random:K@S (seeds S ... S+K-1), in that order.
+std::vector<debunch::Scenario> load_training_scenarios(const std::string& spec, const debunch::ScenarioLimits& limits) {
+  std::vector<debunch::Scenario> out;
+  for (const std::string& item : debunch::split_list(spec)) {
+    if (item.rfind("random:", 0) == 0) {
+      const std::string rest = item.substr(7);
+      const size_t at = rest.find('@');
+      long long k = 0, first = 1;
+      try {
+        size_t used = 0;
+        k = std::stoll(rest.substr(0, at), &used);
+        if (used != rest.substr(0, at).size()) throw std::invalid_argument(item);
+        if (at != std::string::npos) {
+          first = std::stoll(rest.substr(at + 1), &used);
+          if (used != rest.size() - at - 1) throw std::invalid_argument(item);
+        }
+      } catch (const std::exception&) {
+        k = 0;
+      }
+      if (k < 1 || k > 1000 || first < 0)
+        throw debunch::Error("--scenarios: '" + item + "' must be random:K or random:K@S with K in 1 ... 1000");
+      for (long long i = 0; i < k; ++i) out.push_back(debunch::random_scenario(static_cast<uint64_t>(first + i)));
+    } else if (!item.empty()) {
+      out.push_back(debunch::load_scenario(item, limits));
+    }
+  }
+  if (out.empty()) throw debunch::Error("--scenarios: no scenario given");
+  return out;
+}
+
+std::vector<debunch::Scenario> scenarios_of(const std::string& source, const debunch::ScenarioLimits& limits) {
+  if (source.rfind(kListPrefix, 0) == 0) return load_training_scenarios(source.substr(std::string(kListPrefix).size()), limits);
+  return {debunch::load_scenario(source, limits)};
+}
 
 std::vector<int> parse_sizes(const std::string& text) {
   std::vector<int> sizes;
@@ -125,10 +171,10 @@ void run_train(const TrainArgs& a, const CLI::App& cmd) {
     const fs::path file = fs::path(a.resume) / "checkpoint.json";
     const std::string text = debunch::read_file(file);
     const debunch::TrainOptions stored = debunch::checkpoint_options(text, file.string());
-    const debunch::Scenario scenario = debunch::load_scenario(given("--scenario") ? a.scenario : stored.scenario_source,
-                                                                   debunch::ScenarioLimits{a.max_visits});
+    std::vector<debunch::Scenario> scenarios =
+        scenarios_of(given("--scenario") ? a.scenario : stored.scenario_source, debunch::ScenarioLimits{a.max_visits});
     if (!given("--out")) out = a.resume;
-    trainer = std::make_unique<debunch::Trainer>(scenario, text, file.string(), a.workers,
+    trainer = std::make_unique<debunch::Trainer>(std::move(scenarios), text, file.string(), a.workers,
                                                  given("--episodes") ? a.episodes : 0);
     if (trainer->episode() >= trainer->options().episodes && !a.quiet) {
       std::fprintf(stderr, "train: the checkpoint has all %lld episodes already; writing the outputs\n",
@@ -136,12 +182,26 @@ void run_train(const TrainArgs& a, const CLI::App& cmd) {
     }
   } else {
     debunch::TrainOptions o;
-    o.scenario_source = a.scenario;
+    const bool robust = a.preset == "robust";
+    if (given("--scenario") && given("--scenarios")) throw debunch::Error("give --scenario or --scenarios, not both");
+    std::string list = a.scenarios;
+    if (robust && !given("--scenario") && !given("--scenarios")) list = debunch::kRobustScenarios;
+    o.scenario_source = list.empty() ? a.scenario : kListPrefix + list;
     o.downstream = a.downstream;
-    o.episodes = a.episodes;
+    o.episodes = robust && !given("--episodes") ? debunch::kRobustEpisodes : a.episodes;
     o.workers = a.workers;
     o.strategies = debunch::parse_strategies(a.strategies);
-    o.ppo = debunch::ppo_preset(a.preset);
+    if (robust) debunch::apply_robust_preset(o);
+    else o.ppo = debunch::ppo_preset(a.preset);
+    if (given("--observation")) o.learning.observation = debunch::parse_observation(a.observation);
+    if (given("--residual")) o.learning.residual = a.residual;
+    if (given("--residual-scale")) o.learning.residual_scale = a.residual_scale;
+    if (given("--mpc-horizon")) o.learning.mpc_horizon = a.mpc_horizon;
+    if (given("--reward")) o.reward = debunch::parse_reward(a.reward);
+    if (given("--clone")) o.clone_episodes = a.clone;
+    if (given("--clone-epochs")) o.clone_epochs = a.clone_epochs;
+    if (given("--validate-every")) o.validate_every = a.validate_every;
+    if (given("--validate-seeds")) o.validate_seeds = a.validate_seeds;
     debunch::PpoConfig& p = o.ppo;
     if (given("--gamma")) p.gamma = a.gamma;
     if (given("--horizon")) p.horizon = a.horizon;
@@ -160,10 +220,9 @@ void run_train(const TrainArgs& a, const CLI::App& cmd) {
     if (given("--max-grad-norm")) p.max_grad_norm = a.max_grad_norm;
     if (given("--reward-scale")) p.reward_scale = a.reward_scale;
     if (given("--initial-log-std")) p.initial_log_std = a.initial_log_std;
-    o.hidden = parse_sizes(a.hidden);
+    if (!robust || given("--hidden")) o.hidden = parse_sizes(a.hidden);
     o.seed = a.seed;
-    const debunch::Scenario scenario = debunch::load_scenario(a.scenario, debunch::ScenarioLimits{a.max_visits});
-    trainer = std::make_unique<debunch::Trainer>(scenario, o);
+    trainer = std::make_unique<debunch::Trainer>(scenarios_of(o.scenario_source, debunch::ScenarioLimits{a.max_visits}), o);
   }
   // Periodic checkpoints go beside the outputs; a resumed run keeps its interval unless
   // the flag is given.
@@ -210,11 +269,46 @@ void register_train(CLI::App& app) {
       ->group(kRunSettings)
       ->capture_default_str();
   cmd->add_option("--preset", a.preset,
-                  "PPO settings: default (tuned: GAE 0.95, normalized advantages, lr 3e-4) or paper "
-                  "(Section 3.3: T = 256 returns, lr 1e-5)")
+                  "PPO settings: default (tuned: GAE 0.95, normalized advantages, lr 3e-4), paper "
+                  "(Section 3.3: T = 256 returns, lr 1e-5) or robust (issue 13: a residual on mpc, extended "
+                  "observation, cost reward, many lines; README \"drl-robust\")")
       ->group(kRunSettings)
       ->capture_default_str()
-      ->check(CLI::IsMember({"default", "paper"}));
+      ->check(CLI::IsMember({"default", "paper", "robust"}));
+  cmd->add_option("--scenarios", a.scenarios,
+                  "Train on several lines, episode e on line (e - 1) mod K: comma-separated built-in names, files, "
+                  "random:K (generated lines, seeds 1 ... K) or random:K@S (seeds S ... S+K-1)")
+      ->group(kRunSettings);
+  cmd->add_option("--observation", a.observation,
+                  "What the policy sees: paper ([e, d~, D]) or extended (+ volume cost, feasible ranges, slack, "
+                  "demand, the follower, progress; times over the headway; README)")
+      ->group(kRunSettings)
+      ->check(CLI::IsMember({"paper", "extended"}));
+  cmd->add_option("--reward", a.reward, "Reward of a move: exp (the paper's exp(-c)) or cost (-c / c_H)")
+      ->group(kRunSettings)
+      ->check(CLI::IsMember({"exp", "cost"}));
+  cmd->add_flag("--residual,!--no-residual", a.residual,
+                "Learn a correction on top of mpc's decisions (starts at exactly mpc)")
+      ->group(kRunSettings);
+  cmd->add_option("--residual-scale", a.residual_scale, "Largest residual correction, share of each force's range")
+      ->group(kRunSettings)
+      ->check(CLI::Range(1e-6, 1.0));
+  cmd->add_option("--mpc-horizon", a.mpc_horizon, "Horizon n of the residual's mpc")
+      ->group(kRunSettings)
+      ->check(CLI::Range(1, 100));
+  cmd->add_option("--clone", a.clone, "Behaviour cloning: fit the actor to mpc's decisions on N episodes before PPO")
+      ->group(kRunSettings)
+      ->check(CLI::NonNegativeNumber);
+  cmd->add_option("--clone-epochs", a.clone_epochs, "Passes over the cloning data")
+      ->group(kRunSettings)
+      ->check(CLI::PositiveNumber);
+  cmd->add_option("--validate-every", a.validate_every,
+                  "Validate the mean policy every N updates and keep the best (0: off, keep the last)")
+      ->group(kRunSettings)
+      ->check(CLI::NonNegativeNumber);
+  cmd->add_option("--validate-seeds", a.validate_seeds, "Validation runs per training line")
+      ->group(kRunSettings)
+      ->check(CLI::Range(1, 1000));
   cmd->add_option("--seed", a.seed, "Run seed: initialization, episodes' draws and action noise")
       ->group(kRunSettings)
       ->capture_default_str()

@@ -56,8 +56,8 @@ double squash_log_jacobian(double x, const Range& r) {
 }
 
 GaussianPolicy::GaussianPolicy(const std::vector<int>& hidden, StateScaling scaling,
-                               StrategyMask mask, double initial_log_std)
-    : actor_(kStateSize, hidden, kActionSize),
+                               StrategyMask mask, double initial_log_std, int inputs)
+    : actor_(inputs, hidden, kActionSize),
       log_std_(Eigen::Vector3d::Constant(initial_log_std)),
       scaling_(scaling),
       mask_(mask) {
@@ -132,6 +132,12 @@ Action GaussianPolicy::mean(const State& s, Mlp::Workspace& ws) const {
   return mu;
 }
 
+Action GaussianPolicy::mean(const double* observation, Mlp::Workspace& ws) const {
+  Action mu;
+  actor_.forward_one(observation, mu.data(), ws);
+  return mu;
+}
+
 Forces GaussianPolicy::mean_forces(const State& s, const SegmentRanges& ranges, Mlp::Workspace& ws) const {
   return to_forces(mean(s, ws), ranges);
 }
@@ -144,6 +150,35 @@ GaussianPolicy::Sample GaussianPolicy::sample(const State& s, const SegmentRange
   out.forces = to_forces(out.x, ranges);
   out.active = active(ranges);
   return out;
+}
+
+GaussianPolicy::Sample GaussianPolicy::sample(const double* observation, const SegmentRanges& ranges, Rng& rng,
+                                              Mlp::Workspace& ws) const {
+  Sample out;
+  const Action mu = mean(observation, ws);
+  for (int d = 0; d < kActionSize; ++d) out.x(d) = mu(d) + std::exp(log_std_(d)) * rng.normal();
+  out.forces = to_forces(out.x, ranges);
+  out.active = active(ranges);
+  return out;
+}
+
+void observe(const GaussianPolicy& policy, const LearnSettings& learning, const DecisionContext& c,
+             const Forces* mpc, double* out) {
+  if (learning.observation == Observation::Paper) {
+    const State s = policy.normalize(c);
+    out[0] = s(0);
+    out[1] = s(1);
+    out[2] = s(2);
+    if (learning.residual) observe_mpc(*mpc, c.schedule->scenario().headway, out + kStateSize);
+  } else {
+    observe_extended(c, learning.residual ? mpc : nullptr, out);
+  }
+}
+
+Forces policy_forces(const GaussianPolicy& policy, const LearnSettings& learning, const Action& x,
+                     const Forces& mpc, const SegmentRanges& ranges) {
+  if (!learning.residual) return policy.to_forces(x, ranges);
+  return residual_forces(x.data(), mpc, ranges, policy.strategies(), learning.residual_scale);
 }
 
 // ---------------------------------------------------------------------------------------
@@ -282,6 +317,9 @@ std::string format_model(const PolicyModel& m) {
                         {"weighted_headway_deviation", sc.weighted_headway_deviation},
                         {"dwell", sc.dwell}};
   j["squash"] = "tanh";
+  if (m.learning.observation != Observation::Paper) j["observation"] = observation_name(m.learning.observation);
+  if (m.learning.residual)
+    j["residual"] = {{"base", "mpc"}, {"scale", m.learning.residual_scale}, {"horizon", m.learning.mpc_horizon}};
   j["actor"] = network_json(m.policy.actor());
   const auto& ls = m.policy.log_std();
   j["log_std"] = std::vector<double>(ls.data(), ls.data() + ls.size());
@@ -342,13 +380,27 @@ PolicyModel parse_model(std::string_view text, const std::string& source) {
   }
   if (rd.string(rd.at(j, "squash", ""), "squash") != "tanh") rd.fail("'squash' must be \"tanh\"");
 
-  Mlp actor = rd.network(rd.at(j, "actor", ""), "actor", kStateSize, kActionSize);
+  // Issue 13's optional keys; absent in the paper's models.
+  if (auto it = j.find("observation"); it != j.end())
+    m.learning.observation = parse_observation(rd.string(*it, "observation"), source + ": 'observation'");
+  if (auto it = j.find("residual"); it != j.end()) {
+    const Json& r = *it;
+    if (rd.string(rd.at(r, "base", "residual"), "residual.base") != "mpc") rd.fail("'residual.base' must be \"mpc\"");
+    m.learning.residual = true;
+    m.learning.residual_scale = rd.number(rd.at(r, "scale", "residual"), "residual.scale");
+    if (!(m.learning.residual_scale > 0 && m.learning.residual_scale <= 1)) rd.fail("'residual.scale' must be in (0, 1]");
+    const int64_t n = rd.integer(rd.at(r, "horizon", "residual"), "residual.horizon");
+    if (n < 1 || n > 100) rd.fail("'residual.horizon' must be in 1 ... 100");
+    m.learning.mpc_horizon = static_cast<int>(n);
+  }
+  const int inputs = observation_size(m.learning);
+  Mlp actor = rd.network(rd.at(j, "actor", ""), "actor", inputs, kActionSize);
   const auto ls = rd.numbers(rd.at(j, "log_std", ""), "log_std", kActionSize);
   std::vector<int> hidden(actor.sizes().begin() + 1, actor.sizes().end() - 1);
   m.policy = GaussianPolicy(hidden, scaling, mask);
   m.policy.actor() = std::move(actor);
   for (int d = 0; d < kActionSize; ++d) m.policy.log_std()(d) = ls[static_cast<size_t>(d)];
-  m.critic = rd.network(rd.at(j, "critic", ""), "critic", kStateSize, 1);
+  m.critic = rd.network(rd.at(j, "critic", ""), "critic", inputs, 1);
 
   const Json& scen = rd.at(j, "scenario", "");
   m.scenario_name = rd.string(rd.at(scen, "name", "scenario"), "scenario.name");

@@ -26,19 +26,39 @@ void check_name(const std::string& name, const StrategyMask& m, const std::strin
 }
 }  // namespace
 
+namespace {
+MpcOptions mpc_options(const PolicyModel& m) {
+  MpcOptions o;
+  o.horizon = m.learning.mpc_horizon;
+  return o;
+}
+}  // namespace
+
 PolicyController::PolicyController(const std::filesystem::path& model_file, std::string name)
-    : model_(load_model(model_file)), name_(std::move(name)), workspace_(model_.policy.actor()) {
+    : model_(load_model(model_file)),
+      name_(std::move(name)),
+      workspace_(model_.policy.actor()),
+      mpc_(mpc_options(model_)),
+      observation_(static_cast<size_t>(observation_size(model_.learning))) {
   check_name(name_, model_.policy.strategies(), model_file.string());
 }
 
 PolicyController::PolicyController(PolicyModel model, std::string name)
-    : model_(std::move(model)), name_(std::move(name)), workspace_(model_.policy.actor()) {
+    : model_(std::move(model)),
+      name_(std::move(name)),
+      workspace_(model_.policy.actor()),
+      mpc_(mpc_options(model_)),
+      observation_(static_cast<size_t>(observation_size(model_.learning))) {
   check_name(name_, model_.policy.strategies(), "model");
 }
 
 Forces PolicyController::decide(const DecisionContext& c) {
   const GaussianPolicy& p = model_.policy;
-  return p.mean_forces(p.normalize(c), *c.ranges, workspace_);  // u = squash(mu(s))
+  const LearnSettings& l = model_.learning;
+  if (l.is_paper()) return p.mean_forces(p.normalize(c), *c.ranges, workspace_);  // u = squash(mu(s))
+  const Forces base = l.residual ? mpc_.decide(c) : Forces{};
+  observe(p, l, c, &base, observation_.data());
+  return policy_forces(p, l, p.mean(observation_.data(), workspace_), base, *c.ranges);
 }
 
 }  // namespace debunch

@@ -33,6 +33,7 @@
 #include <Eigen/Core>
 
 #include "debunch/nn.hpp"
+#include "debunch/observation.hpp"
 #include "debunch/random.hpp"
 #include "debunch/schedule.hpp"
 #include "debunch/simulation.hpp"
@@ -71,8 +72,9 @@ double squash_log_jacobian(double x, const Range& r);
 class GaussianPolicy {
  public:
   GaussianPolicy() : GaussianPolicy(std::vector<int>{64, 64}) {}
+  // `inputs`: the observation's size (3 for the paper's state; observation.hpp).
   explicit GaussianPolicy(const std::vector<int>& hidden, StateScaling scaling = {},
-                          StrategyMask mask = {}, double initial_log_std = 0.0);
+                          StrategyMask mask = {}, double initial_log_std = 0.0, int inputs = kStateSize);
 
   // Orthogonal initialization: gain sqrt(2) on hidden layers, 0.01 on the output, so the
   // initial mean is close to 0 (the middle of every range); log-std = initial value.
@@ -98,6 +100,8 @@ class GaussianPolicy {
 
   // Mean of the pre-squash Gaussian for one state (no heap allocation with a workspace).
   Action mean(const State& s, Mlp::Workspace& ws) const;
+  // The same for an observation of actor().inputs() values (observation.hpp).
+  Action mean(const double* observation, Mlp::Workspace& ws) const;
   // Deterministic action: squash(mu(s)).
   Forces mean_forces(const State& s, const SegmentRanges& ranges, Mlp::Workspace& ws) const;
 
@@ -108,6 +112,9 @@ class GaussianPolicy {
   };
   // x = mu + sigma * z, z from three rng.normal() draws (always three, in action order).
   Sample sample(const State& s, const SegmentRanges& ranges, Rng& rng, Mlp::Workspace& ws) const;
+  // The same draws for an observation of actor().inputs() values; `forces` is the plain
+  // squash (a residual policy maps x itself, observation.hpp).
+  Sample sample(const double* observation, const SegmentRanges& ranges, Rng& rng, Mlp::Workspace& ws) const;
 
   Mlp& actor() { return actor_; }
   const Mlp& actor() const { return actor_; }
@@ -122,6 +129,15 @@ class GaussianPolicy {
   StateScaling scaling_;
   StrategyMask mask_;
 };
+
+// The actor's input for context `c` under `learning` (observation.hpp): the paper's state
+// (policy.normalize) or the extended observation, then mpc's forces for a residual policy
+// (`mpc` must then be non-null). Writes observation_size(learning) values.
+void observe(const GaussianPolicy& policy, const LearnSettings& learning, const DecisionContext& c,
+             const Forces* mpc, double* out);
+// Pre-squash x -> forces: the plain squash, or mpc's forces + the residual correction.
+Forces policy_forces(const GaussianPolicy& policy, const LearnSettings& learning, const Action& x,
+                     const Forces& mpc, const SegmentRanges& ranges);
 
 inline double squash(double x, const Range& r) {
   return r.lo + (r.hi - r.lo) * 0.5 * (std::tanh(x) + 1.0);
@@ -138,6 +154,9 @@ inline double squash(double x, const Range& r) {
 //   "critic": {"sizes": [3, 64, 64, 1], ...},
 //   "scenario": {"name", "hash"}, "seed", "episodes", "hyperparameters": {...},
 //   "checksum": 16 hex digits over the bits of every parameter.
+// Issue 13 adds, only when not the paper's (so older files and paper models are unchanged):
+//   "observation": "extended" (absent: the paper's [e, d-tilde, D]; the networks' input
+//   sizes follow, observation.hpp), "residual": {"base": "mpc", "scale": s, "horizon": n}.
 // Weight rows are a layer's outputs. Numbers are written so that they read back exactly.
 inline constexpr int kModelFormatVersion = 1;
 
@@ -150,6 +169,7 @@ struct PolicyModel {
   uint64_t seed = 0;
   int64_t episodes = 0;
   std::string hyperparameters = "{}";  // a JSON object, as written by the trainer
+  LearnSettings learning;  // observation and residual (issue 13); the paper's by default
 };
 
 std::string format_model(const PolicyModel& model);

@@ -1,7 +1,8 @@
 // The learned multi-strategy controller (SPEC 3: `drl`, and the single-strategy
 // `holding-only`, `cruise-only`, `signal-only` of Section 4.4): a trained policy's mean
 // action, u = squash(mu(s)) on the state [e, d-tilde, D] (policy.hpp), with the model's own
-// k and strategy mask. Deterministic. A decision allocates nothing on the heap; one
+// k and strategy mask. Deterministic. A model trained with the extended observation or as
+// a residual on `mpc` (observation.hpp) decides the same way from its own settings. A decision allocates nothing on the heap; one
 // controller must not be used from two threads at once (it owns its scratch buffers).
 #pragma once
 
@@ -9,6 +10,7 @@
 #include <string>
 
 #include "debunch/controller.hpp"
+#include "debunch/mpc.hpp"
 #include "debunch/nn.hpp"
 #include "debunch/policy.hpp"
 
@@ -25,6 +27,7 @@ class PolicyController final : public Controller {
   std::string name() const override { return name_; }
   int downstream() const override { return model_.downstream; }
   StrategyMask strategies() const override { return model_.policy.strategies(); }
+  void reset() override { mpc_.reset(); }
 
   const PolicyModel& model() const { return model_; }
 
@@ -32,6 +35,9 @@ class PolicyController final : public Controller {
   PolicyModel model_;
   std::string name_;
   Mlp::Workspace workspace_;
+  // Issue 13: the residual policy's underlying mpc and the observation buffer.
+  ModelPredictive mpc_;
+  std::vector<double> observation_;
 };
 
 }  // namespace debunch

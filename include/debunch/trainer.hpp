@@ -32,6 +32,7 @@
 #include <vector>
 
 #include "debunch/disturbance.hpp"
+#include "debunch/observation.hpp"
 #include "debunch/policy.hpp"
 #include "debunch/ppo.hpp"
 #include "debunch/scenario.hpp"
@@ -51,7 +52,28 @@ struct TrainOptions {
   uint64_t seed = 1;
   int64_t checkpoint_every = 0;           // episodes between checkpoints; 0: none
   std::filesystem::path checkpoint_file;  // where they go (empty: none)
+  // Issue 13 (all off by default: the paper's learner). Recorded in the checkpoint and
+  // in the model's hyperparameters only when set, so paper and default runs are unchanged.
+  LearnSettings learning;               // --observation, --residual (observation.hpp)
+  RewardKind reward = RewardKind::Exp;  // --reward
+  int64_t clone_episodes = 0;  // behaviour cloning: episodes of mpc's decisions fitted before PPO
+  int clone_epochs = 20;       // passes over them (minibatches of 256, actor learning rate)
+  int validate_every = 0;      // updates between validations of the mean policy; 0: off
+  int validate_seeds = 4;      // validation runs per training scenario
+  bool is_paper_learner() const {
+    return learning.is_paper() && reward == RewardKind::Exp && clone_episodes == 0 && validate_every == 0;
+  }
 };
+
+// --preset robust (issue 13; README "drl-robust"): the default PPO preset with these
+// changes: actor lr 1e-4, initial log-std -1, 16 episodes per update; a residual on mpc
+// (scale 0.25) on the extended observation, cost reward, hidden 32,32, validation every
+// update on 8 seeds per line (the best validated policy is kept). The scenarios and the
+// episode count are the caller's (the CLI's defaults for the preset: kRobustScenarios).
+void apply_robust_preset(TrainOptions& options);
+inline constexpr const char* kRobustScenarios =
+    "beijing-line-16,beijing-line-16-volume,beijing-line-16-high-volume,random:6";
+inline constexpr int64_t kRobustEpisodes = 600;
 
 // The reward log (paper Fig. 3): per episode, over all moves of all buses in it.
 // Episodes are numbered from 1.
@@ -60,6 +82,13 @@ struct EpisodeReward {
   double mean_reward = 0.0;
   double min_reward = 0.0;
   double max_reward = 0.0;
+};
+
+// One validation of the mean policy (options.validate_every): its total cost over mpc's on
+// the same validation draws, the largest over the training scenarios.
+struct ValidationRow {
+  int64_t episode = 0;
+  double score = 0.0;
 };
 
 struct TrainProgress {
@@ -77,10 +106,14 @@ class Trainer {
  public:
   // A fresh run: networks initialized from the seed.
   Trainer(const Scenario& scenario, TrainOptions options);
+  // Training over several scenarios (issue 13): episode e runs on scenarios[(e - 1) mod K].
+  Trainer(std::vector<Scenario> scenarios, TrainOptions options);
   // Continues from a checkpoint (text of checkpoint.json; `source` names it in errors).
   // `scenario` must hash to the checkpoint's scenario. `workers` (> 0) replaces the
   // stored W; `episodes` (> 0) replaces the run's total.
   Trainer(const Scenario& scenario, std::string_view checkpoint_json, const std::string& source,
+          int workers = 0, int64_t episodes = 0);
+  Trainer(std::vector<Scenario> scenarios, std::string_view checkpoint_json, const std::string& source,
           int workers = 0, int64_t episodes = 0);
   ~Trainer();
   Trainer(const Trainer&) = delete;
@@ -106,12 +139,15 @@ class Trainer {
   const GaussianPolicy& policy() const { return policy_; }
   const Mlp& critic() const { return critic_; }
 
+  // The model: the last policy, or with validation on the best validated one.
   PolicyModel model() const;
+  const std::vector<ValidationRow>& validations() const { return validations_; }
+  std::string validation_csv() const;  // header episode,score
   std::string model_json() const { return format_model(model()); }
   std::string rewards_csv() const;  // header episode,mean_reward,min_reward,max_reward
   std::string checkpoint_json() const;
-  // model.json, rewards.csv and checkpoint.json in `dir`, each written atomically (by
-  // rank 0 only under MPI).
+  // model.json, rewards.csv and checkpoint.json in `dir` (and validation.csv with
+  // validation on), each written atomically (by rank 0 only under MPI).
   void write_outputs(const std::filesystem::path& dir) const;
 
   // The seeds of episode e (1-based), derived from the run seed only.
@@ -121,15 +157,25 @@ class Trainer {
  private:
   struct Worker;
   struct EpisodeResult;
+  void setup(std::vector<Scenario> scenarios);
   void setup_workers();
+  void clone_mpc();
+  double validate() const;
+  void validate_and_keep();
+  PolicyModel current_model() const;
   void run_episode(Worker& w, int64_t episode, EpisodeResult& out) const;
   void share_episodes(std::vector<EpisodeResult>& results) const;
 
-  Scenario scenario_;
-  std::string scenario_hash_;
+  std::vector<Scenario> scenarios_;
+  std::string scenario_name_, scenario_hash_;  // the one scenario's, or the list's
   TrainOptions options_;
-  std::unique_ptr<Schedule> schedule_;
-  std::unique_ptr<DisturbanceModel> disturbances_;
+  int observation_size_ = kStateSize;
+  std::vector<std::unique_ptr<Schedule>> schedules_;
+  std::vector<std::unique_ptr<DisturbanceModel>> disturbances_;
+  mutable std::vector<double> mpc_validation_cost_;  // per scenario, computed once
+  std::vector<ValidationRow> validations_;
+  std::unique_ptr<PolicyModel> best_;  // with validation: the best validated policy
+  double best_score_ = 0.0;
   GaussianPolicy policy_;
   Mlp critic_;
   std::unique_ptr<PpoLearner> learner_;
