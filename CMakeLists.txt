@@ -36,11 +36,21 @@ add_custom_command(
   DEPENDS ${DEBUNCH_SCENARIO_FILES} ${CMAKE_SOURCE_DIR}/cmake/embed_scenarios.cmake
   COMMENT "Embedding built-in scenarios")
 
+# Shipped models (issue 13: drl-robust): models/*.json embedded the same way.
+file(GLOB DEBUNCH_MODEL_FILES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/models/*.json)
+set(DEBUNCH_EMBEDDED_MODELS ${CMAKE_BINARY_DIR}/generated/builtin_models.cpp)
+add_custom_command(
+  OUTPUT ${DEBUNCH_EMBEDDED_MODELS}
+  COMMAND ${CMAKE_COMMAND} -DOUT=${DEBUNCH_EMBEDDED_MODELS} -DDIR=${CMAKE_SOURCE_DIR}/models
+          -P ${CMAKE_SOURCE_DIR}/cmake/embed_models.cmake
+  DEPENDS ${DEBUNCH_MODEL_FILES} ${CMAKE_SOURCE_DIR}/cmake/embed_models.cmake
+  COMMENT "Embedding shipped models")
+
 # src/serve/live_corridor.cpp is the decision core of `debunch serve` (no HTTP, no
 # database), so it is part of the library; the service itself is optional (below).
 file(GLOB DEBUNCH_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/src/*.cpp ${CMAKE_SOURCE_DIR}/src/gtfs/*.cpp
      ${CMAKE_SOURCE_DIR}/src/serve/live_corridor.cpp)
-add_library(debunch_core STATIC ${DEBUNCH_SOURCES} ${DEBUNCH_EMBEDDED})
+add_library(debunch_core STATIC ${DEBUNCH_SOURCES} ${DEBUNCH_EMBEDDED} ${DEBUNCH_EMBEDDED_MODELS})
 target_include_directories(debunch_core PUBLIC ${CMAKE_SOURCE_DIR}/include)
 target_link_libraries(debunch_core
   PUBLIC Eigen3::Eigen Threads::Threads

@@ -62,7 +62,7 @@ ControllerOptions controller_options(const Common& c) {
 std::string controller_list() {
   std::string names;
   for (const auto& n : controller_names()) names += (names.empty() ? "" : ", ") + n;
-  return names;
+  return names + ", drl-robust (the shipped model, no --model)";
 }
 
 // The names of a --controllers list; empty items are skipped ("none,,headway").

@@ -63,8 +63,8 @@ NamedController make_controller(const std::string& name, const ControllerOptions
     o.horizon = options.mpc_horizon;
     return {name, [o] { return std::make_unique<ModelPredictive>(o); }};
   }
-  if (is_learned(name)) return make_learned_controller(name, options);
-  throw Error("unknown controller '" + name + "'; valid: " + joined(controller_names()));
+  if (is_learned(name) || name == "drl-robust") return make_learned_controller(name, options);
+  throw Error("unknown controller '" + name + "'; valid: " + joined(controller_names()) + ", drl-robust");
 }
 
 }  // namespace debunch

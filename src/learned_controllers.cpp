@@ -1,6 +1,8 @@
-// The learned controllers by name (SPEC 3): `drl` and the single-strategy models.
+// The learned controllers by name (SPEC 3): `drl` and the single-strategy models, and
+// `drl-robust`, the model shipped in the binary (issue 13, models/drl-robust.json).
 #include <memory>
 
+#include "debunch/builtin_models.hpp"
 #include "debunch/controllers.hpp"
 #include "debunch/error.hpp"
 #include "debunch/policy_controller.hpp"
@@ -8,6 +10,14 @@
 namespace debunch {
 
 NamedController make_learned_controller(const std::string& name, const ControllerOptions& options) {
+  if (name == "drl-robust") {
+    for (const BuiltinModel& b : builtin_models()) {
+      if (name != b.name) continue;
+      const auto loaded = std::make_shared<const PolicyController>(parse_model(b.json, "builtin:" + name), name);
+      return {name, [loaded] { return std::make_unique<PolicyController>(*loaded); }};
+    }
+    throw Error("controller 'drl-robust': this build ships no models/drl-robust.json");
+  }
   auto it = options.models.find(name);
   if (it == options.models.end()) it = options.models.find("");
   if (it == options.models.end() || it->second.empty()) {

@@ -32,7 +32,7 @@ class Draw {
   }
   // Uniform integer in [lo, hi].
   int whole(int lo, int hi) {
-    const auto span = static_cast<uint64_t>(hi - lo + 1);
+    const auto span = static_cast<uint64_t>(static_cast<int64_t>(hi) - static_cast<int64_t>(lo) + 1);
     return lo + static_cast<int>(rng_.next() % span);
   }
   bool chance(double p) { return rng_.uniform() < p; }
@@ -91,15 +91,17 @@ Scenario random_scenario(uint64_t seed, const RandomScenarioOptions& o) {
     st.speed_min = round_to(speed * (1.0 - band), 0.01);
     st.speed_max = round_to(speed * (1.0 + band), 0.01);
     const double u = static_cast<double>(j) / static_cast<double>(n);
-    double q = q_low;
-    switch (pattern) {
-      case VolumePattern::Flat: q = q_high; break;
-      case VolumePattern::Random: q = r.real(q_low, q_high, 1.0); break;
-      case VolumePattern::Peak: q = q_low + (q_high - q_low) * (1.0 - std::fabs(2.0 * u - 1.0)); break;
-      case VolumePattern::Alternating: q = j % 2 == 0 ? q_low : q_high; break;
-      case VolumePattern::Ramp: q = q_low + (q_high - q_low) * u; break;
-    }
-    st.volume_cost = std::clamp(round_to(q, 1.0), 1.0, 100.0);
+    const auto volume = [&]() -> double {
+      switch (pattern) {
+        case VolumePattern::Flat: return q_high;
+        case VolumePattern::Random: return r.real(q_low, q_high, 1.0);
+        case VolumePattern::Peak: return q_low + (q_high - q_low) * (1.0 - std::fabs(2.0 * u - 1.0));
+        case VolumePattern::Alternating: return j % 2 == 0 ? q_low : q_high;
+        case VolumePattern::Ramp: return q_low + (q_high - q_low) * u;
+      }
+      return q_low;
+    };
+    st.volume_cost = std::clamp(round_to(volume(), 1.0), 1.0, 100.0);
     st.signals = r.whole(0, max_signals);
     // SPEC 2.4: the shortest move r - n g_max - c_save + w_min must stay positive; keep
     // 10 s of margin by dropping signals where the segment is too short for them.

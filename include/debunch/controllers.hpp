@@ -18,7 +18,9 @@ struct ControllerOptions {
   std::map<std::string, std::string> models;
 };
 
-// Every name, in the order of SPEC 3.
+// Every name, in the order of SPEC 3. make_controller also takes "drl-robust", the model
+// shipped in the binary (issue 13); it is not listed here, so the paper's experiments that
+// run every controller stay as they were.
 std::vector<std::string> controller_names();
 bool is_learned(const std::string& name);
 
