@@ -64,7 +64,7 @@ endif()
 
 # `debunch serve` / `debunch replay` (issue 15): optional, built when cpp-httplib (its
 # pkg-config flags used as given: OpenSSL, zlib, brotli) and SQLite are found.
-option(DEBUNCH_BUILD_SERVE "Build debunch serve (needs libcpp-httplib-dev, libsqlite3-dev)" ON)
+option(DEBUNCH_BUILD_SERVE "Build debunch serve (needs libcpp-httplib-dev, libsqlite3-dev; then libprotobuf-dev, protobuf-compiler)" ON)
 set(DEBUNCH_HAVE_SERVE OFF)
 if(DEBUNCH_BUILD_SERVE)
   find_package(PkgConfig QUIET)
@@ -75,15 +75,36 @@ if(DEBUNCH_BUILD_SERVE)
   if(HTTPLIB_FOUND AND SQLite3_FOUND)
     set(DEBUNCH_HAVE_SERVE ON)
   else()
-    message(STATUS "debunch serve: skipped (needs libcpp-httplib-dev and libsqlite3-dev; scripts/setup.sh)")
+    message(STATUS "debunch serve: skipped (needs libcpp-httplib-dev and libsqlite3-dev, and then protobuf; scripts/setup.sh)")
   endif()
 endif()
 if(DEBUNCH_HAVE_SERVE)
+  # GTFS-realtime in (POST .../gtfs-rt): the C++ classes of proto/gtfs-realtime.proto,
+  # generated at build time by Debian's protoc (protobuf-compiler, libprotobuf-dev). The
+  # generated code is built without warnings and is outside clang-tidy's files (it lives
+  # in the build tree, included as a system header).
+  find_package(Protobuf REQUIRED)
+  set(DEBUNCH_PROTO_DIR ${CMAKE_BINARY_DIR}/generated/proto)
+  set(DEBUNCH_PROTO_SOURCES ${DEBUNCH_PROTO_DIR}/gtfs-realtime.pb.cc ${DEBUNCH_PROTO_DIR}/gtfs-realtime.pb.h)
+  file(MAKE_DIRECTORY ${DEBUNCH_PROTO_DIR})
+  add_custom_command(
+    OUTPUT ${DEBUNCH_PROTO_SOURCES}
+    COMMAND protobuf::protoc --cpp_out=${DEBUNCH_PROTO_DIR} -I${CMAKE_SOURCE_DIR}/proto
+            ${CMAKE_SOURCE_DIR}/proto/gtfs-realtime.proto
+    DEPENDS ${CMAKE_SOURCE_DIR}/proto/gtfs-realtime.proto protobuf::protoc
+    COMMENT "Generating the GTFS-realtime C++ classes (protoc)")
+  add_custom_target(debunch_gtfs_rt_generated DEPENDS ${DEBUNCH_PROTO_SOURCES})
+  add_library(debunch_gtfs_rt_proto STATIC ${DEBUNCH_PROTO_DIR}/gtfs-realtime.pb.cc)
+  target_include_directories(debunch_gtfs_rt_proto SYSTEM PUBLIC ${DEBUNCH_PROTO_DIR})
+  target_link_libraries(debunch_gtfs_rt_proto PUBLIC protobuf::libprotobuf)
+  target_compile_options(debunch_gtfs_rt_proto PRIVATE -w)
+  set_target_properties(debunch_gtfs_rt_proto PROPERTIES POSITION_INDEPENDENT_CODE ON)
+
   file(GLOB DEBUNCH_SERVE_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/src/serve/*.cpp)
   list(REMOVE_ITEM DEBUNCH_SERVE_SOURCES ${CMAKE_SOURCE_DIR}/src/serve/live_corridor.cpp)
   add_library(debunch_serve STATIC ${DEBUNCH_SERVE_SOURCES})
   target_link_libraries(debunch_serve PUBLIC debunch_core PkgConfig::HTTPLIB SQLite::SQLite3
-                        PRIVATE nlohmann_json::nlohmann_json fmt::fmt)
+                        PRIVATE debunch_gtfs_rt_proto nlohmann_json::nlohmann_json fmt::fmt)
 endif()
 
 file(GLOB DEBUNCH_APP_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/apps/*.cpp)
@@ -114,7 +135,8 @@ if(DEBUNCH_BUILD_TESTS)
   if(DEBUNCH_HAVE_SERVE)
     file(GLOB DEBUNCH_SERVE_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/tests/serve/*_test.cpp)
     add_executable(debunch_serve_tests ${DEBUNCH_SERVE_TEST_SOURCES})
-    target_link_libraries(debunch_serve_tests PRIVATE debunch_serve GTest::gtest_main nlohmann_json::nlohmann_json)
+    target_link_libraries(debunch_serve_tests PRIVATE debunch_serve debunch_gtfs_rt_proto GTest::gtest_main
+                          nlohmann_json::nlohmann_json)
     target_compile_definitions(debunch_serve_tests PRIVATE
       DEBUNCH_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
       DEBUNCH_CLI="$<TARGET_FILE:debunch>")

@@ -35,6 +35,17 @@ void add_controller_options(CLI::App* cmd, ControllerArgs& c) {
       ->check(CLI::Range(1, 100));
 }
 
+// --clock-origin HH:MM or HH:MM:SS (hours 0 ... 47) in seconds after midnight.
+int parse_clock_origin(const std::string& t) {
+  const auto digit = [&t](std::size_t i) { return i < t.size() && t[i] >= '0' && t[i] <= '9'; };
+  const bool shape = (t.size() == 5 || t.size() == 8) && digit(0) && digit(1) && t[2] == ':' && digit(3) &&
+                     digit(4) && (t.size() == 5 || (t[5] == ':' && digit(6) && digit(7)));
+  const int h = shape ? std::stoi(t.substr(0, 2)) : 0, m = shape ? std::stoi(t.substr(3, 2)) : 0;
+  const int s = shape && t.size() == 8 ? std::stoi(t.substr(6, 2)) : 0;
+  if (!shape || h > 47 || m > 59 || s > 59) throw Error("--clock-origin " + t + ": expected HH:MM or HH:MM:SS");
+  return h * 3600 + m * 60 + s;
+}
+
 ControllerOptions controller_options(const ControllerArgs& c) {
   ControllerOptions o;
   o.mpc_horizon = c.horizon;
@@ -50,10 +61,13 @@ void register_serve(CLI::App& app) {
   auto token_file = std::make_shared<std::string>();
   auto priv = std::make_shared<bool>(false);
   auto http = std::make_shared<HttpOptions>();
+  auto timezone = std::make_shared<std::string>();
+  auto clock_origin = std::make_shared<std::string>();
   CLI::App* cmd = app.add_subcommand(
       "serve",
       "Serve live control advice over HTTP: POST /v1/lines/LINE/arrivals with each bus arrival, get the "
-      "hold, signal and cruise decision; state in a SQLite database; dashboard at /");
+      "hold, signal and cruise decision (or POST /v1/lines/LINE/gtfs-rt with a GTFS-realtime FeedMessage); "
+      "state in a SQLite database; dashboard at /");
   cmd->add_option("--line", *lines, "NAME=SCENARIO (built-in name or TOML file); repeatable")->required();
   add_controller_options(cmd, *c);
   cmd->add_option("--db", *db, "SQLite database of the lines' events (created; a restart resumes from it)")
@@ -70,6 +84,12 @@ void register_serve(CLI::App& app) {
   cmd->add_option("--timeout", http->timeout_s, "Read, write and keep-alive timeout, s")
       ->capture_default_str()
       ->check(CLI::Range(1, 3600));
+  cmd->add_option("--timezone", *timezone,
+                  "GTFS-realtime: the agency's time zone, e.g. America/New_York (default: the scenario's "
+                  "[source].timezone, else UTC)");
+  cmd->add_option("--clock-origin", *clock_origin,
+                  "GTFS-realtime: local clock time HH:MM[:SS] of the lines' t = 0 (default: the scenario's "
+                  "[source].from, else 00:00)");
   cmd->add_option("--cert", http->cert, "TLS certificate (PEM); with --key");
   cmd->add_option("--key", http->key, "TLS private key (PEM); with --cert");
   cmd->callback([=] {
@@ -87,6 +107,8 @@ void register_serve(CLI::App& app) {
     config.db = *db;
     config.token = read_token_file(*token_file);
     config.private_reads = *priv;
+    config.timezone = *timezone;
+    if (!clock_origin->empty()) config.clock_origin = parse_clock_origin(*clock_origin);
     Service service(config);
     serve_http(service, *http, [&](int port) {
       std::string names;

@@ -28,12 +28,12 @@ set_source_files_properties(${CMAKE_SOURCE_DIR}/src/scenario_io.cpp TARGET_DIREC
 
 set(DEBUNCH_FUZZ_TARGETS scenario trace empirical model checkpoint gtfs_csv)
 if(DEBUNCH_HAVE_SERVE)
-  list(APPEND DEBUNCH_FUZZ_TARGETS request)  # request bodies of `debunch serve`
+  list(APPEND DEBUNCH_FUZZ_TARGETS request gtfs_rt)  # request bodies of `debunch serve`: JSON, FeedMessage
 endif()
 foreach(name IN LISTS DEBUNCH_FUZZ_TARGETS)
   add_executable(fuzz_${name} fuzz_${name}.cpp)
   target_link_libraries(fuzz_${name} PRIVATE debunch_core nlohmann_json::nlohmann_json)
-  if(name STREQUAL "request")
+  if(name STREQUAL "request" OR name STREQUAL "gtfs_rt")
     target_link_libraries(fuzz_${name} PRIVATE debunch_serve)
   endif()
   target_compile_options(fuzz_${name} PRIVATE -fsanitize=fuzzer,${_debunch_sanitize}

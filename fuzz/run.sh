@@ -3,7 +3,7 @@
 #
 #   fuzz/run.sh [TARGET|all] [SECONDS] [-- LIBFUZZER_ARGS...]
 #
-# TARGET: scenario | trace | empirical | model | checkpoint | gtfs_csv | request | all (default all); SECONDS per target
+# TARGET: scenario | trace | empirical | model | checkpoint | gtfs_csv | request | gtfs_rt | all (default all); SECONDS per target
 # (default 60). Builds build-fuzz (preset `fuzz`, clang + libclang-rt-14-dev) if needed.
 # The seed corpus fuzz/corpus/<target>/ is read-only; the working corpus grows in
 # build-fuzz/corpus/<target>/ and survives between runs. A crash, leak, timeout or
@@ -22,11 +22,11 @@ shift $(( $# >= 2 ? 2 : $# ))
 [ "${1:-}" = "--" ] && shift
 extra=("$@")
 
-all=(scenario trace empirical model checkpoint gtfs_csv request)
+all=(scenario trace empirical model checkpoint gtfs_csv request gtfs_rt)
 case "$target" in
   all) targets=("${all[@]}") ;;
-  scenario|trace|empirical|model|checkpoint|gtfs_csv|request) targets=("$target") ;;
-  *) echo "usage: fuzz/run.sh [scenario|trace|empirical|model|checkpoint|gtfs_csv|request|all] [SECONDS] [-- LIBFUZZER_ARGS]" >&2; exit 2 ;;
+  scenario|trace|empirical|model|checkpoint|gtfs_csv|request|gtfs_rt) targets=("$target") ;;
+  *) echo "usage: fuzz/run.sh [scenario|trace|empirical|model|checkpoint|gtfs_csv|request|gtfs_rt|all] [SECONDS] [-- LIBFUZZER_ARGS]" >&2; exit 2 ;;
 esac
 [[ "$seconds" =~ ^[0-9]+$ ]] || { echo "fuzz/run.sh: SECONDS must be a whole number, got '$seconds'" >&2; exit 2; }
 
@@ -37,10 +37,10 @@ cmake --build --preset fuzz > build-fuzz.log 2>&1 || { tail -n 60 build-fuzz.log
 rm -f build-fuzz.log
 
 # Inputs far larger than any seed add nothing but time; the scenario seeds are ~2 kB.
-declare -A max_len=([scenario]=16384 [trace]=4096 [empirical]=4096 [model]=16384 [checkpoint]=16384 [gtfs_csv]=8192 [request]=4096)
+declare -A max_len=([scenario]=16384 [trace]=4096 [empirical]=4096 [model]=16384 [checkpoint]=16384 [gtfs_csv]=8192 [request]=4096 [gtfs_rt]=4096)
 declare -A dict=([scenario]=fuzz/scenario.dict [trace]=fuzz/trace.dict [empirical]=fuzz/trace.dict
                  [model]=fuzz/model.dict [checkpoint]=fuzz/model.dict [gtfs_csv]=fuzz/gtfs.dict
-                 [request]=fuzz/request.dict)
+                 [request]=fuzz/request.dict [gtfs_rt]=fuzz/gtfs_rt.dict)
 
 export ASAN_OPTIONS="${ASAN_OPTIONS:-detect_leaks=1:allocator_may_return_null=0}"
 export UBSAN_OPTIONS="${UBSAN_OPTIONS:-print_stacktrace=1:halt_on_error=1}"

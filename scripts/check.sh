@@ -85,7 +85,7 @@ for step in "${steps[@]}"; do
     fuzz)
       mkdir -p build-fuzz
       run "fuzz: build" build-fuzz/check-build.log configure_and_build fuzz &&
-        for t in scenario trace empirical model checkpoint gtfs_csv request; do
+        for t in scenario trace empirical model checkpoint gtfs_csv request gtfs_rt; do
           run "fuzz: $t (${fuzz_seconds}s)" build-fuzz/check-fuzz-$t.log fuzz/run.sh "$t" "$fuzz_seconds"
         done
       ;;
@@ -93,6 +93,8 @@ for step in "${steps[@]}"; do
       mkdir -p build-tidy
       tidy() {
         cmake --preset tidy || return 1
+        # The generated GTFS-realtime header that src/serve/gtfs_rt.cpp includes (not checked itself).
+        cmake --build build-tidy --target debunch_gtfs_rt_generated || return 1
         run-clang-tidy-14 -p build-tidy -quiet -j "$jobs" "$PWD/src/.*\\.cpp\$" > build-tidy/tidy-raw.log 2>&1
         sed 's/\x1b\[[0-9;]*m//g' build-tidy/tidy-raw.log > build-tidy/tidy.log
         local n

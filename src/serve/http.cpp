@@ -4,6 +4,7 @@
 #include <pthread.h>
 #include <sys/resource.h>
 
+#include <algorithm>
 #include <atomic>
 #include <csignal>
 #include <ctime>
@@ -11,6 +12,7 @@
 #include <thread>
 
 #include "debunch/error.hpp"
+#include "debunch/serve/gtfs_rt.hpp"
 
 namespace debunch {
 
@@ -53,7 +55,8 @@ void serve_http(Service& service, const HttpOptions& o, const std::function<void
   s.set_keep_alive_timeout(o.timeout_s);
   s.set_keep_alive_max_count(100000);
   s.set_tcp_nodelay(true);  // small replies: no Nagle delay
-  s.set_payload_max_length(kMaxRequestBody);
+  // The larger limit of the two POST routes; .../arrivals refuses more than kMaxRequestBody itself.
+  s.set_payload_max_length(std::max(kMaxRequestBody, kMaxFeedBody));
 
   // Every route is timed and counted for /metrics.
   const auto timed = [&service](std::string route, auto handler) {
@@ -66,6 +69,10 @@ void serve_http(Service& service, const HttpOptions& o, const std::function<void
   };
   s.Post(R"(/v1/lines/([^/]+)/arrivals)", timed("arrivals", [&service](const httplib::Request& req) {
            return service.post_arrival(req.matches[1].str(), req.body, header(req, "Authorization"));
+         }));
+  s.Post(R"(/v1/lines/([^/]+)/gtfs-rt)", timed("gtfs-rt", [&service](const httplib::Request& req) {
+           return service.post_gtfs_rt(req.matches[1].str(), req.body, header(req, "Content-Type"),
+                                       header(req, "Authorization"));
          }));
   s.Get(R"(/v1/lines/([^/]+)/state)", timed("state", [&service](const httplib::Request& req) {
           return service.get_state(req.matches[1].str(), header(req, "Authorization"));
@@ -88,7 +95,8 @@ void serve_http(Service& service, const HttpOptions& o, const std::function<void
     std::string message = "no such route";
     std::string field = "path";
     if (res.status == 413) {
-      message = "the body is larger than " + std::to_string(kMaxRequestBody) + " bytes";
+      message = "the body is larger than " + std::to_string(std::max(kMaxRequestBody, kMaxFeedBody)) +
+                " bytes (" + std::to_string(kMaxRequestBody) + " for JSON arrivals)";
       field = "body";
     } else if (res.status != 404) {
       message = "bad request";

@@ -3,8 +3,11 @@
 #include <fmt/format.h>
 
 #include <algorithm>
+#include <cctype>
 #include <charconv>
 #include <cmath>
+#include <cstdlib>
+#include <ctime>
 #include <fstream>
 #include <limits>
 #include <nlohmann/json.hpp>
@@ -14,6 +17,7 @@
 #include "../strict_json.hpp"
 #include "debunch/error.hpp"
 #include "debunch/scenario_io.hpp"
+#include "debunch/serve/gtfs_rt.hpp"
 
 namespace debunch {
 
@@ -139,8 +143,18 @@ struct Service::Line {
   std::vector<StoredEvent> events;
   std::map<std::string, std::size_t, std::less<>> by_id;  // event_id -> index in events
   std::vector<std::optional<LiveDecision>> last;          // by bus
+  std::vector<std::optional<std::size_t>> last_event;     // by bus: index in events
   std::atomic<long long> decisions{0};                    // made by this process
   bool broken = false;  // a database write failed: the memory is ahead of the file
+
+  // GTFS-realtime (README "GTFS-realtime in").
+  std::map<std::string, std::vector<int>, std::less<>> stations_of_stop;  // [stations].id
+  std::string route;      // [source].route
+  int clock_origin = 0;   // local clock time of t = 0, s after midnight
+  std::map<std::string, int, std::less<>> bus_of_vehicle;
+  std::vector<std::string> vehicle_of_bus;  // empty: no vehicle yet
+  int vehicles_bound = 0;
+  std::optional<ServiceDay> day;
 
   Line(std::string n, Scenario s, std::unique_ptr<Controller> c, const SimulationOptions& base)
       : name(std::move(n)),
@@ -148,8 +162,53 @@ struct Service::Line {
         schedule(scenario),
         controller(std::move(c)),
         corridor(schedule, *controller, base),
-        last(static_cast<std::size_t>(scenario.buses)) {}
+        last(static_cast<std::size_t>(scenario.buses)),
+        last_event(static_cast<std::size_t>(scenario.buses)),
+        vehicle_of_bus(static_cast<std::size_t>(scenario.buses)) {}
 };
+
+namespace {
+const std::string* source_value(const Scenario& s, const std::string& key) {
+  for (const SourceEntry& e : s.provenance) {
+    if (e.key == key) return &e.value;
+  }
+  return nullptr;
+}
+
+// "HH:MM" or "HH:MM:SS" (hours 0 ... 47) in seconds; -1 when malformed.
+int clock_seconds(std::string_view t) {
+  const auto two = [&t](std::size_t at, int& out) {
+    if (at + 2 > t.size() || !std::isdigit(static_cast<unsigned char>(t[at])) ||
+        !std::isdigit(static_cast<unsigned char>(t[at + 1]))) {
+      return false;
+    }
+    out = (t[at] - '0') * 10 + (t[at + 1] - '0');
+    return true;
+  };
+  int h = 0, m = 0, sec = 0;
+  if (t.size() != 5 && t.size() != 8) return -1;
+  if (!two(0, h) || t[2] != ':' || !two(3, m) || h > 47 || m > 59) return -1;
+  if (t.size() == 8 && (t[5] != ':' || !two(6, sec) || sec > 59)) return -1;
+  return h * 3600 + m * 60 + sec;
+}
+
+// An IANA zone of the tz database (a file under TZDIR or /usr/share/zoneinfo), or UTC.
+void check_timezone(const std::string& tz) {
+  const bool plain = !tz.empty() && tz.front() != '/' && tz.find("..") == std::string::npos &&
+                     std::all_of(tz.begin(), tz.end(), [](char ch) {
+                       return std::isalnum(static_cast<unsigned char>(ch)) || ch == '/' || ch == '_' || ch == '-' ||
+                              ch == '+';
+                     });
+  const char* dir = std::getenv("TZDIR");
+  const std::filesystem::path base = dir != nullptr && *dir != '\0' ? dir : "/usr/share/zoneinfo";
+  std::error_code ec;
+  if (tz == "UTC") return;  // glibc's own default, with or without the tz database installed
+  if (!plain || !std::filesystem::is_regular_file(base / tz, ec)) {
+    throw Error("--timezone " + tz + ": not a time zone of the tz database (e.g. America/New_York, Europe/Paris, "
+                "UTC; looked in " + base.string() + ")");
+  }
+}
+}  // namespace
 
 std::string read_token_file(const std::filesystem::path& file) {
   std::ifstream in(file, std::ios::binary);
@@ -210,6 +269,37 @@ Service::Service(const ServeConfig& config)
     hashes.push_back(scenario_hash(scenario));
     lines_.push_back(std::make_unique<Line>(spec.name, std::move(scenario), named.make(), base));
   }
+  // GTFS-realtime: stop ids, route, clock (README "GTFS-realtime in").
+  std::string tz = config.timezone;
+  for (const auto& l : lines_) {
+    const Scenario& sc = l->scenario;
+    for (std::size_t j = 0; j < sc.labels.id.size(); ++j) l->stations_of_stop[sc.labels.id[j]].push_back(static_cast<int>(j));
+    if (const std::string* r = source_value(sc, "route")) l->route = *r;
+    if (config.clock_origin) {
+      l->clock_origin = *config.clock_origin;
+    } else if (const std::string* from = source_value(sc, "from")) {
+      l->clock_origin = clock_seconds(*from);
+      if (l->clock_origin < 0) {
+        throw Error(sc.source + ": [source].from \"" + *from + "\" is not HH:MM (give --clock-origin)");
+      }
+    }
+    if (config.timezone.empty()) {
+      if (const std::string* t = source_value(sc, "timezone")) {
+        if (!tz.empty() && tz != *t) {
+          throw Error("--line " + l->name + ": [source].timezone " + *t + " differs from another line's " + tz +
+                      "; serve them in separate processes or give --timezone");
+        }
+        tz = *t;
+      }
+    }
+  }
+  if (tz.empty()) tz = "UTC";
+  check_timezone(tz);
+  // The process's local time is the agency's: the service day of a GTFS-realtime
+  // timestamp is its local date (set once, before any thread is started).
+  setenv("TZ", tz.c_str(), 1);
+  tzset();
+
   store_ = std::make_unique<Store>(config.db, config.durable);
   for (std::size_t k = 0; k < lines_.size(); ++k) {
     Line& line = *lines_[k];
@@ -233,10 +323,22 @@ Service::Service(const ServeConfig& config)
                     " replays to another decision than the one sent (another controller build or model?)");
       }
       line.last[static_cast<std::size_t>(d.bus)] = d;
+      line.last_event[static_cast<std::size_t>(d.bus)] = line.events.size();
       line.by_id.emplace(e.event_id, line.events.size());
       line.events.push_back(std::move(e));
     }
+    for (const VehicleBinding& v : store_->vehicles(line.name)) {
+      if (v.bus < 0 || v.bus >= line.scenario.buses) {
+        throw Error(config.db.string() + ": line " + line.name + ": vehicle " + v.vehicle + " is bound to bus " +
+                    std::to_string(v.bus) + ", which the line does not have");
+      }
+      line.bus_of_vehicle[v.vehicle] = v.bus;
+      line.vehicle_of_bus[static_cast<std::size_t>(v.bus)] = v.vehicle;
+      ++line.vehicles_bound;
+    }
+    line.day = store_->service_day(line.name);
   }
+  timezone_ = tz;
 }
 
 Service::~Service() = default;
@@ -278,36 +380,42 @@ Reply Service::post_arrival(std::string_view name, std::string_view body, std::s
     return error(400, e.field(), e.what());
   }
   const std::lock_guard lock(line->mutex);
+  return accept(*line, a.event_id, a.event).reply;
+}
+
+Service::Accepted Service::accept(Line& line, const std::string& event_id, const ArrivalEvent& event,
+                                  const VehicleBinding* vehicle, const ServiceDay* day) {
   // A retry gets the stored decision, whatever the state is now (issue 15).
-  if (const auto it = line->by_id.find(a.event_id); it != line->by_id.end()) {
-    return {200, line->events[it->second].decision, "application/json"};
+  if (const auto it = line.by_id.find(event_id); it != line.by_id.end()) {
+    return {{200, line.events[it->second].decision, "application/json"}, true};
   }
-  if (line->broken) return error(503, "", "a database write failed earlier; restart the service");
+  if (line.broken) return {error(503, "", "a database write failed earlier; restart the service"), false};
   LiveDecision d;
   try {
-    d = line->corridor.arrive(a.event);
+    d = line.corridor.arrive(event);
   } catch (const ArrivalRefused& e) {
-    return error(e.conflict() ? 409 : 400, e.field(), e.what());
+    return {error(e.conflict() ? 409 : 400, e.field(), e.what()), false};
   }
   StoredEvent ev;
-  ev.seq = static_cast<long long>(line->events.size()) + 1;
-  ev.event_id = a.event_id;
+  ev.seq = static_cast<long long>(line.events.size()) + 1;
+  ev.event_id = event_id;
   ev.bus = d.bus;
   ev.visit = d.visit;
   ev.time = d.time;
-  ev.dwell = a.event.dwell;
-  ev.decision = decision_json(line->name, a.event_id, ev.seq, d);
+  ev.dwell = event.dwell;
+  ev.decision = decision_json(line.name, event_id, ev.seq, d);
   try {
-    store_->append(line->name, ev);  // durable before the reply (issue 15)
+    store_->append(line.name, ev, vehicle, day);  // durable before the reply (issue 15)
   } catch (const Error& e) {
-    line->broken = true;
-    return error(503, "", e.what());
+    line.broken = true;
+    return {error(503, "", e.what()), false};
   }
-  line->last[static_cast<std::size_t>(d.bus)] = d;
-  line->by_id.emplace(ev.event_id, line->events.size());
-  line->events.push_back(std::move(ev));
-  ++line->decisions;
-  return {200, line->events.back().decision, "application/json"};
+  line.last[static_cast<std::size_t>(d.bus)] = d;
+  line.last_event[static_cast<std::size_t>(d.bus)] = line.events.size();
+  line.by_id.emplace(ev.event_id, line.events.size());
+  line.events.push_back(std::move(ev));
+  ++line.decisions;
+  return {{200, line.events.back().decision, "application/json"}, false};
 }
 
 Reply Service::get_state(std::string_view name, std::string_view authorization) {
@@ -324,11 +432,13 @@ Reply Service::get_state(std::string_view name, std::string_view authorization) 
   j["stations"] = line->schedule.stations();
   j["visits_per_bus"] = line->schedule.visits_per_bus();
   j["events"] = line->events.size();
+  if (line->day) j["service_date"] = line->day->date;  // of the GTFS-realtime timestamps
   json buses = json::array();
   for (int i = 0; i < s.buses; ++i) {
     const auto& d = line->last[static_cast<std::size_t>(i)];
     json b;
     b["bus"] = i;
+    if (const std::string& v = line->vehicle_of_bus[static_cast<std::size_t>(i)]; !v.empty()) b["vehicle"] = v;
     if (d) {
       b["visit"] = d->visit;
       b["station"] = d->station;
@@ -385,6 +495,7 @@ Reply Service::get_lines(std::string_view authorization) {
     j["stations"] = l->schedule.stations();
     j["headway"] = l->scenario.headway;
     j["controller"] = l->controller->name();
+    j["gtfs_rt"] = !l->stations_of_stop.empty();  // has stop ids: POST .../gtfs-rt works
     lines.push_back(std::move(j));
   }
   json j;
@@ -435,6 +546,277 @@ Reply Service::metrics() const {
   out += "# TYPE debunch_decisions_total counter\n";
   for (const auto& l : lines_) out += fmt::format("debunch_decisions_total{{line=\"{}\"}} {}\n", l->name, l->decisions.load());
   return {200, out, "text/plain; version=0.0.4"};
+}
+
+// --- GTFS-realtime in (README "GTFS-realtime in") -----------------------------------------
+
+namespace {
+constexpr std::size_t kMaxFeedId = 48;          // vehicle and stop ids in an event id (<= 128)
+constexpr long long kMaxServiceDay = 2 * 86400;  // a time past this is not the line's day
+constexpr unsigned long long kMaxTimestamp = 253402300799ULL;  // 9999-12-31T23:59:59Z
+
+// The media types a binary protocol buffer is sent with; parameters (";...") ignored.
+bool protobuf_media_type(std::string_view content_type) {
+  std::string t(content_type.substr(0, content_type.find(';')));
+  while (!t.empty() && (t.back() == ' ' || t.back() == '\t')) t.pop_back();
+  std::size_t b = 0;
+  while (b < t.size() && (t[b] == ' ' || t[b] == '\t')) ++b;
+  t = t.substr(b);
+  std::transform(t.begin(), t.end(), t.begin(), [](char ch) { return static_cast<char>(std::tolower(static_cast<unsigned char>(ch))); });
+  return t == "application/x-protobuf" || t == "application/octet-stream" || t == "application/protobuf" ||
+         t == "application/vnd.google.protobuf";
+}
+
+// The service day a POSIX time falls in: its local calendar date, and t = 0 of the line on
+// it, the POSIX time of that date's noon minus 12 h (GTFS's day start, right across a DST
+// change) plus the line's clock origin. Nullopt when the C library cannot say.
+std::optional<ServiceDay> service_day_of(long long ts, int clock_origin) {
+  const auto t = static_cast<std::time_t>(ts);
+  std::tm local{};
+  if (localtime_r(&t, &local) == nullptr) return std::nullopt;
+  std::tm noon{};
+  noon.tm_year = local.tm_year;
+  noon.tm_mon = local.tm_mon;
+  noon.tm_mday = local.tm_mday;
+  noon.tm_hour = 12;
+  noon.tm_isdst = -1;
+  const std::time_t n = std::mktime(&noon);
+  if (n == static_cast<std::time_t>(-1)) return std::nullopt;
+  ServiceDay d;
+  d.date = fmt::format("{:04d}{:02d}{:02d}", local.tm_year + 1900, local.tm_mon + 1, local.tm_mday);
+  d.origin = static_cast<long long>(n) - 43200 + clock_origin;
+  return d;
+}
+
+// Well-formed UTF-8 (GTFS-realtime strings are; the event id made of them is stored as JSON).
+bool valid_utf8(std::string_view s) {
+  std::size_t i = 0;
+  while (i < s.size()) {
+    const auto c = static_cast<unsigned char>(s[i]);
+    std::size_t len = 0;
+    unsigned cp = 0;
+    if (c < 0x80) {
+      ++i;
+      continue;
+    }
+    if (c >= 0xC2 && c <= 0xDF) {
+      len = 1;
+      cp = c & 0x1FU;
+    } else if (c >= 0xE0 && c <= 0xEF) {
+      len = 2;
+      cp = c & 0x0FU;
+    } else if (c >= 0xF0 && c <= 0xF4) {
+      len = 3;
+      cp = c & 0x07U;
+    } else {
+      return false;
+    }
+    if (i + len >= s.size()) return false;  // the sequence is cut off
+    for (std::size_t k = 1; k <= len; ++k) {
+      const auto d = static_cast<unsigned char>(s[i + k]);
+      if ((d & 0xC0U) != 0x80U) return false;
+      cp = (cp << 6U) | (d & 0x3FU);
+    }
+    if ((len == 2 && cp < 0x800) || (len == 3 && (cp < 0x10000 || cp > 0x10FFFF)) || (cp >= 0xD800 && cp <= 0xDFFF)) {
+      return false;
+    }
+    i += len + 1;
+  }
+  return true;
+}
+
+const char* status_name(int status) {
+  switch (status) {
+    case 0: return "INCOMING_AT";
+    case 1: return "STOPPED_AT";
+    case 2: return "IN_TRANSIT_TO";
+    default: return "unknown";
+  }
+}
+
+std::string clock_text(int s) { return fmt::format("{:02d}:{:02d}:{:02d}", s / 3600, s / 60 % 60, s % 60); }
+}  // namespace
+
+Reply Service::post_gtfs_rt(std::string_view name, std::string_view body, std::string_view content_type,
+                            std::string_view authorization) {
+  if (!authorized(authorization)) return unauthorized();
+  Line* line = find(name);
+  if (line == nullptr) return unknown_line(name);
+  if (body.size() > kMaxFeedBody) {
+    return error(413, "body", "the FeedMessage is larger than " + std::to_string(kMaxFeedBody) + " bytes");
+  }
+  if (!protobuf_media_type(content_type)) {
+    return error(415, "Content-Type",
+                 "a GTFS-realtime FeedMessage is sent as Content-Type application/x-protobuf or "
+                 "application/octet-stream, not \"" + std::string(content_type) + "\"");
+  }
+  if (line->stations_of_stop.empty()) {
+    return error(400, "line", "line " + line->name + "'s scenario has no [stations].id: GTFS-realtime stop ids need "
+                              "a scenario imported from the line's GTFS feed (debunch import-gtfs)");
+  }
+  Feed feed;
+  try {
+    feed = decode_feed(body);
+  } catch (const ArrivalRefused& e) {
+    return error(400, e.field(), e.what());
+  }
+
+  // Each entity's entry; the arrivals among them are decided in time order.
+  const std::size_t n = feed.entities.size();
+  std::vector<json> entries(n);
+  struct Candidate {
+    std::size_t index;
+    std::string vehicle;
+    unsigned long long timestamp;
+  };
+  std::vector<Candidate> arrivals;
+  arrivals.reserve(n);
+  long long skipped = 0;
+  const auto skip = [&](std::size_t k, const std::string& reason) {
+    entries[k]["result"] = "skipped";
+    entries[k]["reason"] = reason;
+    ++skipped;
+  };
+  for (std::size_t k = 0; k < n; ++k) {
+    const FeedVehicle& v = feed.entities[k];
+    json& e = entries[k];
+    e["entity"] = v.entity_id;
+    const std::string& vehicle = v.vehicle_id.empty() ? v.vehicle_label : v.vehicle_id;
+    if (!vehicle.empty()) e["vehicle"] = vehicle;
+    if (v.stop_id) e["stop_id"] = *v.stop_id;
+    if (v.timestamp) e["timestamp"] = *v.timestamp;
+    if (v.deleted) {
+      skip(k, "is_deleted");
+    } else if (!v.has_vehicle) {
+      skip(k, v.has_trip_update ? "a TripUpdate: this endpoint reads VehiclePositions" : "no VehiclePosition");
+    } else if (v.current_status != kStoppedAt) {
+      skip(k, std::string("current_status ") + status_name(v.current_status) + ", not STOPPED_AT");
+    } else if (!v.stop_id || v.stop_id->empty()) {
+      skip(k, "no stop_id");
+    } else if (!v.timestamp) {
+      skip(k, "no timestamp (the time the position was measured)");
+    } else if (*v.timestamp > kMaxTimestamp) {
+      skip(k, "timestamp " + std::to_string(*v.timestamp) + " is not a POSIX time in seconds");
+    } else if (vehicle.empty()) {
+      skip(k, "no vehicle id or label");
+    } else if (vehicle.size() > kMaxFeedId || v.stop_id->size() > kMaxFeedId) {
+      skip(k, "vehicle id and stop_id may have at most " + std::to_string(kMaxFeedId) + " bytes each");
+    } else if (!valid_utf8(vehicle) || !valid_utf8(*v.stop_id)) {
+      skip(k, "vehicle id or stop_id is not UTF-8");
+    } else if (!line->route.empty() && !v.route_id.empty() && v.route_id != line->route) {
+      skip(k, "a trip of route " + v.route_id + ", not of the line's route " + line->route);
+    } else if (line->stations_of_stop.find(*v.stop_id) == line->stations_of_stop.end()) {
+      skip(k, "stop_id " + *v.stop_id + " is not a station of line " + line->name + " ([stations].id)");
+    } else {
+      arrivals.push_back({k, vehicle, *v.timestamp});
+    }
+  }
+  std::stable_sort(arrivals.begin(), arrivals.end(),
+                   [](const Candidate& a, const Candidate& b) { return a.timestamp < b.timestamp; });
+
+  long long decided = 0, retries = 0, dwelling = 0, refused = 0;
+  const std::lock_guard lock(line->mutex);
+  const Scenario& sc = line->scenario;
+  const int stations = line->schedule.stations();
+  for (const Candidate& c : arrivals) {
+    json& e = entries[c.index];
+    const std::string& stop = *feed.entities[c.index].stop_id;
+    // The same position in the next poll is a retry (looked up before any other check).
+    const std::string event_id = "gtfs-rt:" + c.vehicle + ":" + stop + ":" + std::to_string(c.timestamp);
+    if (const auto it = line->by_id.find(event_id); it != line->by_id.end()) {
+      e["result"] = "retry";
+      e["decision"] = json::parse(line->events[it->second].decision);
+      ++retries;
+      continue;
+    }
+    const std::vector<int>& at = line->stations_of_stop.find(stop)->second;
+    const auto has = [&at](int j) { return std::find(at.begin(), at.end(), j) != at.end(); };
+    // Vehicle -> bus: bound at its first arrival at the terminal, in the order they come.
+    int bus = -1;
+    std::optional<VehicleBinding> binding;
+    if (const auto it = line->bus_of_vehicle.find(c.vehicle); it != line->bus_of_vehicle.end()) {
+      bus = it->second;
+    } else if (!has(0)) {
+      skip(c.index, "vehicle " + c.vehicle + " is not on the line yet: a vehicle joins it at its first arrival at "
+                    "the terminal, station 0 (stop_id " + sc.labels.id[0] + ")");
+      continue;
+    } else if (line->vehicles_bound >= sc.buses) {
+      skip(c.index, "all " + std::to_string(sc.buses) + " buses of the line are bound to vehicles already");
+      continue;
+    } else {
+      bus = line->vehicles_bound;
+      binding = VehicleBinding{c.vehicle, bus};
+    }
+    const auto b = static_cast<std::size_t>(bus);
+    // Still at the stop of its last arrival (a later report of the same stop): that arrival.
+    if (const auto& last = line->last[b]; last && has(last->station)) {
+      e["result"] = "dwelling";
+      e["bus"] = bus;
+      e["reason"] = "bus " + std::to_string(bus) + " arrived at this stop already (visit " +
+                    std::to_string(last->visit) + "): its arrival is the first STOPPED_AT report";
+      e["decision"] = json::parse(line->events[*line->last_event[b]].decision);
+      ++dwelling;
+      continue;
+    }
+    // The station: the bus's next one when the stop is served twice on the loop.
+    const int next = line->last[b] ? (line->last[b]->visit + 1) % stations : 0;
+    const int station = has(next) ? next : at.front();
+    // Time of the service day (its start fixed by the line's first GTFS-realtime arrival).
+    std::optional<ServiceDay> day = line->day;
+    const bool new_day = !day;
+    if (new_day) day = service_day_of(static_cast<long long>(c.timestamp), line->clock_origin);
+    if (!day) {
+      skip(c.index, "timestamp " + std::to_string(c.timestamp) + " has no local date in time zone " + timezone_);
+      continue;
+    }
+    const long long t = static_cast<long long>(c.timestamp) - day->origin;
+    if (t < 0 || t > kMaxServiceDay) {
+      skip(c.index, "timestamp " + std::to_string(c.timestamp) + " is " + std::to_string(t) +
+                        " s from the line's t = 0 (" + day->date + " " + clock_text(line->clock_origin) + " " +
+                        timezone_ + "): outside its service day");
+      continue;
+    }
+    ArrivalEvent ev;
+    ev.bus = bus;
+    ev.station = station;
+    ev.time = static_cast<double>(t);
+    const Accepted a = accept(*line, event_id, ev, binding ? &*binding : nullptr, new_day ? &*day : nullptr);
+    e["bus"] = bus;
+    if (a.reply.status != 200) {
+      const json err = json::parse(a.reply.body);
+      e["result"] = "refused";
+      e["status"] = a.reply.status;
+      if (err.contains("field")) e["field"] = err["field"];
+      e["reason"] = err.value("error", "");
+      ++refused;
+      continue;
+    }
+    e["result"] = a.retry ? "retry" : "decision";
+    e["decision"] = json::parse(a.reply.body);
+    ++(a.retry ? retries : decided);
+    if (binding) {
+      line->bus_of_vehicle[binding->vehicle] = bus;
+      line->vehicle_of_bus[b] = binding->vehicle;
+      ++line->vehicles_bound;
+    }
+    if (new_day) line->day = day;
+  }
+  json j;
+  j["line"] = line->name;
+  j["gtfs_realtime_version"] = feed.version;
+  if (feed.timestamp) j["timestamp"] = *feed.timestamp;
+  j["entities"] = n;
+  j["decisions"] = decided;
+  j["retries"] = retries;
+  j["dwelling"] = dwelling;
+  j["refused"] = refused;
+  j["skipped"] = skipped;
+  if (line->day) {
+    j["service_date"] = line->day->date;
+    j["origin"] = line->day->origin;
+  }
+  j["results"] = std::move(entries);
+  return json_reply(200, j);
 }
 
 }  // namespace debunch

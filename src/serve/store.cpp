@@ -41,12 +41,23 @@ Store::Store(const std::filesystem::path& file, bool durable) : file_(file) {
     exec("CREATE TABLE IF NOT EXISTS events (line TEXT NOT NULL, seq INTEGER NOT NULL, event_id TEXT NOT NULL, "
          "bus INTEGER NOT NULL, visit INTEGER NOT NULL, time REAL NOT NULL, dwell REAL, decision TEXT NOT NULL, "
          "PRIMARY KEY (line, seq), UNIQUE (line, event_id))");
+    // GTFS-realtime: vehicle -> bus, and the line's service day (README "GTFS-realtime in").
+    exec("CREATE TABLE IF NOT EXISTS gtfs_rt_vehicles (line TEXT NOT NULL, vehicle TEXT NOT NULL, "
+         "bus INTEGER NOT NULL, PRIMARY KEY (line, vehicle), UNIQUE (line, bus))");
+    exec("CREATE TABLE IF NOT EXISTS gtfs_rt_days (line TEXT PRIMARY KEY, service_date TEXT NOT NULL, "
+         "origin INTEGER NOT NULL)");
     if (sqlite3_prepare_v2(db_, "INSERT INTO events VALUES (?, ?, ?, ?, ?, ?, ?, ?)", -1, &insert_, nullptr) !=
-        SQLITE_OK) {
+            SQLITE_OK ||
+        sqlite3_prepare_v2(db_, "INSERT INTO gtfs_rt_vehicles VALUES (?, ?, ?)", -1, &insert_vehicle_, nullptr) !=
+            SQLITE_OK ||
+        sqlite3_prepare_v2(db_, "INSERT OR IGNORE INTO gtfs_rt_days VALUES (?, ?, ?)", -1, &insert_day_, nullptr) !=
+            SQLITE_OK) {
       fail("prepare insert");
     }
   } catch (...) {
     sqlite3_finalize(insert_);
+    sqlite3_finalize(insert_vehicle_);
+    sqlite3_finalize(insert_day_);
     sqlite3_close(db_);
     throw;
   }
@@ -54,6 +65,8 @@ Store::Store(const std::filesystem::path& file, bool durable) : file_(file) {
 
 Store::~Store() {
   sqlite3_finalize(insert_);
+  sqlite3_finalize(insert_vehicle_);
+  sqlite3_finalize(insert_day_);
   sqlite3_close(db_);
 }
 
@@ -129,6 +142,21 @@ void Store::commit(const std::vector<Pending>& batch) {
       else sqlite3_bind_null(insert_, 7);
       sqlite3_bind_text(insert_, 8, e.decision.c_str(), static_cast<int>(e.decision.size()), SQLITE_TRANSIENT);
       if (sqlite3_step(insert_) != SQLITE_DONE) fail("store event " + e.event_id);
+      if (p.vehicle != nullptr) {
+        sqlite3_reset(insert_vehicle_);
+        sqlite3_bind_text(insert_vehicle_, 1, p.line.c_str(), static_cast<int>(p.line.size()), SQLITE_TRANSIENT);
+        sqlite3_bind_text(insert_vehicle_, 2, p.vehicle->vehicle.c_str(), static_cast<int>(p.vehicle->vehicle.size()),
+                          SQLITE_TRANSIENT);
+        sqlite3_bind_int(insert_vehicle_, 3, p.vehicle->bus);
+        if (sqlite3_step(insert_vehicle_) != SQLITE_DONE) fail("store vehicle " + p.vehicle->vehicle);
+      }
+      if (p.day != nullptr) {
+        sqlite3_reset(insert_day_);
+        sqlite3_bind_text(insert_day_, 1, p.line.c_str(), static_cast<int>(p.line.size()), SQLITE_TRANSIENT);
+        sqlite3_bind_text(insert_day_, 2, p.day->date.c_str(), static_cast<int>(p.day->date.size()), SQLITE_TRANSIENT);
+        sqlite3_bind_int64(insert_day_, 3, p.day->origin);
+        if (sqlite3_step(insert_day_) != SQLITE_DONE) fail("store service day");
+      }
     }
     exec("COMMIT");  // synchronous = FULL: durable once COMMIT returns
   } catch (const Error&) {
@@ -137,9 +165,43 @@ void Store::commit(const std::vector<Pending>& batch) {
   }
 }
 
-void Store::append(const std::string& line, const StoredEvent& e) {
+std::vector<VehicleBinding> Store::vehicles(const std::string& line) {
+  const std::lock_guard lock(mutex_);
+  Statement q;
+  if (sqlite3_prepare_v2(db_, "SELECT vehicle, bus FROM gtfs_rt_vehicles WHERE line = ? ORDER BY bus", -1, &q.s,
+                         nullptr) != SQLITE_OK) {
+    fail("prepare");
+  }
+  sqlite3_bind_text(q.s, 1, line.c_str(), -1, SQLITE_TRANSIENT);
+  std::vector<VehicleBinding> out;
+  int rc = 0;
+  while ((rc = sqlite3_step(q.s)) == SQLITE_ROW) {
+    out.push_back({reinterpret_cast<const char*>(sqlite3_column_text(q.s, 0)), sqlite3_column_int(q.s, 1)});
+  }
+  if (rc != SQLITE_DONE) fail("read vehicles");
+  return out;
+}
+
+std::optional<ServiceDay> Store::service_day(const std::string& line) {
+  const std::lock_guard lock(mutex_);
+  Statement q;
+  if (sqlite3_prepare_v2(db_, "SELECT service_date, origin FROM gtfs_rt_days WHERE line = ?", -1, &q.s, nullptr) !=
+      SQLITE_OK) {
+    fail("prepare");
+  }
+  sqlite3_bind_text(q.s, 1, line.c_str(), -1, SQLITE_TRANSIENT);
+  const int rc = sqlite3_step(q.s);
+  if (rc == SQLITE_ROW) {
+    return ServiceDay{reinterpret_cast<const char*>(sqlite3_column_text(q.s, 0)), sqlite3_column_int64(q.s, 1)};
+  }
+  if (rc != SQLITE_DONE) fail("read service day");
+  return std::nullopt;
+}
+
+void Store::append(const std::string& line, const StoredEvent& e, const VehicleBinding* vehicle,
+                   const ServiceDay* day) {
   std::unique_lock lock(mutex_);
-  pending_.push_back({line, &e});
+  pending_.push_back({line, &e, vehicle, day});
   const unsigned long long ticket = ++enqueued_;
   // Leader/follower: whoever finds no commit running commits everything pending; the
   // others wait for it. Tickets are committed in order, in contiguous batches.

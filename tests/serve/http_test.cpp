@@ -5,6 +5,8 @@
 // Eigen (through policy.hpp) before httplib.h: <resolv.h>, which httplib pulls in,
 // defines a macro `_res` that breaks Eigen's headers.
 #include "debunch/policy.hpp"
+// The generated GTFS-realtime classes before httplib.h too: <netdb.h> defines NO_DATA.
+#include "gtfs-realtime.pb.h"
 
 #include <httplib.h>
 #include <gtest/gtest.h>
@@ -15,6 +17,7 @@
 
 #include "debunch/random.hpp"
 #include "debunch/scenario_io.hpp"
+#include "debunch/serve/gtfs_rt.hpp"
 #include "debunch/serve/replay.hpp"
 #include "serve_support.hpp"
 
@@ -92,6 +95,57 @@ TEST(ServeHttp, StatusCodesOnTheWireAnd413KeepsTheConnection) {
   ASSERT_TRUE(r);
   EXPECT_NE(r->body.find("<svg id=\"ts\""), std::string::npos);
   EXPECT_EQ(server.terminate(), 0);  // SIGTERM drains and exits cleanly
+}
+
+// POST .../gtfs-rt on the wire: a FeedMessage in, the decision out; the same auth and
+// status rules; a body over the feed limit is 413 and the connection stays usable.
+TEST(ServeHttp, GtfsRealtimeFeedOnTheWire) {
+  testing::TempDir dir("gtfs-rt-http");
+  testing::write_text(dir / "token", kToken + "\n");
+  testing::ServeProcess server({"--line", "d=usf-bullrunner-d", "--controller", "headway", "--db",
+                                (dir / "s.db").string(), "--token-file", (dir / "token").string(), "--timezone",
+                                "America/New_York", "--clock-origin", "06:30", "--threads", "4", "--timeout", "2"});
+  transit_realtime::FeedMessage m;
+  m.mutable_header()->set_gtfs_realtime_version("2.0");
+  auto* v = m.add_entity();
+  v->set_id("1");
+  v->mutable_vehicle()->mutable_vehicle()->set_label("Bull 7");  // no id: the label names the vehicle
+  v->mutable_vehicle()->set_stop_id("302");                       // station 0 of usf-bullrunner-d
+  v->mutable_vehicle()->set_current_status(transit_realtime::VehiclePosition::STOPPED_AT);
+  // 2026-12-17 06:30 EST + 75 s: `date -u -d '2026-12-17 11:31:15' +%s`.
+  v->mutable_vehicle()->set_timestamp(1797507075ULL);
+  const std::string feed = m.SerializeAsString();
+  httplib::Client cli(server.url());
+  cli.set_keep_alive(true);
+  cli.set_read_timeout(10, 0);
+  const httplib::Headers auth = {{"Authorization", "Bearer " + kToken}};
+  auto r = cli.Post("/v1/lines/d/gtfs-rt", feed, "application/x-protobuf");
+  ASSERT_TRUE(r);
+  EXPECT_EQ(r->status, 401);
+  r = cli.Post("/v1/lines/d/gtfs-rt", auth, "garbage", "application/x-protobuf");
+  ASSERT_TRUE(r);
+  EXPECT_EQ(r->status, 400);
+  EXPECT_EQ(json::parse(r->body).at("field"), "body");
+  r = cli.Post("/v1/lines/d/gtfs-rt", auth, std::string(kMaxFeedBody + 100, '\0'), "application/x-protobuf");
+  ASSERT_TRUE(r);
+  EXPECT_EQ(r->status, 413);
+  r = cli.Post("/v1/lines/d/gtfs-rt", auth, feed, "application/octet-stream");  // the same client goes on
+  ASSERT_TRUE(r);
+  ASSERT_EQ(r->status, 200) << r->body;
+  const json j = json::parse(r->body);
+  EXPECT_EQ(j.at("decisions"), 1) << r->body;
+  const json& d = j.at("results").at(0).at("decision");
+  EXPECT_EQ(d.at("event_id"), "gtfs-rt:Bull 7:302:1797507075");
+  EXPECT_DOUBLE_EQ(d.at("time").get<double>(), 75.0);
+  EXPECT_EQ(d.at("bus"), 0);
+  r = cli.Post("/v1/lines/d/gtfs-rt", auth, feed, "application/x-protobuf");  // the next poll: a retry
+  ASSERT_TRUE(r);
+  EXPECT_EQ(json::parse(r->body).at("retries"), 1);
+  r = cli.Get("/metrics");
+  ASSERT_TRUE(r);
+  EXPECT_NE(r->body.find("debunch_requests_total{route=\"gtfs-rt\",code=\"200\"} 2"), std::string::npos) << r->body;
+  EXPECT_NE(r->body.find("debunch_decisions_total{line=\"d\"} 1"), std::string::npos);
+  EXPECT_EQ(server.terminate(), 0);
 }
 
 // An untrained but valid drl model for the training scenario, as `debunch train` writes.

@@ -6,6 +6,10 @@
 // "dwell"} -> the decision (LiveDecision as JSON). The event is in the database before the
 // reply; a retried event_id returns the stored decision (looked up before any check); an
 // arrival that contradicts the line's state (stale, seen, out of order) is 409.
+//
+// POST /v1/lines/{line}/gtfs-rt: a binary GTFS-realtime FeedMessage; each VehiclePosition
+// STOPPED_AT a stop of the line becomes an arrival through the same path (README
+// "GTFS-realtime in" has the mapping rules).
 #pragma once
 
 #include <atomic>
@@ -14,6 +18,7 @@
 #include <map>
 #include <memory>
 #include <mutex>
+#include <optional>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -40,6 +45,11 @@ struct ServeConfig {
   std::string token;           // bearer token for writes (non-empty)
   bool private_reads = false;  // reads need the token too
   bool durable = true;         // fsync each event (false only for fuzzing)
+  // GTFS-realtime: the agency's IANA time zone (empty: the lines' [source].timezone, else
+  // UTC) and the local clock time of a line's t = 0, s after midnight (absent: the
+  // scenario's [source].from, else 0). The time zone is set for the whole process.
+  std::string timezone;
+  std::optional<int> clock_origin;
 };
 
 struct Reply {
@@ -65,6 +75,10 @@ class Service {
   Service& operator=(const Service&) = delete;
 
   Reply post_arrival(std::string_view name, std::string_view body, std::string_view authorization);
+  // A FeedMessage (Content-Type application/x-protobuf or application/octet-stream): one
+  // entry per entity in the reply, each a decision, a retry, or the reason it was skipped.
+  Reply post_gtfs_rt(std::string_view name, std::string_view body, std::string_view content_type,
+                     std::string_view authorization);
   Reply get_state(std::string_view name, std::string_view authorization);
   Reply get_events(std::string_view name, std::string_view since, std::string_view authorization);
   Reply get_lines(std::string_view authorization);
@@ -79,13 +93,22 @@ class Service {
 
  private:
   struct Line;
+  struct Accepted {
+    Reply reply;
+    bool retry = false;  // the event_id was known: the stored decision
+  };
   Line* find(std::string_view name);
+  // The one path of an arrival (line mutex held): a retried event_id gets its stored
+  // decision, else the corridor decides and the event is stored before the reply.
+  Accepted accept(Line& line, const std::string& event_id, const ArrivalEvent& event,
+                  const VehicleBinding* vehicle = nullptr, const ServiceDay* day = nullptr);
   bool authorized(std::string_view authorization) const;
 
   ServeConfig config_;
   std::unique_ptr<Store> store_;
   std::vector<std::unique_ptr<Line>> lines_;
   std::chrono::steady_clock::time_point started_;
+  std::string timezone_;  // of the GTFS-realtime timestamps
 
   mutable std::mutex metrics_mutex_;
   std::map<std::pair<std::string, int>, long long> requests_;

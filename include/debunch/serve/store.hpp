@@ -26,6 +26,18 @@ struct StoredEvent {
   std::string decision;         // the reply, JSON
 };
 
+// GTFS-realtime state of a line: the vehicle bound to a bus at its first arrival, and the
+// service day fixed by the line's first GTFS-realtime arrival (its local date and the
+// POSIX time of the line's t = 0).
+struct VehicleBinding {
+  std::string vehicle;
+  int bus = 0;
+};
+struct ServiceDay {
+  std::string date;     // YYYYMMDD, local
+  long long origin = 0;  // POSIX s of t = 0
+};
+
 class Store {
  public:
   // Opens (creating) the database; throws debunch::Error naming the file on failure.
@@ -43,12 +55,18 @@ class Store {
   // Appends one event; durable when this returns. Threads appending at the same time
   // share one transaction (group commit: one fsync for all of them), so the rate is not
   // bounded by the disk's fsyncs per second.
-  void append(const std::string& line, const StoredEvent& event);
+  // `vehicle` and `day`, when given, are stored in the same transaction.
+  void append(const std::string& line, const StoredEvent& event, const VehicleBinding* vehicle = nullptr,
+              const ServiceDay* day = nullptr);
+  std::vector<VehicleBinding> vehicles(const std::string& line);
+  std::optional<ServiceDay> service_day(const std::string& line);
 
  private:
   struct Pending {
     std::string line;
     const StoredEvent* event;
+    const VehicleBinding* vehicle;
+    const ServiceDay* day;
   };
   void exec(const char* sql);
   [[noreturn]] void fail(const std::string& what) const;
@@ -57,6 +75,8 @@ class Store {
   std::filesystem::path file_;
   sqlite3* db_ = nullptr;
   sqlite3_stmt* insert_ = nullptr;
+  sqlite3_stmt* insert_vehicle_ = nullptr;
+  sqlite3_stmt* insert_day_ = nullptr;
   std::mutex mutex_;
   std::condition_variable done_;
   std::vector<Pending> pending_;
