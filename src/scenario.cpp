@@ -188,6 +188,19 @@ std::string scenario_hash(const Scenario& s) {
   c.num("reward.hold", s.reward.hold);
   c.num("reward.signal", s.reward.signal);
   c.num("reward.cruise", s.reward.cruise);
+  if (const SignalPlan* sp = s.signal_plan ? &*s.signal_plan : nullptr) {  // [signals]; absent: hash unchanged
+    c.num("signals.cycle", sp->cycle);
+    c.num("signals.yellow", sp->yellow);
+    c.num("signals.min_green", sp->min_green);
+    for (size_t j = 0; j < sp->green.size(); ++j) {
+      c.num("signals.green", sp->green[j]);
+      c.num("signals.offset", sp->offset[j]);
+    }
+    c.num("signals.corridor_saturation", sp->corridor_saturation);
+    c.num("signals.cross_saturation_min", sp->cross_saturation_min);
+    c.num("signals.cross_saturation_max", sp->cross_saturation_max);
+    c.num("signals.saturation_flow", sp->saturation_flow);
+  }
   if (const Passengers* px = s.passengers ? &*s.passengers : nullptr) {  // SPEC 9; absent: hash unchanged
     for (size_t j = 0; j < px->arrival_rate.size(); ++j) {
       c.num("passengers.arrival_rate", px->arrival_rate[j]);

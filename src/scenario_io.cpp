@@ -430,6 +430,65 @@ void read_control_and_reward(const Reader& rd, const toml::table& root, Scenario
   }
 }
 
+// [signals] (docs/sumo.md): the fixed-time plan used when the scenario runs in SUMO.
+// green and offset are one number for every segment or an array of one per station.
+void read_signals(const Reader& rd, const toml::table& root, Scenario& s) {
+  const toml::table* t = rd.table(root, "signals", "[signals]");
+  if (!t) return;
+  const std::string L = "[signals]";
+  rd.check_keys(*t, L, "signals.",
+                {"cycle", "yellow", "min_green", "green", "offset", "corridor_saturation",
+                 "cross_saturation_min", "cross_saturation_max", "saturation_flow"});
+  SignalPlan plan;
+  rd.opt_real(*t, "cycle", L, plan.cycle);
+  rd.opt_real(*t, "yellow", L, plan.yellow);
+  rd.opt_real(*t, "min_green", L, plan.min_green);
+  rd.opt_real(*t, "corridor_saturation", L, plan.corridor_saturation);
+  rd.opt_real(*t, "cross_saturation_min", L, plan.cross_saturation_min);
+  rd.opt_real(*t, "cross_saturation_max", L, plan.cross_saturation_max);
+  rd.opt_real(*t, "saturation_flow", L, plan.saturation_flow);
+  const size_t n = s.stations.size();
+  const auto per_segment = [&](std::string_view name, double fallback, std::vector<double>& out) {
+    const std::string key = L + "." + std::string(name);
+    out.assign(n, fallback);
+    const toml::node* node = t->get(name);
+    if (!node) return;
+    if (const toml::array* a = node->as_array()) {
+      if (a->size() != n)
+        rd.fail(key, "has " + std::to_string(a->size()) + " entries, the line has " + std::to_string(n) +
+                         " stations (one per segment)", &node->source());
+      for (size_t j = 0; j < n; ++j) out[j] = rd.real(*a->get(j), key + "[" + std::to_string(j) + "]");
+    } else {
+      if (!node->is_number()) rd.wrong_type(key, "a number or an array of numbers", *node);
+      std::fill(out.begin(), out.end(), rd.real(*node, key));
+    }
+  };
+  per_segment("green", 50.0, plan.green);
+  per_segment("offset", 0.0, plan.offset);
+  const auto check = [&](const char* name, double v, double lo, double hi, const std::string& what) {
+    if (!std::isfinite(v) || v < lo || v > hi) rd.fail(L + "." + name, what + ", got " + format_double(v), t->get(name) ? &t->get(name)->source() : nullptr);
+  };
+  check("cycle", plan.cycle, 1e-9, 3600.0, "must be in (0, 3600] s");
+  check("yellow", plan.yellow, 0.0, 60.0, "must be in [0, 60] s");
+  check("min_green", plan.min_green, 0.0, 3600.0, "must be in [0, 3600] s");
+  check("corridor_saturation", plan.corridor_saturation, 0.0, 1.0, "a V/C ratio in [0, 1]");
+  check("cross_saturation_min", plan.cross_saturation_min, 0.0, 1.0, "a V/C ratio in [0, 1]");
+  check("cross_saturation_max", plan.cross_saturation_max, plan.cross_saturation_min, 1.0,
+        "a V/C ratio in [cross_saturation_min, 1]");
+  check("saturation_flow", plan.saturation_flow, 1.0, 10000.0, "must be in [1, 10000] veh/h per lane");
+  for (size_t j = 0; j < n; ++j) {
+    const double g = plan.green[j], cross = plan.cycle - g - 2 * plan.yellow;
+    if (!std::isfinite(g) || g < plan.min_green || cross < plan.min_green)
+      rd.fail(L + ".green[" + std::to_string(j) + "]",
+              "the corridor green and the cross street's (cycle - green - 2 yellow = " + format_double(cross) +
+                  ") must each be at least min_green = " + format_double(plan.min_green) + " s, got green " +
+                  format_double(g));
+    if (!std::isfinite(plan.offset[j]))
+      rd.fail(L + ".offset[" + std::to_string(j) + "]", "must be finite, got " + format_double(plan.offset[j]));
+  }
+  s.signal_plan = std::move(plan);
+}
+
 }  // namespace
 
 Scenario parse_scenario(std::string_view toml_text, const std::string& source, const fs::path& base_dir,
@@ -444,7 +503,7 @@ Scenario parse_scenario(std::string_view toml_text, const std::string& source, c
   }
   detail::apply_edits(root, edits, source);
   const Reader rd(source);
-  rd.check_keys(root, "", "", {"name", "description"}, {"service", "stations", "disturbance", "control", "reward", "passengers", "source"});
+  rd.check_keys(root, "", "", {"name", "description"}, {"service", "stations", "disturbance", "control", "reward", "passengers", "source", "signals"});
 
   Scenario s;
   s.source = source;
@@ -460,6 +519,7 @@ Scenario parse_scenario(std::string_view toml_text, const std::string& source, c
   read_control_and_reward(rd, root, s);
   read_passengers(rd, root, s);
   read_source(rd, root, s);
+  read_signals(rd, root, s);
   validate(s, source, limits);
   return s;
 }

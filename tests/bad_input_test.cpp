@@ -113,6 +113,8 @@ const std::vector<Case> kCases = {
     {"scenario-passengers-unknown-key.toml", Kind::Scenario, {"[passengers].board_tme", "unknown key"}},
     {"scenario-passengers-rate-too-high.toml", Kind::Scenario, {"[passengers].arrival_rate[0]", "< 1"}},
     {"scenario-passengers-missing-rate.toml", Kind::Scenario, {"[passengers].arrival_rate", "missing"}},
+    {"scenario-signals-green-too-long.toml", Kind::Scenario, {"[signals].green[1]", "min_green"}},
+    {"scenario-signals-unknown-key.toml", Kind::Scenario, {"[signals].cycles", "unknown key"}},
 
     // --- empirical delay CSV (SPEC 2.3), read through a scenario ---
     {"empirical-empty.csv", Kind::Empirical, {"[disturbance.delay].file", "empty"}},

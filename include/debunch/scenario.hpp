@@ -90,6 +90,23 @@ struct SourceEntry {
   std::string value;
 };
 
+// The optional `[signals]` table (docs/sumo.md): the fixed-time plan of every signalized
+// intersection and the background traffic when a scenario runs in SUMO. The abstract
+// corridor of SPEC 2 never reads it. Two phases per intersection, each followed by
+// `yellow`: the corridor's green, then the cross street's (cycle - green - 2 yellow).
+// Per-segment fields hold one entry per station (segment j) once read.
+struct SignalPlan {
+  double cycle = 90.0;                 // s
+  double yellow = 3.0;                 // s, after each green
+  double min_green = 10.0;             // s: the least green priority may leave either street
+  std::vector<double> green;           // s, corridor green of segment j's signals (default 50)
+  std::vector<double> offset;          // s, offset of segment j's signals (default 0)
+  double corridor_saturation = 0.5;    // V/C of the corridor approach (x_c)
+  double cross_saturation_min = 0.1;   // bounds of the cross street's V/C, see docs/sumo.md
+  double cross_saturation_max = 0.9;
+  double saturation_flow = 1800.0;     // veh/h per lane of green
+};
+
 struct Scenario {
   std::string name;
   std::string description;
@@ -107,6 +124,7 @@ struct Scenario {
   // beta_j = lambda_j b and the demand noise is not drawn (demand.distribution = None).
   std::optional<Passengers> passengers;
   StationLabels labels;               // optional (SPEC 10)
+  std::optional<SignalPlan> signal_plan;  // optional [signals] (SUMO backend only)
   std::vector<SourceEntry> provenance;  // the [source] table, optional (SPEC 10)
 
   int station_count() const { return static_cast<int>(stations.size()); }

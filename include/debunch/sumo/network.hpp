@@ -1,0 +1,73 @@
+// A scenario as a SUMO network (issue 16, docs/sumo.md): the corridor as a one-way ring of
+// two-lane edges with the segment lengths l_j, a bus stop per station, n_j fixed-time
+// signals per segment with a one-way cross street each, background traffic along and
+// across derived from the volume cost q_j, and the buses dispatched as the schedule says.
+// Plain data and XML text only: this part needs no SUMO library (netconvert is run as a
+// program by write_network).
+#pragma once
+
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include "debunch/schedule.hpp"
+
+namespace debunch::sumo {
+
+// Geometry constants of the generated network (docs/sumo.md).
+inline constexpr double kStopStart = 5.0;    // m from the station: the bus stop area ...
+inline constexpr double kStopEnd = 45.0;     // ... room for three 12 m buses
+inline constexpr double kMinPiece = 60.0;    // m: the shortest edge between two junctions
+inline constexpr double kCrossLength = 150.0;  // m of cross street on each side of a signal
+inline constexpr double kLaneSpeed = 13.89;  // m/s (50 km/h) on the corridor and cross streets
+
+struct Signal {
+  std::string id;         // the junction and its traffic light: "t<j>_<k>"
+  int segment = 0;        // j
+  int index = 0;          // k = 0 ... n_j - 1 along the segment
+  double position = 0.0;  // m from station j: l_j (k + 1) / (n_j + 1)
+  double green = 0.0;     // s, corridor green (phase 0)
+  double cross_green = 0.0;  // s, cross-street green (phase 2)
+  double offset = 0.0;    // s, SUMO's tlLogic offset
+  double cross_flow = 0.0;   // veh/h on the cross street
+  double cross_saturation = 0.0;  // its V/C
+};
+
+struct Network {
+  SignalPlan plan;                         // the scenario's [signals], or the defaults
+  std::vector<std::vector<std::string>> edges;  // per segment j, in driving order
+  std::vector<std::vector<double>> piece_length;  // m, per segment, per edge
+  std::vector<std::string> stops;          // per station j: on edges[j][0]
+  std::vector<std::vector<int>> signals_of;  // per segment: indices into `signals`
+  std::vector<Signal> signals;
+  std::vector<double> along_flow;          // veh/h entering each segment (both lanes)
+};
+
+// The plan of `s`'s network. Throws debunch::Error when a segment is too short for its
+// signals (every edge needs kMinPiece m).
+Network plan_network(const Scenario& s);
+
+// The plain XML files netconvert reads, and the bus stops, routes and SUMO configuration.
+std::string nodes_xml(const Scenario& s, const Network& net);
+std::string edges_xml(const Network& net);
+std::string connections_xml(const Network& net);
+std::string tll_xml(const Network& net);
+std::string stops_xml(const Network& net);
+// Background flows (random arrivals, SUMO's seed) until `end` s, then the buses with one
+// stop per visit, each bus inserted at its scheduled first arrival i H.
+std::string routes_xml(const Schedule& schedule, const Network& net, double end);
+
+// The files SUMO needs, in `dir` (e.g. OUT/sumo).
+struct NetworkFiles {
+  std::filesystem::path net, routes, stops, config;
+};
+NetworkFiles network_files(const std::filesystem::path& dir);
+
+// Writes every file into `dir` and runs netconvert (SUMO_HOME set to /usr/share/sumo
+// when unset). Throws debunch::Error when netconvert is missing or fails.
+NetworkFiles write_network(const Schedule& schedule, const Network& net, const std::filesystem::path& dir);
+
+// The last time background traffic is generated: the last scheduled arrival plus margin.
+double traffic_end(const Schedule& schedule);
+
+}  // namespace debunch::sumo
