@@ -39,7 +39,7 @@ add_custom_command(
 # src/serve/live_corridor.cpp is the decision core of `debunch serve` (no HTTP, no
 # database), so it is part of the library; the service itself is optional (below).
 file(GLOB DEBUNCH_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/src/*.cpp ${CMAKE_SOURCE_DIR}/src/gtfs/*.cpp
-     ${CMAKE_SOURCE_DIR}/src/serve/live_corridor.cpp)
+     ${CMAKE_SOURCE_DIR}/src/serve/live_corridor.cpp ${CMAKE_SOURCE_DIR}/src/sumo/network.cpp)
 add_library(debunch_core STATIC ${DEBUNCH_SOURCES} ${DEBUNCH_EMBEDDED})
 target_include_directories(debunch_core PUBLIC ${CMAKE_SOURCE_DIR}/include)
 target_link_libraries(debunch_core
@@ -86,6 +86,26 @@ if(DEBUNCH_HAVE_SERVE)
                         PRIVATE nlohmann_json::nlohmann_json fmt::fmt)
 endif()
 
+# The SUMO backend (issue 16, docs/sumo.md): optional, built when SUMO's CMake package is
+# found (Debian: sumo-tools ships /usr/share/sumo/cmake/SUMOConfig.cmake, sumo the library).
+# The network generator (src/sumo/network.cpp) needs no SUMO library and is in the core.
+option(DEBUNCH_BUILD_SUMO "Build the SUMO backend (needs the sumo and sumo-tools packages)" ON)
+set(DEBUNCH_HAVE_SUMO OFF)
+if(DEBUNCH_BUILD_SUMO)
+  find_package(SUMO CONFIG QUIET PATHS /usr/share/sumo/cmake)
+  if(TARGET SUMO::libsumocpp)
+    set(DEBUNCH_HAVE_SUMO ON)
+    message(STATUS "debunch: SUMO found: debunch sumo and evaluate --backend sumo are built")
+  else()
+    message(STATUS "debunch: SUMO not found: debunch sumo is skipped (apt-get install sumo sumo-tools; scripts/setup.sh)")
+  endif()
+endif()
+if(DEBUNCH_HAVE_SUMO)
+  add_library(debunch_sumo STATIC ${CMAKE_SOURCE_DIR}/src/sumo/sumo_corridor.cpp)
+  target_link_libraries(debunch_sumo PUBLIC debunch_core SUMO::libsumocpp
+                        PRIVATE nlohmann_json::nlohmann_json fmt::fmt)
+endif()
+
 file(GLOB DEBUNCH_APP_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/apps/*.cpp)
 if(NOT DEBUNCH_HAVE_SERVE)
   list(REMOVE_ITEM DEBUNCH_APP_SOURCES ${CMAKE_SOURCE_DIR}/apps/cmd_serve.cpp)
@@ -95,6 +115,10 @@ target_link_libraries(debunch PRIVATE debunch_core CLI11::CLI11 fmt::fmt nlohman
 if(DEBUNCH_HAVE_SERVE)
   target_link_libraries(debunch PRIVATE debunch_serve)
   target_compile_definitions(debunch PRIVATE DEBUNCH_HAVE_SERVE)
+endif()
+if(DEBUNCH_HAVE_SUMO)
+  target_link_libraries(debunch PRIVATE debunch_sumo)
+  target_compile_definitions(debunch PRIVATE DEBUNCH_HAVE_SUMO)
 endif()
 
 if(DEBUNCH_BUILD_TESTS)
@@ -109,6 +133,9 @@ if(DEBUNCH_BUILD_TESTS)
     DEBUNCH_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
     DEBUNCH_CLI="$<TARGET_FILE:debunch>")
   add_dependencies(debunch_tests debunch)
+  if(DEBUNCH_HAVE_SUMO)
+    target_compile_definitions(debunch_tests PRIVATE DEBUNCH_HAVE_SUMO)
+  endif()
   # The service's tests (tests/serve/) are their own executable: they need cpp-httplib's
   # flags, which the rest of the suite does not.
   if(DEBUNCH_HAVE_SERVE)
@@ -122,6 +149,21 @@ if(DEBUNCH_BUILD_TESTS)
     gtest_discover_tests(debunch_serve_tests DISCOVERY_TIMEOUT 60)
   endif()
   gtest_discover_tests(debunch_tests DISCOVERY_TIMEOUT 60)
+  # The SUMO tests (tests/sumo/): their own executable; ctest runs every test as its own
+  # process, as libsumo's one simulation per process demands.
+  if(DEBUNCH_HAVE_SUMO)
+    file(GLOB DEBUNCH_SUMO_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/tests/sumo/*_test.cpp)
+    add_executable(debunch_sumo_tests ${DEBUNCH_SUMO_TEST_SOURCES})
+    target_link_libraries(debunch_sumo_tests PRIVATE debunch_sumo GTest::gtest_main fmt::fmt nlohmann_json::nlohmann_json)
+    target_compile_definitions(debunch_sumo_tests PRIVATE
+      DEBUNCH_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
+      DEBUNCH_CLI="$<TARGET_FILE:debunch>")
+    add_dependencies(debunch_sumo_tests debunch)
+    # libsumo's own allocations that live until exit are not debunch's leaks: suppressed by
+    # library name only for these tests (tests/sumo/lsan.supp).
+    gtest_discover_tests(debunch_sumo_tests DISCOVERY_TIMEOUT 60 TEST_PREFIX "sumo." PROPERTIES LABELS sumo
+      ENVIRONMENT "LSAN_OPTIONS=suppressions=${CMAKE_SOURCE_DIR}/tests/sumo/lsan.supp")
+  endif()
   # The MPI build under `mpirun -np 2` against one process (needs mpirun on PATH).
   find_program(DEBUNCH_MPIRUN mpirun)
   if(DEBUNCH_HAVE_MPI AND DEBUNCH_MPIRUN)

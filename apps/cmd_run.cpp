@@ -139,6 +139,8 @@ void register_evaluate(CLI::App& app) {
   auto list = std::make_shared<std::string>("none,schedule,headway");
   auto seeds = std::make_shared<int>(100);
   auto threads = std::make_shared<int>(0);
+  auto backend = std::make_shared<std::string>("abstract");
+  auto sumo_flags = std::make_shared<SumoFlags>();
   CLI::App* cmd = app.add_subcommand(
       "evaluate",
       "Evaluate controllers over many seeds on the same draws; print the table and write "
@@ -149,9 +151,16 @@ void register_evaluate(CLI::App& app) {
   cmd->add_option("--seeds,-S", *seeds, "Number of seeds: SEED, SEED+1, ...")
       ->capture_default_str()
       ->check(CLI::Range(1, 1000000));
-  cmd->add_option("--threads", *threads, "Worker threads (0: all hardware threads)")
+  cmd->add_option("--threads", *threads, "Worker threads (0: all hardware threads); with --backend sumo, "
+                                         "SUMO processes at a time")
       ->capture_default_str();
-  cmd->callback([c, list, seeds, threads] {
+  cmd->add_option("--backend", *backend,
+                  "abstract: the corridor of SPEC 2; sumo: every run in SUMO, as separate processes "
+                  "(docs/sumo.md; network in OUT/sumo)")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"abstract", "sumo"}));
+  add_sumo_options(cmd, *sumo_flags);
+  cmd->callback([c, list, seeds, threads, backend, sumo_flags] {
     const Scenario scenario = load_scenario(*c);
     const Schedule schedule(scenario);
     const ControllerOptions options = controller_options(*c);
@@ -161,6 +170,10 @@ void register_evaluate(CLI::App& app) {
     if (controllers.empty()) throw Error("--controllers: give at least one controller");
     std::vector<uint64_t> seed_list;
     for (int s = 0; s < *seeds; ++s) seed_list.push_back(c->seed + static_cast<uint64_t>(s));
+    if (*backend == "sumo") {
+      evaluate_sumo(*c, split(*list), seed_list, *threads, *sumo_flags);
+      return;
+    }
     SimulationOptions base;
     base.downstream = c->downstream;
     const Evaluation ev = evaluate(schedule, controllers, seed_list, base, *threads);

@@ -60,6 +60,18 @@ void register_sweep(CLI::App& app);
 void register_serve(CLI::App& app);
 void register_replay(CLI::App& app);
 
+// `debunch sumo` and `evaluate --backend sumo` (cmd_sumo.cpp; docs/sumo.md).
+struct SumoFlags {
+  std::string net;   // network directory; empty: OUT/sumo
+  double step = 1.0;
+  int rounds = 4;    // calibration rounds (at most)
+  int seeds = 2;     // uncontrolled runs per round
+};
+void add_sumo_options(CLI::App* cmd, SumoFlags& f);
+void register_sumo(CLI::App& app);
+void evaluate_sumo(const Common& c, const std::vector<std::string>& names, const std::vector<uint64_t>& seeds,
+                   int threads, const SumoFlags& flags);
+
 // --model values (FILE, or NAME=FILE per learned controller) into o.models.
 void add_model_files(ControllerOptions& o, const std::vector<std::string>& models);
 

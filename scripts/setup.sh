@@ -11,6 +11,7 @@ packages=(
   libopenmpi-dev openmpi-bin
   python3 python3-dev python3-numpy python3-matplotlib python3-pytest pybind11-dev
   libcpp-httplib-dev libsqlite3-dev chromium
+  sumo sumo-tools
 )
 
 missing=()

@@ -19,6 +19,11 @@ void run(Simulation& simulation, const Trace& trace, Controller& controller) {
   while (const DecisionContext* c = simulation.next()) simulation.act(controller.decide(*c));
 }
 
+void drive(Corridor& corridor, Controller& controller) {
+  controller.reset();
+  while (const DecisionContext* c = corridor.next()) corridor.act(controller.decide(*c));
+}
+
 }  // namespace debunch
 
 namespace debunch {

@@ -54,6 +54,10 @@ class HeadwayHolding final : public Controller {
 // controller's own when it has one.
 void run(Simulation& simulation, const Trace& trace, Controller& controller);
 
+// Drives any corridor (corridor.hpp: the abstract one, SUMO, ...) that its owner has reset
+// to the end with `controller`: next(), decide, act(), until every bus has finished.
+void drive(Corridor& corridor, Controller& controller);
+
 }  // namespace debunch
 
 namespace debunch {

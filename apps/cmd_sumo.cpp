@@ -1,0 +1,198 @@
+// `debunch sumo` and `debunch evaluate --backend sumo` (issue 16, docs/sumo.md): the
+// controllers in SUMO. Built without SUMO, the command says how to install it.
+#include <fmt/format.h>
+
+#include <atomic>
+#include <filesystem>
+#include <memory>
+#include <mutex>
+#include <nlohmann/json.hpp>
+#include <thread>
+
+#include "commands.hpp"
+#include "debunch/error.hpp"
+#include "debunch/evaluation.hpp"
+#include "debunch/io.hpp"
+#include "debunch/output.hpp"
+#ifdef DEBUNCH_HAVE_SUMO
+#include "debunch/sumo/sumo_corridor.hpp"
+#endif
+
+namespace fs = std::filesystem;
+
+namespace debunch::cli {
+
+namespace {
+
+#ifndef DEBUNCH_HAVE_SUMO
+[[noreturn]] void no_sumo() {
+  throw Error(
+      "this debunch was built without SUMO. Install it (Debian 12: apt-get install sumo sumo-tools, as "
+      "scripts/setup.sh does), then configure and build again: CMake finds it with find_package(SUMO CONFIG)");
+}
+#endif
+
+// Reads `field` of a run's summary.json as a number.
+double summary_number(const nlohmann::json& j, const std::string& field, const fs::path& file) {
+  if (!j.contains(field) || !j.at(field).is_number()) throw Error(file.string() + ": no number \"" + field + "\"");
+  return j.at(field).get<double>();
+}
+
+}  // namespace
+
+void add_sumo_options(CLI::App* cmd, SumoFlags& f) {
+  cmd->add_option("--net", f.net, "Directory of the SUMO network (default OUT/sumo); generated and calibrated "
+                                  "when it does not hold this scenario's");
+  cmd->add_option("--step", f.step, "SUMO step length, s")->capture_default_str()->check(CLI::Range(0.05, 5.0));
+  cmd->add_option("--calibration-rounds", f.rounds, "Calibration rounds of the free bus speeds (at most)")
+      ->capture_default_str()
+      ->check(CLI::Range(1, 20));
+  cmd->add_option("--calibration-seeds", f.seeds, "Uncontrolled runs per calibration round")
+      ->capture_default_str()
+      ->check(CLI::Range(1, 50));
+}
+
+void register_sumo(CLI::App& app) {
+  auto c = std::make_shared<Common>();
+  c->out = "out/sumo";
+  auto controller = std::make_shared<std::string>("none");
+  auto flags = std::make_shared<SumoFlags>();
+  CLI::App* cmd = app.add_subcommand(
+      "sumo",
+      "Run one controller in SUMO (microscopic traffic, real signal phases, cross traffic) and write "
+      "DIR/visits.csv and DIR/summary.json like simulate; the network goes to DIR/sumo/ (docs/sumo.md)");
+  add_common(cmd, *c);
+  cmd->add_option("--controller,-c", *controller, "Controller: " + controller_list())->capture_default_str();
+  add_sumo_options(cmd, *flags);
+  cmd->callback([c, controller, flags] {
+#ifndef DEBUNCH_HAVE_SUMO
+    (void)c, (void)controller, (void)flags;
+    no_sumo();
+#else
+    const Scenario scenario = load_scenario(*c);
+    const Schedule schedule(scenario);
+    check_model_files({*controller}, controller_options(*c));
+    const NamedController named = make_controller(*controller, controller_options(*c));
+    const fs::path dir = c->out;
+    const fs::path net_dir = flags->net.empty() ? dir / "sumo" : fs::path(flags->net);
+    const sumo::Prepared prep = sumo::prepare(schedule, net_dir, flags->step, flags->rounds, flags->seeds);
+    if (prep.calibrated)
+      fmt::print("calibrated the free bus speeds in {} rounds: mean uncontrolled run time within {:.2f}% of r_j "
+                 "per segment (at most), {:.2f}% over the loop; wrote {}\n",
+                 prep.calibration.rounds, 100 * prep.calibration.max_relative_error,
+                 100 * prep.calibration.mean_relative_error, (net_dir / "calibration.json").string());
+    Trace trace = DisturbanceModel(schedule).sample(c->seed);  // the demand noise of the seed
+    auto ctl = named.make();
+    SimulationOptions base;
+    base.downstream = c->downstream;
+    const SimulationOptions opts = options_for(*ctl, base);
+    sumo::SumoRunOptions run;
+    run.seed = c->seed;
+    run.step = flags->step;
+    run.speed = prep.calibration.speed;
+    run.work = dir;
+    sumo::SumoCorridor corridor(schedule, prep.network, prep.files, opts, run);
+    corridor.reset(trace);
+    drive(corridor, *ctl);
+    const sumo::SumoMeasures sm = corridor.finish();
+    const Measures m = measure(schedule, corridor.records());
+    RunInfo info{scenario.name, scenario_hash(scenario), named.name, c->seed, opts.downstream};
+    auto summary = nlohmann::ordered_json::parse(summary_json(info, m));
+    summary["backend"] = "sumo";
+    summary["sumo_step"] = flags->step;
+    summary["mean_cross_street_delay"] = sm.mean_cross_street_delay;
+    summary["mean_along_delay"] = sm.mean_along_delay;
+    summary["cross_vehicles"] = sm.cross_vehicles;
+    summary["teleports"] = sm.teleports;
+    summary["simulated_seconds"] = sm.simulated_seconds;
+    write_file_atomic(dir / "visits.csv", visits_csv(schedule, corridor.records()));
+    write_file_atomic(dir / "summary.json", summary.dump(2) + "\n");
+    fmt::print("{} on {} in SUMO (seed {}): max |e| {:.1f} s, max |d| {:.1f} s, RMS e {:.1f} s, RMS d {:.1f} s, "
+               "total cost {:.1f}, cross-street delay {:.1f} s per car\nwrote {} and {}\n",
+               named.name, scenario.name, c->seed, m[measure_index("max_abs_schedule_deviation")],
+               m[measure_index("max_abs_headway_deviation")], m[measure_index("rms_schedule_deviation")],
+               m[measure_index("rms_headway_deviation")], m[measure_index("total_cost")], sm.mean_cross_street_delay,
+               (dir / "visits.csv").string(), (dir / "summary.json").string());
+#endif
+  });
+}
+
+// Seeds and controllers as separate `debunch sumo` processes (libsumo runs one simulation
+// per process), `threads` at a time, on one network prepared here first.
+void evaluate_sumo(const Common& c, const std::vector<std::string>& names, const std::vector<uint64_t>& seeds,
+                   int threads, const SumoFlags& flags) {
+#ifndef DEBUNCH_HAVE_SUMO
+  (void)c, (void)names, (void)seeds, (void)threads, (void)flags;
+  no_sumo();
+#else
+  const Scenario scenario = load_scenario(c);
+  const Schedule schedule(scenario);
+  const fs::path dir = c.out;
+  const fs::path net_dir = flags.net.empty() ? dir / "sumo" : fs::path(flags.net);
+  const sumo::Prepared prep = sumo::prepare(schedule, net_dir, flags.step, flags.rounds, flags.seeds);
+  const fs::path self = fs::read_symlink("/proc/self/exe");
+  struct Job {
+    size_t controller, seed;
+    fs::path out;
+  };
+  std::vector<Job> jobs;
+  for (size_t k = 0; k < names.size(); ++k)
+    for (size_t s = 0; s < seeds.size(); ++s)
+      jobs.push_back({k, s, dir / "runs" / names[k] / ("seed-" + std::to_string(seeds[s]))});
+  auto command = [&](const Job& job) {
+    std::string cmd = shell_quote(self.string()) + " sumo --scenario " + shell_quote(c.scenario) + " --controller " +
+                      shell_quote(names[job.controller]) + " --seed " + std::to_string(seeds[job.seed]) + " --out " +
+                      shell_quote(job.out.string()) + " --net " + shell_quote(net_dir.string()) + " --step " +
+                      format_double(flags.step) + " --downstream " + std::to_string(c.downstream) + " --gain " +
+                      format_double(c.gain) + " --backward-gain " + format_double(c.backward_gain) +
+                      " --two-way-gain " + format_double(c.two_way_gain) + " --horizon " + std::to_string(c.horizon) +
+                      " --max-visits " + std::to_string(c.max_visits);
+    for (const std::string& m : c.models) cmd += " --model " + shell_quote(m);
+    return cmd + " > " + shell_quote((job.out.string() + ".log")) + " 2>&1";
+  };
+  const int workers = std::max(1, std::min<int>(threads > 0 ? threads : static_cast<int>(std::thread::hardware_concurrency()),
+                                                static_cast<int>(jobs.size())));
+  std::atomic<size_t> next{0};
+  std::mutex failed_mutex;
+  std::string failed;
+  std::vector<std::thread> pool;
+  for (int w = 0; w < workers; ++w)
+    pool.emplace_back([&] {
+      for (size_t k = next++; k < jobs.size(); k = next++) {
+        fs::create_directories(jobs[k].out.parent_path());
+        if (run_command(command(jobs[k])) != 0) {
+          const std::lock_guard<std::mutex> lock(failed_mutex);
+          if (failed.empty()) failed = jobs[k].out.string() + ".log";
+        }
+      }
+    });
+  for (auto& t : pool) t.join();
+  if (!failed.empty()) throw Error("a SUMO run failed; see " + failed);
+  Evaluation ev;
+  ev.controllers = names;
+  ev.seeds = seeds;
+  ev.measures.assign(names.size(), std::vector<Measures>(seeds.size()));
+  ev.noise_floor = noise_floor(schedule);
+  std::string extra = "controller,seed,mean_cross_street_delay,mean_along_delay,teleports\n";
+  for (const Job& job : jobs) {
+    const fs::path file = job.out / "summary.json";
+    const auto j = nlohmann::json::parse(read_file(file));
+    Measures& m = ev.measures[job.controller][job.seed];
+    for (size_t i = 0; i < kMeasureNames.size(); ++i) m[i] = summary_number(j, std::string(kMeasureNames[i]), file);
+    extra += csv_field(names[job.controller]) + "," + std::to_string(seeds[job.seed]) + "," +
+             format_double(summary_number(j, "mean_cross_street_delay", file)) + "," +
+             format_double(summary_number(j, "mean_along_delay", file)) + "," +
+             format_double(summary_number(j, "teleports", file)) + "\n";
+  }
+  const std::string md = evaluation_markdown(ev, scenario.name + " (SUMO)");
+  write_file_atomic(dir / "evaluation.csv", evaluation_csv(ev));
+  write_file_atomic(dir / "evaluation_seeds.csv", evaluation_seeds_csv(ev));
+  write_file_atomic(dir / "evaluation.md", md);
+  write_file_atomic(dir / "sumo_seeds.csv", extra);
+  fmt::print("{}\nwrote {}/evaluation.csv, evaluation_seeds.csv, evaluation.md, sumo_seeds.csv ({} SUMO runs, {} "
+             "at a time)\n",
+             md, dir.string(), jobs.size(), workers);
+#endif
+}
+
+}  // namespace debunch::cli

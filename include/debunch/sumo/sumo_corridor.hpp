@@ -1,0 +1,176 @@
+// The corridor in SUMO through libsumo (issue 16, docs/sumo.md): the step interface of
+// corridor.hpp over a microscopic simulation, so every controller runs unchanged.
+//
+// - Arrivals: the buses' stop starts, one visit each, handled in time order (ties by bus).
+// - Dwell: the scenario's demand rule D = max(0, (beta_j + delta-beta) h) with the demand
+//   noise of the run's trace (the same draws as the abstract world for the seed).
+// - Holding: the stop's duration is set at the arrival (departure = a + D + u_b, and the
+//   terminal rule of SPEC 2.4).
+// - Signal priority: u_k <= 0 spread evenly over the segment's signals; about 30 s before a
+//   signal, green extension or early green by at most that share, clipped so neither street
+//   gets less than [signals].min_green; the next phases of the other street absorb it so
+//   the signal's offset is back within a cycle. A positive u_k (hold at the signal) is not
+//   applied: the recorded signal force is min(0, u_k).
+// - Cruise: the bus's maximum speed on segment j is l_j / (l_j / v_j + u_c), v_j the
+//   calibrated free speed.
+// - The delay w of a move is the observed residual run time a_{p+1} - dep_p - r_j - u_k - u_c.
+//
+// libsumo runs one simulation per process: a second SumoCorridor may start only after the
+// first was destroyed (else debunch::Error).
+#pragma once
+
+#include <filesystem>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "debunch/simulation.hpp"
+#include "debunch/sumo/network.hpp"
+
+namespace debunch::sumo {
+
+struct SumoRunOptions {
+  uint64_t seed = 0;          // SUMO's --seed (background traffic, drivers)
+  double step = 1.0;          // s, SUMO's step length
+  double lookahead = 30.0;    // s before a signal at which priority is requested
+  std::vector<double> speed;  // m/s, free bus speed per segment (calibration); empty: l_j / r_j
+  bool tripinfo = true;       // collect the cars' time loss (mean_cross_street_delay)
+  std::filesystem::path work; // where SUMO writes its trip info (a run's own directory)
+  // Called after every SUMO step with the clock (tests, time-space diagrams); may query
+  // libsumo but must not change the simulation.
+  std::function<void(double)> on_step;
+};
+
+// Extra measures of a SUMO run.
+struct SumoMeasures {
+  double mean_cross_street_delay = 0.0;  // s per cross-street car: SUMO's time loss, mean
+  double mean_along_delay = 0.0;         // s per car along the corridor
+  int cross_vehicles = 0;
+  int teleports = 0;                     // SUMO teleports of any vehicle (should be 0)
+  double simulated_seconds = 0.0;
+};
+
+class SumoCorridor final : public Corridor {
+ public:
+  SumoCorridor(const Schedule& schedule, const Network& network, NetworkFiles files, SimulationOptions options,
+               SumoRunOptions run);
+  ~SumoCorridor() override;
+  SumoCorridor(const SumoCorridor&) = delete;
+  SumoCorridor& operator=(const SumoCorridor&) = delete;
+  SumoCorridor(SumoCorridor&&) = delete;
+  SumoCorridor& operator=(SumoCorridor&&) = delete;
+
+  // Starts SUMO for a run on these draws (the demand noise is read; delays come from SUMO).
+  void reset(const Trace& trace);
+
+  const DecisionContext* next() override;
+  void act(const Forces& u) override;
+  const std::vector<LandedMove>& landed() const override { return landed_; }
+  bool finished() const override { return finished_; }
+  const Schedule& schedule() const override { return *schedule_; }
+  const SimulationOptions& options() const override { return options_; }
+  std::span<const int> last_visits() const override { return last_visit_; }
+  std::span<const double> last_arrivals() const override { return last_arrival_; }
+  double arrival(int bus, int visit) const override;
+  const std::vector<double>& arrivals_at(int visit) const override;
+
+  const std::vector<VisitRecord>& records() const { return records_; }
+  const VisitRecord& record(int bus, int visit) const {
+    return records_[static_cast<size_t>(bus) * static_cast<size_t>(visits_) + static_cast<size_t>(visit)];
+  }
+  // After the run (finished()): closes SUMO and reads the trip info.
+  SumoMeasures finish();
+
+  // For tests: the signal state and the priority actions taken so far.
+  struct PriorityAction {
+    int signal = 0;       // index into Network::signals
+    double time = 0.0;
+    int phase = 0;        // the phase when it was applied
+    double seconds = 0.0; // green extension (> 0) or early green (< 0)
+  };
+  const std::vector<PriorityAction>& priority_actions() const { return actions_; }
+  double time() const;  // SUMO's clock
+
+ private:
+  struct Arrival {
+    double time;
+    int bus;
+  };
+  struct Pending {           // a phase duration to set when the phase starts (offset kept)
+    int phase = -1;
+    double duration = 0.0;
+  };
+  struct Move {              // the forces of a bus's current move
+    bool moving = false;
+    int segment = 0;
+    double saving = 0.0;     // s per signal (>= 0)
+    std::vector<char> served;
+  };
+  void step();
+  void request_priority(int bus, Move& m);
+  bool apply_priority(int si, double saving, double eta);
+  void keep_plans();
+  void close();
+
+  const Schedule* schedule_;
+  const Network* net_;
+  NetworkFiles files_;
+  SimulationOptions options_;
+  SumoRunOptions run_;
+  const Trace* trace_ = nullptr;
+  int n_ = 0, visits_ = 0;
+  std::vector<VisitRecord> records_;
+  std::vector<int> next_visit_, last_visit_;
+  std::vector<double> last_arrival_;
+  std::vector<std::vector<double>> arrivals_;  // by group, as in Simulation
+  std::vector<Arrival> queue_;                 // arrivals of the last step not yet handled
+  std::vector<LandedMove> landed_;
+  std::vector<Move> moves_;
+  std::vector<std::string> bus_ids_;
+  std::vector<std::vector<Pending>> pending_;  // per signal
+  std::vector<int> last_phase_;                // per signal
+  std::vector<double> busy_until_;             // per signal: no new request before this
+  std::vector<double> speed_;                  // free speed per segment
+  std::vector<PriorityAction> actions_;
+  DecisionContext ctx_;
+  int done_ = 0;
+  int teleports_ = 0;
+  double limit_ = 0.0;
+  bool started_ = false;
+  bool decision_ = false;
+  bool finished_ = false;
+};
+
+// Free bus speeds per segment so that the mean uncontrolled run time matches r_j
+// (calibration.json). Each round runs `seeds` uncontrolled runs one after the other.
+struct Calibration {
+  std::vector<double> speed;      // m/s per segment
+  std::vector<double> run_time;   // s, mean uncontrolled run time per segment, last round
+  double max_relative_error = 0.0;  // max_j |run_time_j - r_j| / r_j, last round
+  double mean_relative_error = 0.0; // |sum_j run_time_j - sum_j r_j| / sum_j r_j
+  int rounds = 0;
+};
+Calibration calibrate(const Schedule& schedule, const Network& network, const NetworkFiles& files,
+                      int rounds, int seeds, const std::filesystem::path& work, double step = 1.0);
+std::string calibration_json(const Calibration& c, const std::string& scenario_hash);
+// Reads calibration.json; returns false when absent or made for another scenario.
+bool load_calibration(const std::filesystem::path& file, const std::string& scenario_hash, int stations,
+                      Calibration& out);
+
+}  // namespace debunch::sumo
+
+namespace debunch::sumo {
+
+// A scenario's network in `dir`, generated (and netconvert run) unless `dir` already holds
+// the one of this scenario, and its calibration (calibration.json), computed with
+// `rounds` rounds of `seeds` uncontrolled runs unless stored for this scenario and step.
+struct Prepared {
+  Network network;
+  NetworkFiles files;
+  Calibration calibration;
+  bool generated = false;   // the network was (re)written now
+  bool calibrated = false;  // the calibration was computed now
+};
+Prepared prepare(const Schedule& schedule, const std::filesystem::path& dir, double step, int rounds, int seeds);
+
+}  // namespace debunch::sumo

@@ -1,0 +1,531 @@
+// The corridor in SUMO through libsumo (issue 16; sumo_corridor.hpp, docs/sumo.md).
+#include "debunch/sumo/sumo_corridor.hpp"
+
+#include <fmt/format.h>
+#include <libsumo/libsumo.h>
+
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <cstdlib>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <stdexcept>
+
+#include "debunch/error.hpp"
+#include "debunch/io.hpp"
+
+namespace debunch::sumo {
+
+namespace {
+
+std::atomic<bool> g_running{false};  // libsumo: one simulation per process
+
+// "bus12" -> 12; -1 for any other vehicle.
+int bus_index(const std::string& id, int buses) {
+  if (id.size() < 4 || id.compare(0, 3, "bus") != 0) return -1;
+  int i = 0;
+  for (size_t c = 3; c < id.size(); ++c) {
+    if (id[c] < '0' || id[c] > '9') return -1;
+    i = i * 10 + (id[c] - '0');
+    if (i >= buses) return -1;
+  }
+  return i;
+}
+
+// "stop7" -> 7.
+int stop_index(const std::string& id) {
+  if (id.size() < 5 || id.compare(0, 4, "stop") != 0) return -1;
+  return std::atoi(id.c_str() + 4);
+}
+
+// The value of attribute `key` in one XML line, or "" when absent.
+std::string attribute(const std::string& line, const std::string& key) {
+  const std::string pat = " " + key + "=\"";
+  const size_t at = line.find(pat);
+  if (at == std::string::npos) return {};
+  const size_t from = at + pat.size();
+  const size_t to = line.find('"', from);
+  return to == std::string::npos ? std::string() : line.substr(from, to - from);
+}
+
+}  // namespace
+
+SumoCorridor::SumoCorridor(const Schedule& schedule, const Network& network, NetworkFiles files,
+                           SimulationOptions options, SumoRunOptions run)
+    : schedule_(&schedule), net_(&network), files_(std::move(files)), options_(options), run_(std::move(run)) {
+  if (options_.downstream < 1) throw Error("downstream buses k must be at least 1");
+  const Scenario& s = schedule.scenario();
+  if (s.passengers)
+    throw Error((s.source.empty() ? s.name : s.source) +
+                ": passenger mode ([passengers], SPEC 9) does not run in SUMO yet; use the paper's demand rule");
+  n_ = schedule.stations();
+  visits_ = schedule.visits_per_bus();
+  records_.resize(static_cast<size_t>(s.buses) * static_cast<size_t>(visits_));
+  next_visit_.resize(static_cast<size_t>(s.buses));
+  last_visit_.resize(static_cast<size_t>(s.buses));
+  last_arrival_.resize(static_cast<size_t>(s.buses));
+  arrivals_.resize(static_cast<size_t>(n_) + 1);
+  moves_.resize(static_cast<size_t>(s.buses));
+  for (int i = 0; i < s.buses; ++i) bus_ids_.push_back("bus" + std::to_string(i));
+  pending_.resize(network.signals.size());
+  last_phase_.assign(network.signals.size(), -1);
+  busy_until_.assign(network.signals.size(), -1.0);
+  speed_ = run_.speed;
+  if (speed_.size() != static_cast<size_t>(n_)) {
+    speed_.clear();
+    for (const Station& st : s.stations) speed_.push_back(st.length / st.run_time);
+  }
+  limit_ = traffic_end(schedule);
+}
+
+SumoCorridor::~SumoCorridor() { close(); }
+
+void SumoCorridor::close() {
+  if (!started_) return;
+  started_ = false;
+  try {
+    libsumo::Simulation::close();
+  } catch (const std::exception&) {  // closing twice or after an error: nothing left to do
+  }
+  g_running = false;
+}
+
+double SumoCorridor::time() const { return libsumo::Simulation::getTime(); }
+
+void SumoCorridor::reset(const Trace& trace) {
+  const Scenario& s = schedule_->scenario();
+  if (trace.buses != s.buses || trace.moves != visits_ - 1)
+    throw Error("trace has " + std::to_string(trace.buses) + " buses x " + std::to_string(trace.moves) +
+                " moves, the scenario needs " + std::to_string(s.buses) + " x " + std::to_string(visits_ - 1));
+  close();
+  if (g_running.exchange(true))
+    throw Error("libsumo runs one simulation per process: another SUMO corridor is running here");
+  trace_ = &trace;
+  std::fill(records_.begin(), records_.end(), VisitRecord{});
+  for (auto& list : arrivals_) list.clear();
+  std::fill(next_visit_.begin(), next_visit_.end(), 0);
+  std::fill(last_visit_.begin(), last_visit_.end(), -1);
+  std::fill(last_arrival_.begin(), last_arrival_.end(), 0.0);
+  for (Move& m : moves_) m = Move{};
+  for (auto& p : pending_) p.clear();
+  std::fill(last_phase_.begin(), last_phase_.end(), -1);
+  std::fill(busy_until_.begin(), busy_until_.end(), -1.0);
+  queue_.clear();
+  landed_.clear();
+  actions_.clear();
+  done_ = 0;
+  teleports_ = 0;
+  decision_ = false;
+  finished_ = false;
+  if (!std::getenv("SUMO_HOME")) setenv("SUMO_HOME", "/usr/share/sumo", 0);
+  std::vector<std::string> cmd = {"sumo",
+                                  "--net-file", files_.net.string(),
+                                  "--route-files", files_.routes.string(),
+                                  "--additional-files", files_.stops.string(),
+                                  "--step-length", format_double(run_.step),
+                                  "--seed", std::to_string(run_.seed % 2147483647ULL),
+                                  "--begin", "0",
+                                  "--no-step-log", "true",
+                                  "--no-warnings", "true",
+                                  "--duration-log.disable", "true",
+                                  "--xml-validation", "never",
+                                  "--xml-validation.net", "never",
+                                  "--time-to-teleport", "300"};
+  if (run_.tripinfo) {
+    std::filesystem::create_directories(run_.work);
+    cmd.insert(cmd.end(), {"--tripinfo-output", (run_.work / "tripinfo.xml").string()});
+  }
+  try {
+    libsumo::Simulation::start(cmd);
+  } catch (const std::exception& e) {
+    g_running = false;
+    throw Error(std::string("SUMO did not start on ") + files_.net.string() + ": " + e.what());
+  }
+  started_ = true;
+}
+
+double SumoCorridor::arrival(int bus, int visit) const {
+  const Scenario& s = schedule_->scenario();
+  if (bus < 0 || bus >= s.buses) throw Error("bus " + std::to_string(bus) + " is not in 0 ... " + std::to_string(s.buses - 1));
+  const int last = last_visit_[static_cast<size_t>(bus)];
+  if (visit < 0 || visit > last)
+    throw Error("bus " + std::to_string(bus) + " has not arrived at visit " + std::to_string(visit) +
+                " yet (its last visit so far is " + std::to_string(last) + "); controllers see only the past");
+  return record(bus, visit).arrival;
+}
+
+const std::vector<double>& SumoCorridor::arrivals_at(int visit) const {
+  return arrivals_[static_cast<size_t>(arrival_group(visit, n_))];
+}
+
+void SumoCorridor::step() {
+  libsumo::Simulation::step();
+  const double now = time();
+  teleports_ += libsumo::Simulation::getStartingTeleportNumber();
+  const int buses = schedule_->scenario().buses;
+  // Departures: the stop of the last visit ended; the bus is on its move.
+  for (const std::string& id : libsumo::Simulation::getStopEndingVehiclesIDList()) {
+    const int i = bus_index(id, buses);
+    if (i < 0) continue;
+    const int p = last_visit_[static_cast<size_t>(i)];
+    if (p < 0 || p + 1 >= visits_) continue;
+    VisitRecord& r = records_[static_cast<size_t>(i) * static_cast<size_t>(visits_) + static_cast<size_t>(p)];
+    double dep = now;
+    const auto past = libsumo::Vehicle::getStops(id, -1);
+    if (!past.empty() && past.back().depart != libsumo::INVALID_DOUBLE_VALUE && past.back().depart >= 0)
+      dep = past.back().depart;
+    r.departure = dep;
+    moves_[static_cast<size_t>(i)].moving = true;
+  }
+  // Arrivals: a bus's stop started (the stop's own arrival time).
+  for (const std::string& id : libsumo::Simulation::getStopStartingVehiclesIDList()) {
+    const int i = bus_index(id, buses);
+    if (i < 0) continue;
+    const auto stops = libsumo::Vehicle::getStops(id, 1);
+    if (stops.empty()) continue;
+    const int p = next_visit_[static_cast<size_t>(i)];
+    const int at = stop_index(stops[0].stoppingPlaceID);
+    if (at != p % n_)
+      throw Error(fmt::format("SUMO: bus {} stopped at {} on visit {}, expected {}", i, stops[0].stoppingPlaceID, p,
+                              net_->stops[static_cast<size_t>(p % n_)]));
+    const double a = stops[0].arrival >= 0 ? stops[0].arrival : now;
+    queue_.push_back({a, i});
+    moves_[static_cast<size_t>(i)].moving = false;
+  }
+  std::sort(queue_.begin(), queue_.end(),
+            [](const Arrival& x, const Arrival& y) { return x.time < y.time || (x.time == y.time && x.bus < y.bus); });
+  for (int i = 0; i < buses; ++i) {
+    Move& m = moves_[static_cast<size_t>(i)];
+    if (m.moving && m.saving > 0) request_priority(i, m);
+  }
+  keep_plans();
+  if (run_.on_step) run_.on_step(now);
+}
+
+// Within `lookahead` s of each of the segment's signals, until the signal is settled
+// for this move (granted, or not needed).
+void SumoCorridor::request_priority(int bus, Move& m) {
+  const std::string& id = bus_ids_[static_cast<size_t>(bus)];
+  const auto& mine = net_->signals_of[static_cast<size_t>(m.segment)];
+  if (std::all_of(m.served.begin(), m.served.end(), [](char c) { return c != 0; })) return;
+  const double v = libsumo::Vehicle::getMaxSpeed(id);
+  for (const libsumo::TraCINextTLSData& tls : libsumo::Vehicle::getNextTLS(id)) {
+    size_t k = 0;
+    while (k < mine.size() && net_->signals[static_cast<size_t>(mine[k])].id != tls.id) ++k;
+    if (k == mine.size()) return;  // past this segment's signals
+    if (m.served[k]) continue;
+    if (tls.dist > run_.lookahead * v) return;
+    if (apply_priority(mine[k], m.saving, tls.dist / std::max(v, 0.1))) m.served[k] = 1;
+    return;
+  }
+}
+
+// Green extension or early green at signal `si`, by at most `saving` s, for a bus `eta`
+// s away; the other street's next phase gives the time back, so the offset is kept.
+// Returns true when settled: granted, or the bus gets green anyway; false to ask again
+// at the next step (the signal is busy, or cannot help yet).
+bool SumoCorridor::apply_priority(int si, double saving, double eta) {
+  const Signal& sg = net_->signals[static_cast<size_t>(si)];
+  auto& pend = pending_[static_cast<size_t>(si)];
+  const SignalPlan& plan = net_->plan;
+  const double now = time();
+  // One request per signal and cycle: the plan is back on its offset before the next.
+  if (!pend.empty() || now < busy_until_[static_cast<size_t>(si)]) return false;
+  const bool yellow = plan.yellow > 0;
+  const int cross = yellow ? 2 : 1, phases = yellow ? 4 : 2;
+  const double nominal[4] = {sg.green, yellow ? plan.yellow : sg.cross_green, sg.cross_green, plan.yellow};
+  const int ph = libsumo::TrafficLight::getPhase(sg.id);
+  const double rem = libsumo::TrafficLight::getNextSwitch(sg.id) - now;
+  if (ph == 0) {  // corridor green: extend it if the bus would just miss it
+    if (eta <= rem) return true;
+    const double e = eta - rem + run_.step;
+    if (e > std::min(saving, sg.cross_green - plan.min_green)) return false;  // early green later, perhaps
+    libsumo::TrafficLight::setPhaseDuration(sg.id, rem + e);
+    pend.push_back({cross, sg.cross_green - e});
+    actions_.push_back({si, now, ph, e});
+  } else {  // red for the bus: bring the green forward if it would wait
+    double to_green = rem;
+    for (int q = ph + 1; q < phases; ++q) to_green += nominal[q];
+    if (eta >= to_green) return true;
+    double cut = std::min(saving, to_green - eta);
+    if (ph == cross) {
+      const double elapsed = libsumo::TrafficLight::getPhaseDuration(sg.id) - rem;
+      cut = std::min(cut, rem - std::max(0.0, plan.min_green - elapsed));
+      if (cut <= 0) return false;
+      libsumo::TrafficLight::setPhaseDuration(sg.id, rem - cut);
+    } else if (ph < cross) {  // the corridor's yellow: shorten the coming cross green
+      cut = std::min(cut, sg.cross_green - plan.min_green);
+      if (cut <= 0) return false;
+      pend.push_back({cross, sg.cross_green - cut});
+    } else {
+      return false;  // the cross street's yellow: ask again once it is over
+    }
+    pend.push_back({0, sg.green + cut});
+    actions_.push_back({si, now, ph, -cut});
+  }
+  last_phase_[static_cast<size_t>(si)] = ph;
+  busy_until_[static_cast<size_t>(si)] = now + plan.cycle + std::fabs(actions_.back().seconds);
+  return true;
+}
+
+// Sets the adjusted durations as their phases start (offset restoration).
+void SumoCorridor::keep_plans() {
+  const double now = time();
+  for (size_t si = 0; si < pending_.size(); ++si) {
+    auto& pend = pending_[si];
+    if (pend.empty()) continue;
+    const std::string& id = net_->signals[si].id;
+    const int ph = libsumo::TrafficLight::getPhase(id);
+    if (ph != last_phase_[si] && ph == pend.front().phase) {
+      const double start = libsumo::TrafficLight::getNextSwitch(id) - libsumo::TrafficLight::getPhaseDuration(id);
+      libsumo::TrafficLight::setPhaseDuration(id, std::max(0.0, start + pend.front().duration - now));
+      pend.erase(pend.begin());
+    }
+    last_phase_[si] = ph;
+  }
+}
+
+const DecisionContext* SumoCorridor::next() {
+  if (decision_) throw std::logic_error("SumoCorridor::next() called before act()");
+  if (!started_) throw std::logic_error("SumoCorridor::next() before reset()");
+  landed_.clear();
+  const Scenario& s = schedule_->scenario();
+  const double H = s.headway;
+  const RewardWeights& alpha = s.reward;
+  while (true) {
+    if (!queue_.empty()) {
+      const Arrival ev = queue_.front();
+      queue_.erase(queue_.begin());
+      const int i = ev.bus;
+      const int p = next_visit_[static_cast<size_t>(i)];
+      const int j = p % n_;
+      const double a = ev.time;
+      VisitRecord& r = records_[static_cast<size_t>(i) * static_cast<size_t>(visits_) + static_cast<size_t>(p)];
+      const double t = schedule_->arrival(i, p);
+      std::vector<double>& prev = arrivals_[static_cast<size_t>(arrival_group(p, n_))];
+      const Headways m = measure_headways(prev, a, t, H, options_.downstream);  // SPEC 2.4
+      prev.push_back(a);
+      last_visit_[static_cast<size_t>(i)] = p;
+      last_arrival_[static_cast<size_t>(i)] = a;
+      next_visit_[static_cast<size_t>(i)] = p + 1;
+      r.scheduled_arrival = t;
+      r.arrival = a;
+      r.headway = m.headway;
+      r.schedule_deviation = m.schedule_deviation;
+      r.headway_deviation = m.headway - H;
+      r.weighted_headway_deviation = m.weighted_headway_deviation;
+      if (p > 0) {  // the move p-1 -> p: observed residual delay and reward (SPEC 2.6)
+        VisitRecord& from = records_[static_cast<size_t>(i) * static_cast<size_t>(visits_) + static_cast<size_t>(p - 1)];
+        const Station& prev_st = s.stations[static_cast<size_t>((p - 1) % n_)];
+        const Forces& u = from.u;
+        from.delay = a - from.departure - prev_st.run_time - u.signal - u.cruise;
+        const double e = m.schedule_deviation, d = m.weighted_headway_deviation;
+        const double c = alpha.schedule * e * e + alpha.headway * d * d + alpha.hold * u.hold * u.hold +
+                         alpha.signal * prev_st.volume_cost * u.signal * u.signal + alpha.cruise * u.cruise * u.cruise;
+        from.cost = c;
+        from.reward = std::exp(-c);
+        landed_.push_back({i, p - 1, from.reward, c, p == visits_ - 1});
+      }
+      if (p == visits_ - 1) {
+        ++done_;
+        continue;
+      }
+      const Station& st = s.stations[static_cast<size_t>(j)];
+      const double noise = trace_->demand_noise[trace_->index(i, p)];
+      const double dwell = std::max(0.0, (st.demand_rate + noise) * m.headway);  // beta~ h
+      r.dwell = dwell;
+      r.demand_noise = noise;
+      r.has_move = true;
+      ctx_ = decision_context(*schedule_, *this, i, p, a, m, dwell);
+      decision_ = true;
+      return &ctx_;
+    }
+    if (done_ == s.buses) {
+      finished_ = true;
+      return nullptr;
+    }
+    if (time() > limit_)
+      throw Error(fmt::format("SUMO: the run did not finish by {} s ({} of {} buses made their last arrival, {} "
+                              "teleports); the network is jammed",
+                              format_double(limit_), done_, s.buses, teleports_));
+    step();
+  }
+}
+
+void SumoCorridor::act(const Forces& u) {
+  if (!decision_) throw std::logic_error("SumoCorridor::act() without a pending decision");
+  decision_ = false;
+  const Scenario& s = schedule_->scenario();
+  const int i = ctx_.bus, p = ctx_.visit, j = ctx_.station;
+  VisitRecord& r = records_[static_cast<size_t>(i) * static_cast<size_t>(visits_) + static_cast<size_t>(p)];
+  Forces c = clip_forces(u, *ctx_.ranges, options_.mask);  // SPEC 2.5
+  c.signal = std::min(0.0, c.signal);  // priority only: no holding at a green
+  r.u = c;
+  const double dep = departure_time(ctx_, c);
+  r.departure = dep;  // the planned departure, replaced by SUMO's when the stop ends
+  const std::string& id = bus_ids_[static_cast<size_t>(i)];
+  libsumo::Vehicle::setStop(id, net_->stops[static_cast<size_t>(j)], 1.0, 0, std::max(0.0, dep - time()),
+                            libsumo::STOP_BUS_STOP);
+  const Station& st = s.stations[static_cast<size_t>(j)];
+  const double v = speed_[static_cast<size_t>(j)];
+  libsumo::Vehicle::setMaxSpeed(id, st.length / (st.length / v + c.cruise));  // cruise advice
+  Move& m = moves_[static_cast<size_t>(i)];
+  const int signals = static_cast<int>(net_->signals_of[static_cast<size_t>(j)].size());
+  m.moving = false;
+  m.segment = j;
+  m.saving = signals > 0 ? -c.signal / signals : 0.0;
+  m.served.assign(static_cast<size_t>(signals), 0);
+}
+
+SumoMeasures SumoCorridor::finish() {
+  SumoMeasures out;
+  out.teleports = teleports_;
+  out.simulated_seconds = started_ ? time() : 0.0;
+  close();
+  if (!run_.tripinfo) return out;
+  std::ifstream in(run_.work / "tripinfo.xml");
+  std::string line;
+  double cross = 0.0, along = 0.0;
+  int nc = 0, na = 0;
+  while (std::getline(in, line)) {
+    if (line.find("<tripinfo ") == std::string::npos) continue;
+    const std::string id = attribute(line, "id");
+    const std::string loss = attribute(line, "timeLoss");
+    if (loss.empty()) continue;
+    const double x = std::atof(loss.c_str());
+    if (id.rfind("cross_", 0) == 0) cross += x, ++nc;
+    else if (id.rfind("along", 0) == 0) along += x, ++na;
+  }
+  out.cross_vehicles = nc;
+  out.mean_cross_street_delay = nc > 0 ? cross / nc : 0.0;
+  out.mean_along_delay = na > 0 ? along / na : 0.0;
+  std::error_code ec;
+  std::filesystem::remove(run_.work / "tripinfo.xml", ec);
+  return out;
+}
+
+// --- calibration --------------------------------------------------------------------
+
+Calibration calibrate(const Schedule& schedule, const Network& network, const NetworkFiles& files, int rounds,
+                      int seeds, const std::filesystem::path& work, double step) {
+  const Scenario& s = schedule.scenario();
+  const int n = s.station_count();
+  Calibration cal;
+  for (const Station& st : s.stations) cal.speed.push_back(std::min(kLaneSpeed, 1.15 * st.length / st.run_time));
+  const DisturbanceModel model(schedule);
+  for (int round = 0; round < rounds; ++round) {
+    std::vector<double> sum(static_cast<size_t>(n), 0.0);
+    std::vector<int> count(static_cast<size_t>(n), 0);
+    for (int seed = 0; seed < seeds; ++seed) {
+      const Trace trace = model.sample(static_cast<uint64_t>(seed));
+      SumoRunOptions run;
+      run.seed = static_cast<uint64_t>(seed);
+      run.step = step;
+      run.speed = cal.speed;
+      run.tripinfo = false;
+      run.work = work;
+      SumoCorridor corridor(schedule, network, files, {}, run);
+      corridor.reset(trace);
+      while (corridor.next()) corridor.act({});
+      corridor.finish();
+      const int visits = schedule.visits_per_bus();
+      for (int i = 0; i < s.buses; ++i)
+        for (int p = 0; p + 1 < visits; ++p) {
+          const int j = p % n;
+          sum[static_cast<size_t>(j)] += corridor.record(i, p + 1).arrival - corridor.record(i, p).departure;
+          ++count[static_cast<size_t>(j)];
+        }
+    }
+    cal.run_time.assign(static_cast<size_t>(n), 0.0);
+    double worst = 0.0, total = 0.0, target = 0.0;
+    for (int j = 0; j < n; ++j) {
+      const Station& st = s.stations[static_cast<size_t>(j)];
+      const double T = sum[static_cast<size_t>(j)] / std::max(1, count[static_cast<size_t>(j)]);
+      cal.run_time[static_cast<size_t>(j)] = T;
+      worst = std::max(worst, std::fabs(T - st.run_time) / st.run_time);
+      total += T;
+      target += st.run_time;
+    }
+    cal.max_relative_error = worst;
+    cal.mean_relative_error = std::fabs(total - target) / target;
+    cal.rounds = round + 1;
+    if (worst < 0.01 || round + 1 == rounds) break;
+    // T_j = l_j / v_j + loss_j (signals, acceleration, queues): solve l_j / v + loss_j = r_j.
+    for (int j = 0; j < n; ++j) {
+      const Station& st = s.stations[static_cast<size_t>(j)];
+      double& v = cal.speed[static_cast<size_t>(j)];
+      const double loss = cal.run_time[static_cast<size_t>(j)] - st.length / v;
+      const double drive = std::max(st.run_time - loss, st.length / kLaneSpeed);
+      v = st.length / drive;
+    }
+  }
+  return cal;
+}
+
+std::string calibration_json(const Calibration& c, const std::string& scenario_hash) {
+  nlohmann::ordered_json j;
+  j["scenario_hash"] = scenario_hash;
+  j["rounds"] = c.rounds;
+  j["max_relative_error"] = c.max_relative_error;
+  j["mean_relative_error"] = c.mean_relative_error;
+  j["speed"] = c.speed;
+  j["run_time"] = c.run_time;
+  return j.dump(2) + "\n";
+}
+
+bool load_calibration(const std::filesystem::path& file, const std::string& scenario_hash, int stations,
+                      Calibration& out) {
+  std::error_code ec;
+  if (!std::filesystem::exists(file, ec)) return false;
+  try {
+    const auto j = nlohmann::json::parse(read_file(file));
+    if (j.at("scenario_hash").get<std::string>() != scenario_hash) return false;
+    Calibration c;
+    c.rounds = j.at("rounds").get<int>();
+    c.max_relative_error = j.at("max_relative_error").get<double>();
+    c.mean_relative_error = j.at("mean_relative_error").get<double>();
+    c.speed = j.at("speed").get<std::vector<double>>();
+    c.run_time = j.at("run_time").get<std::vector<double>>();
+    if (c.speed.size() != static_cast<size_t>(stations)) return false;
+    for (double v : c.speed)
+      if (!(v > 0 && v <= 100)) return false;
+    out = std::move(c);
+    return true;
+  } catch (const std::exception& e) {
+    throw Error(file.string() + ": not a calibration file (" + e.what() + "); delete it to recalibrate");
+  }
+}
+
+}  // namespace debunch::sumo
+
+namespace debunch::sumo {
+
+Prepared prepare(const Schedule& schedule, const std::filesystem::path& dir, double step, int rounds, int seeds) {
+  const Scenario& s = schedule.scenario();
+  Prepared out;
+  out.network = plan_network(s);
+  out.files = network_files(dir);
+  // The network's identity: the scenario's hash (the [signals] table included) and the
+  // generator's version; the calibration's adds the step length.
+  const std::string stamp = "debunch-sumo-network-1 " + scenario_hash(s);
+  const std::filesystem::path stamp_file = dir / "network.stamp";
+  std::error_code ec;
+  const bool have = std::filesystem::exists(out.files.net, ec) && std::filesystem::exists(stamp_file, ec) &&
+                    read_file(stamp_file) == stamp + "\n";
+  if (!have) {
+    write_network(schedule, out.network, dir);
+    write_file_atomic(stamp_file, stamp + "\n");
+    out.generated = true;
+  }
+  const std::string key = scenario_hash(s) + " step " + format_double(step);
+  const std::filesystem::path cal_file = dir / "calibration.json";
+  if (out.generated || !load_calibration(cal_file, key, s.station_count(), out.calibration)) {
+    out.calibration = calibrate(schedule, out.network, out.files, rounds, seeds, dir / "calibration-work", step);
+    write_file_atomic(cal_file, calibration_json(out.calibration, key));
+    out.calibrated = true;
+  }
+  return out;
+}
+
+}  // namespace debunch::sumo

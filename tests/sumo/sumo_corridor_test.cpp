@@ -1,0 +1,270 @@
+// The SUMO backend on the tiny ring (issue 16): 3 stops, 2 signals, 3 buses, 2 loops.
+// ctest runs every test in its own process (libsumo: one simulation per process).
+#include <gtest/gtest.h>
+#include <libsumo/libsumo.h>
+
+#include <cmath>
+#include <map>
+#include <set>
+
+#include "../cli_support.hpp"
+#include "debunch/controller.hpp"
+#include "debunch/io.hpp"
+#include "debunch/output.hpp"
+#include "debunch/scenario_io.hpp"
+#include "debunch/sumo/sumo_corridor.hpp"
+
+namespace debunch::sumo {
+namespace {
+
+namespace fs = std::filesystem;
+using debunch::testing::run_cli;
+
+const std::string kTiny = std::string(DEBUNCH_SOURCE_DIR) + "/scenarios/examples/sumo-tiny-ring.toml";
+
+struct Tiny {
+  Schedule schedule{load_scenario(kTiny)};
+  Network network = plan_network(schedule.scenario());
+  fs::path dir = debunch::testing::process_temp_root() / "tiny";
+  NetworkFiles files = write_network(schedule, network, dir);
+  Trace trace = DisturbanceModel(schedule).sample(3);
+
+  SumoRunOptions run(uint64_t seed = 3) const {
+    SumoRunOptions r;
+    r.seed = seed;
+    r.work = dir / ("run-" + std::to_string(seed));
+    return r;
+  }
+};
+
+// Returns fixed forces; counts its decisions per (bus, visit).
+class Fixed final : public Controller {
+ public:
+  explicit Fixed(Forces u) : u_(u) {}
+  Forces decide(const DecisionContext& c) override {
+    ++seen[{c.bus, c.visit}];
+    return u_;
+  }
+  std::string name() const override { return "fixed"; }
+  std::map<std::pair<int, int>, int> seen;
+
+ private:
+  Forces u_;
+};
+
+TEST(SumoCorridor, EveryArrivalIsDetectedExactlyOnceInOrder) {
+  Tiny t;
+  SumoCorridor corridor(t.schedule, t.network, t.files, {}, t.run());
+  corridor.reset(t.trace);
+  Fixed ctl({});
+  size_t landed = 0;
+  std::set<std::pair<int, int>> moves;
+  while (const DecisionContext* c = corridor.next()) {
+    for (const LandedMove& m : corridor.landed()) EXPECT_TRUE(moves.insert({m.bus, m.visit}).second);
+    landed += corridor.landed().size();
+    corridor.act(ctl.decide(*c));
+  }
+  for (const LandedMove& m : corridor.landed()) EXPECT_TRUE(moves.insert({m.bus, m.visit}).second);
+  landed += corridor.landed().size();
+  const Scenario& s = t.schedule.scenario();
+  const int moves_per_bus = s.loops * s.station_count();  // L N = 6
+  // One decision per (bus, visit) with a move, one landed reward per move.
+  EXPECT_EQ(ctl.seen.size(), static_cast<size_t>(s.buses * moves_per_bus));
+  for (const auto& [key, n] : ctl.seen) EXPECT_EQ(n, 1) << key.first << "," << key.second;
+  EXPECT_EQ(landed, static_cast<size_t>(s.buses * moves_per_bus));
+  for (int i = 0; i < s.buses; ++i) {
+    EXPECT_EQ(corridor.last_visit(i), moves_per_bus);
+    for (int p = 1; p <= moves_per_bus; ++p) {
+      // Each arrival after the previous departure, by at least the free-flow time of 300 m
+      // at the lane's speed limit.
+      EXPECT_GT(corridor.record(i, p).arrival, corridor.record(i, p - 1).departure + 300.0 / kLaneSpeed);
+    }
+  }
+  const SumoMeasures m = corridor.finish();
+  EXPECT_EQ(m.teleports, 0);
+  EXPECT_GT(m.cross_vehicles, 0);
+}
+
+TEST(SumoCorridor, DepartureIsArrivalPlusDwellPlusHoldWithinOneStep) {
+  Tiny t;
+  SumoCorridor corridor(t.schedule, t.network, t.files, {}, t.run());
+  corridor.reset(t.trace);
+  Fixed ctl({7.0, 0.0, 0.0});
+  drive(corridor, ctl);
+  const Scenario& s = t.schedule.scenario();
+  const double step = 1.0;
+  int checked = 0;
+  for (int i = 0; i < s.buses; ++i)
+    for (int p = 0; p < t.schedule.visits_per_bus() - 1; ++p) {
+      const VisitRecord& r = corridor.record(i, p);
+      EXPECT_DOUBLE_EQ(r.u.hold, 7.0);
+      // Dwell by the demand rule of SPEC 2.4 with the trace's noise.
+      const double beta = s.stations[static_cast<size_t>(p % 3)].demand_rate + t.trace.demand_noise[t.trace.index(i, p)];
+      EXPECT_DOUBLE_EQ(r.dwell, std::max(0.0, beta * r.headway));
+      double planned = r.arrival + r.dwell + 7.0;
+      if (p % 3 == 0) planned = std::max(planned, t.schedule.departure(i, p));  // terminal rule
+      EXPECT_NEAR(r.departure, planned, step) << "bus " << i << " visit " << p;
+      ++checked;
+    }
+  EXPECT_EQ(checked, 18);
+}
+
+// The signal's phase at time `time` under its fixed plan, given a time `ref` at which
+// phase 0 started; durations G, Y, Gx, Y.
+int planned_phase(double time, double ref, const std::vector<double>& durations, double cycle) {
+  double pos = std::fmod(time - ref, cycle);
+  if (pos < 0) pos += cycle;
+  for (size_t q = 0; q < durations.size(); ++q) {
+    if (pos < durations[q]) return static_cast<int>(q);
+    pos -= durations[q];
+  }
+  return 0;
+}
+
+TEST(SumoCorridor, PriorityChangesThePhaseAndTheOffsetIsRestoredWithinACycle) {
+  Tiny t;
+  const double cycle = 60.0;
+  // Every step: each signal's phase.
+  std::map<std::string, std::vector<std::pair<double, int>>> phases;
+  SumoRunOptions run = t.run();
+  run.on_step = [&](double now) {
+    for (const Signal& sg : t.network.signals) phases[sg.id].emplace_back(now, libsumo::TrafficLight::getPhase(sg.id));
+  };
+  SumoCorridor corridor(t.schedule, t.network, t.files, {}, run);
+  corridor.reset(t.trace);
+  // Priority (u_k = -20 s) on bus 0's moves until a request is granted, none after.
+  while (const DecisionContext* c = corridor.next()) {
+    const bool ask = c->bus == 0 && corridor.priority_actions().empty();
+    corridor.act({0.0, ask ? -20.0 : 0.0, 0.0});
+  }
+  ASSERT_EQ(corridor.priority_actions().size(), 1u);
+  const auto& first = corridor.priority_actions().front();
+  const Signal& sg = t.network.signals[static_cast<size_t>(first.signal)];
+  const std::vector<double> durations = {sg.green, 3.0, sg.cross_green, 3.0};
+  EXPECT_DOUBLE_EQ(sg.green + 3.0 + sg.cross_green + 3.0, cycle);
+  const auto& seen = phases[sg.id];
+  // Reference: the first switch seen, into phase q at time tau: phase 0 began at
+  // tau - (durations of the phases before q).
+  double ref = 0.0;
+  bool have_ref = false;
+  for (size_t k = 1; k < seen.size() && seen[k].first < first.time && !have_ref; ++k)
+    if (seen[k].second != seen[k - 1].second) {
+      ref = seen[k].first;
+      for (int q = 0; q < seen[k].second; ++q) ref -= durations[static_cast<size_t>(q)];
+      have_ref = true;
+    }
+  ASSERT_TRUE(have_ref);
+  int before = 0, differ = 0, after = 0;
+  for (const auto& [time, phase] : seen) {
+    const int plan = planned_phase(time, ref, durations, cycle);
+    const bool on_plan = phase == plan || phase == planned_phase(time - 1.0, ref, durations, cycle) ||
+                         phase == planned_phase(time + 1.0, ref, durations, cycle);  // one step of slack
+    if (time < first.time) {
+      EXPECT_TRUE(on_plan) << "before any request, t = " << time;
+      ++before;
+    } else if (time < first.time + cycle + std::fabs(first.seconds) + 10.0) {
+      differ += phase != plan;
+    } else {
+      EXPECT_TRUE(on_plan) << "offset not restored at t = " << time << ": phase " << phase << ", plan " << plan;
+      ++after;
+    }
+  }
+  EXPECT_GT(before, 0);
+  EXPECT_NE(first.seconds, 0.0);
+  // The phases differ from the plan for about the seconds granted (one step of slack).
+  EXPECT_GE(differ, static_cast<int>(std::fabs(first.seconds)) - 1);
+  EXPECT_GT(differ, 0);
+  EXPECT_GT(after, 60);
+}
+
+TEST(SumoCorridor, CruiseAdviceSetsTheBusSpeed) {
+  // Uncalibrated free speed v_j = l_j / r_j = 5 m/s; cruise u_c gives l / (l / v + u_c).
+  for (const double cruise : {-5.0, 5.0}) {
+    // One process, two runs one after the other (close, then start again).
+    Tiny t;
+    double top = 0.0;
+    SumoRunOptions run = t.run();
+    run.on_step = [&](double) {
+      for (const std::string& id : libsumo::Vehicle::getIDList())
+        if (id == "bus1") top = std::max(top, libsumo::Vehicle::getSpeed(id));
+    };
+    SumoCorridor corridor(t.schedule, t.network, t.files, {}, run);
+    corridor.reset(t.trace);
+    Fixed ctl({0.0, 0.0, cruise});
+    drive(corridor, ctl);
+    corridor.finish();
+    const double expected = 300.0 / (300.0 / 5.0 + cruise);  // 5.4545 or 4.6154 m/s
+    EXPECT_NEAR(top, expected, 0.02) << "cruise " << cruise;
+    EXPECT_DOUBLE_EQ(corridor.record(1, 1).u.cruise, cruise);
+  }
+}
+
+TEST(SumoCorridor, ControllersSeeTheSameDecisionContextAsInTheAbstractWorld) {
+  Tiny t;
+  SimulationOptions opts;
+  opts.downstream = 1;
+  SumoCorridor corridor(t.schedule, t.network, t.files, opts, t.run());
+  corridor.reset(t.trace);
+  const Scenario& s = t.schedule.scenario();
+  std::map<int, std::vector<double>> at_station;  // arrivals so far by group, from the contexts
+  int n = 0;
+  while (const DecisionContext* c = corridor.next()) {
+    const int group = arrival_group(c->visit, 3);
+    const std::vector<double>& prev = at_station[group];
+    // The SPEC 2.4 rules, worked out here from the arrivals seen.
+    const double t_sched = t.schedule.arrival(c->bus, c->visit);
+    EXPECT_EQ(c->station, c->visit % 3);
+    EXPECT_EQ(c->trip, c->visit / 3);
+    EXPECT_EQ(c->terminal, c->visit % 3 == 0);
+    EXPECT_DOUBLE_EQ(c->scheduled_arrival, t_sched);
+    EXPECT_DOUBLE_EQ(c->scheduled_departure, t.schedule.departure(c->bus, c->visit));
+    EXPECT_DOUBLE_EQ(c->schedule_deviation, c->time - t_sched);
+    const double h = prev.empty() ? s.headway + (c->time - t_sched) : c->time - prev.back();
+    EXPECT_DOUBLE_EQ(c->headway, h);
+    EXPECT_DOUBLE_EQ(c->headway_deviation, h - s.headway);
+    EXPECT_DOUBLE_EQ(c->weighted_headway_deviation, prev.empty() ? c->time - t_sched : h - s.headway);  // k = 1
+    const double beta = s.stations[static_cast<size_t>(c->station)].demand_rate +
+                        t.trace.demand_noise[t.trace.index(c->bus, c->visit)];
+    EXPECT_DOUBLE_EQ(c->dwell, std::max(0.0, beta * h));
+    EXPECT_DOUBLE_EQ(c->ready, c->time + c->dwell);  // terminal = "schedule": no layover in ready
+    EXPECT_EQ(c->ranges, &t.schedule.ranges(c->station));
+    EXPECT_EQ(c->schedule, &t.schedule);
+    ASSERT_EQ(c->history, &corridor);
+    EXPECT_EQ(c->history->last_visit(c->bus), c->visit);
+    EXPECT_DOUBLE_EQ(c->history->arrival(c->bus, c->visit), c->time);
+    EXPECT_THROW(c->history->arrival(c->bus, c->visit + 1), Error);  // causal
+    EXPECT_EQ(c->history->arrivals_at(c->visit).size(), prev.size() + 1);
+    at_station[group].push_back(c->time);
+    corridor.act({});
+    ++n;
+  }
+  EXPECT_EQ(n, 18);
+}
+
+TEST(SumoCorridor, OneSimulationPerProcess) {
+  Tiny t;
+  SumoCorridor a(t.schedule, t.network, t.files, {}, t.run());
+  SumoCorridor b(t.schedule, t.network, t.files, {}, t.run(4));
+  a.reset(t.trace);
+  EXPECT_THROW(b.reset(t.trace), Error);
+}
+
+TEST(SumoCli, SameSeedGivesTheSameBytesAndCalibrationIsStored) {
+  const fs::path root = debunch::testing::process_temp_root();
+  const auto sumo_run = [&](const std::string& out, int seed) {
+    const auto r = run_cli("sumo --scenario " + kTiny + " --controller headway --seed " + std::to_string(seed) +
+                           " --out " + (root / out).string());
+    EXPECT_EQ(r.status, 0) << r.output;
+    return std::pair{read_file(root / out / "visits.csv"), read_file(root / out / "summary.json")};
+  };
+  const auto a = sumo_run("a", 5), b = sumo_run("b", 5), c = sumo_run("c", 6);
+  EXPECT_EQ(a.first, b.first);
+  EXPECT_EQ(a.second, b.second);
+  EXPECT_NE(a.first, c.first);
+  EXPECT_EQ(a.first.substr(0, a.first.find('\n')), kVisitsHeader);
+  EXPECT_NE(a.second.find("\"mean_cross_street_delay\""), std::string::npos);
+  EXPECT_TRUE(fs::exists(root / "a" / "sumo" / "calibration.json"));
+}
+
+}  // namespace
+}  // namespace debunch::sumo
