@@ -9,6 +9,7 @@
 
 #include "../cli_support.hpp"
 #include "debunch/controller.hpp"
+#include "debunch/error.hpp"
 #include "debunch/io.hpp"
 #include "debunch/output.hpp"
 #include "debunch/scenario_io.hpp"
@@ -126,9 +127,13 @@ TEST(SumoCorridor, PriorityChangesThePhaseAndTheOffsetIsRestoredWithinACycle) {
   const double cycle = 60.0;
   // Every step: each signal's phase.
   std::map<std::string, std::vector<std::pair<double, int>>> phases;
+  std::map<std::string, double> first_switch;  // the next switch seen at the first step
   SumoRunOptions run = t.run();
   run.on_step = [&](double now) {
-    for (const Signal& sg : t.network.signals) phases[sg.id].emplace_back(now, libsumo::TrafficLight::getPhase(sg.id));
+    for (const Signal& sg : t.network.signals) {
+      phases[sg.id].emplace_back(now, libsumo::TrafficLight::getPhase(sg.id));
+      if (!first_switch.count(sg.id)) first_switch[sg.id] = libsumo::TrafficLight::getNextSwitch(sg.id);
+    }
   };
   SumoCorridor corridor(t.schedule, t.network, t.files, {}, run);
   corridor.reset(t.trace);
@@ -143,17 +148,12 @@ TEST(SumoCorridor, PriorityChangesThePhaseAndTheOffsetIsRestoredWithinACycle) {
   const std::vector<double> durations = {sg.green, 3.0, sg.cross_green, 3.0};
   EXPECT_DOUBLE_EQ(sg.green + 3.0 + sg.cross_green + 3.0, cycle);
   const auto& seen = phases[sg.id];
-  // Reference: the first switch seen, into phase q at time tau: phase 0 began at
-  // tau - (durations of the phases before q).
-  double ref = 0.0;
-  bool have_ref = false;
-  for (size_t k = 1; k < seen.size() && seen[k].first < first.time && !have_ref; ++k)
-    if (seen[k].second != seen[k - 1].second) {
-      ref = seen[k].first;
-      for (int q = 0; q < seen[k].second; ++q) ref -= durations[static_cast<size_t>(q)];
-      have_ref = true;
-    }
-  ASSERT_TRUE(have_ref);
+  // Reference: at the first step (before any request) the signal is in phase q until
+  // its next switch, so phase 0 began at that switch minus the durations of phases 0...q.
+  ASSERT_FALSE(seen.empty());
+  ASSERT_LT(seen.front().first, first.time);
+  double ref = first_switch[sg.id];
+  for (int q = 0; q <= seen.front().second; ++q) ref -= durations[static_cast<size_t>(q)];
   int before = 0, differ = 0, after = 0;
   for (const auto& [time, phase] : seen) {
     const int plan = planned_phase(time, ref, durations, cycle);
