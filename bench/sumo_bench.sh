@@ -2,7 +2,8 @@
 # The SUMO backend's speed (issue 16, docs/sumo.md): wall seconds per simulated hour and bus
 # visits per second of `debunch sumo` on the tiny test ring and on beijing-line-16, and the
 # speed-up of seeds run as parallel processes (`evaluate --backend sumo --threads 1` vs 2).
-# Usage: bench/sumo_bench.sh [DEBUNCH]   (default build/debunch; SEEDS=4 for the speed-up)
+# Usage: bench/sumo_bench.sh [DEBUNCH]   (default build/debunch; SEEDS=4 for the speed-up;
+#   SCENARIOS="tiny beijing-line-16" to choose, PARALLEL=tiny|beijing-line-16 for the speed-up)
 # The network and its calibration are prepared first and not timed.
 set -euo pipefail
 exe=${1:-build/debunch}
@@ -13,7 +14,9 @@ here=$(cd "$(dirname "$0")/.." && pwd)
 tiny="$here/scenarios/examples/sumo-tiny-ring.toml"
 echo "load before: $(cut -d' ' -f1-3 /proc/loadavg)"
 printf "%-18s %-9s %9s %12s %14s %12s\n" scenario controller wall_s simulated_h wall_s_per_h visits_per_s
-for sc in "$tiny" beijing-line-16; do
+pick() { [ "$1" = tiny ] && echo "$tiny" || echo "$1"; }
+for s in ${SCENARIOS:-tiny beijing-line-16}; do
+  sc=$(pick "$s")
   name=$(basename "$sc" .toml)
   "$exe" sumo --scenario "$sc" --controller none --seed 0 --out "$out/$name/prep" --net "$out/$name/net" > /dev/null
   for ctl in none headway mpc; do
@@ -27,13 +30,15 @@ for sc in "$tiny" beijing-line-16; do
   done
 done
 echo
-echo "parallel processes: evaluate --backend sumo on beijing-line-16, none,headway x $seeds seeds"
+par=$(pick "${PARALLEL:-beijing-line-16}")
+pname=$(basename "$par" .toml)
+echo "parallel processes: evaluate --backend sumo on $pname, none,headway x $seeds seeds"
 printf "%8s %9s %9s\n" processes wall_s speedup
 base=""
 for t in 1 2; do
   start=$(date +%s.%N)
-  "$exe" evaluate --backend sumo --scenario beijing-line-16 -c none,headway -S "$seeds" --threads "$t" \
-    --out "$out/eval$t" --net "$out/beijing-line-16/net" > /dev/null
+  "$exe" evaluate --backend sumo --scenario "$par" -c none,headway -S "$seeds" --threads "$t" \
+    --out "$out/eval$t" --net "$out/$pname/net" > /dev/null
   wall=$(echo "$(date +%s.%N) - $start" | bc -l)
   [ -z "$base" ] && base=$wall
   printf "%8d %9.2f %9.2f\n" "$t" "$wall" "$(echo "$base / $wall" | bc -l)"

@@ -173,7 +173,7 @@ std::string tll_xml(const Network& net) {
     const auto& e = net.edges[static_cast<size_t>(sg.segment)];
     for (int lane = 0; lane < 2; ++lane)
       out += fmt::format("  <connection from=\"{}\" to=\"{}\" fromLane=\"{}\" toLane=\"{}\" tl=\"{}\" linkIndex=\"{}\"/>\n",
-                         e[static_cast<size_t>(sg.index)], e[static_cast<size_t>(sg.index + 1)], lane, lane, sg.id, lane);
+                         e[static_cast<size_t>(sg.index)], e[static_cast<size_t>(sg.index) + 1], lane, lane, sg.id, lane);
     out += fmt::format("  <connection from=\"{0}_xin\" to=\"{0}_xout\" fromLane=\"0\" toLane=\"0\" tl=\"{0}\" "
                        "linkIndex=\"2\"/>\n",
                        sg.id);
@@ -253,7 +253,7 @@ NetworkFiles write_network(const Schedule& schedule, const Network& net, const s
   write_file_atomic(dir / "edges.edg.xml", edges_xml(net));
   write_file_atomic(dir / "connections.con.xml", connections_xml(net));
   write_file_atomic(dir / "signals.tll.xml", tll_xml(net));
-  const NetworkFiles f = network_files(dir);
+  NetworkFiles f = network_files(dir);
   write_file_atomic(f.stops, stops_xml(net));
   write_file_atomic(f.routes, routes_xml(schedule, net, traffic_end(schedule)));
   write_file_atomic(f.config,
