@@ -147,7 +147,8 @@ void evaluate_sumo(const Common& c, const std::vector<std::string>& names, const
                       format_double(c.gain) + " --backward-gain " + format_double(c.backward_gain) +
                       " --two-way-gain " + format_double(c.two_way_gain) + " --horizon " + std::to_string(c.horizon) +
                       " --max-visits " + std::to_string(c.max_visits);
-    for (const std::string& m : c.models) cmd += " --model " + shell_quote(m);
+    if (is_learned(names[job.controller]))  // a model given to any other controller is refused
+      for (const std::string& m : c.models) cmd += " --model " + shell_quote(m);
     return cmd + " > " + shell_quote((job.out.string() + ".log")) + " 2>&1";
   };
   const int workers = std::max(1, std::min<int>(threads > 0 ? threads : static_cast<int>(std::thread::hardware_concurrency()),
