@@ -24,7 +24,7 @@ for sc in $scenarios; do
   "$exe" evaluate --backend sumo --scenario "$sc" -c "$ctl" --model "$model" -S "$seeds" --threads 2 \
     --out "$out/$name/sumo" > /dev/null
   for c in headway mpc; do
-    "$exe" simulate --scenario "$sc" -c "$c" --model "$model" --seed 0 --out "$out/$name/abstract-$c" > /dev/null
+    "$exe" simulate --scenario "$sc" -c "$c" --seed 0 --out "$out/$name/abstract-$c" > /dev/null
   done
   /usr/bin/python3 "$here/figures/sumo_compare.py" "$out/$name/abstract-mpc/visits.csv" \
     "$out/$name/sumo/runs/mpc/seed-0/visits.csv" "$out/$name/time_space_mpc.png" --title "$name, mpc, seed 0"
