@@ -12,6 +12,7 @@ packages=(
   python3 python3-dev python3-numpy python3-matplotlib python3-pytest pybind11-dev
   libcpp-httplib-dev libsqlite3-dev chromium
   libprotobuf-dev protobuf-compiler tzdata
+  sumo sumo-tools
 )
 
 missing=()
