@@ -78,4 +78,36 @@ BENCHMARK(BM_TrainRiders)->Arg(0)->Arg(1)->ArgName("riders")->Unit(benchmark::kM
 
 }  // namespace
 
+// One global PPO update of the default preset (10 epochs of 256-sample minibatches, actor
+// and critic) on a fixed batch of 3840 transitions, the size of a batch on the training
+// scenario: the part of training that is not simulation. Arg: 1 = critic on a second thread.
+void BM_PpoUpdate(benchmark::State& state) {
+  Rng data(7);
+  const Eigen::Index n = 3840;
+  Rollout batch;
+  batch.states.resize(kStateSize, n);
+  batch.actions.resize(kActionSize, n);
+  batch.active = Eigen::MatrixXd::Ones(kActionSize, n);
+  batch.rewards.resize(n);
+  for (Eigen::Index i = 0; i < n; ++i) {
+    for (int d = 0; d < 3; ++d) batch.states(d, i) = data.normal(), batch.actions(d, i) = data.normal();
+    batch.rewards(i) = data.uniform();
+  }
+  for (Eigen::Index t = 20; t <= n; t += 20) batch.starts.push_back(t);
+  const PpoConfig config = ppo_preset("default");
+  GaussianPolicy policy({64, 64}, {}, {}, config.initial_log_std);
+  Mlp critic(3, {64, 64}, 1);
+  Rng init(1);
+  policy.initialize(init);
+  critic.initialize_orthogonal(init, std::sqrt(2.0), 1.0);
+  PpoLearner learner(policy, critic, config);
+  Rng shuffle(3);
+  for (auto _ : state) {
+    const UpdateStats s = learner.update(batch, shuffle, 0.0, state.range(0) != 0);
+    benchmark::DoNotOptimize(s);
+  }
+  state.SetItemsProcessed(state.iterations() * n * config.epochs);
+}
+BENCHMARK(BM_PpoUpdate)->Arg(0)->Arg(1)->ArgName("parallel")->Unit(benchmark::kMillisecond);
+
 // main() is BENCHMARK_MAIN() in sim_bench.cpp (one benchmark executable).

@@ -11,9 +11,120 @@
 
 #include "debunch/error.hpp"
 
+#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
+#include <immintrin.h>
+#define DEBUNCH_NN_AVX 1
+#endif
+
 namespace debunch {
 
 namespace {
+
+// ---------------------------------------------------------------------------------------
+// The three large products of a batch (forward W a, backward delta a^T and W^T delta) on
+// 4-wide AVX when the CPU has it, giving the same bits as Eigen's product.
+//
+// Eigen's GEBP kernel (SSE2 build, Eigen 3.4) computes every entry of C = A B whose row
+// block is a full 2-packet panel, C having 4-column panels, with the depth K in one block
+// (K is at most 256 here, below its L1-derived depth block), as
+//   acc = 0;  acc = acc + A(i,k) * B(k,j) for k = 0 ... K-1 (a multiply, then an add);
+//   C(i,j) = 0 + 1 * acc.
+// The kernel below makes exactly those operations in that order, four rows at a time, so
+// the result is the same bit for bit (tests/nn_test.cpp checks it against Eigen and a
+// plain loop); only the width of the registers differs. Other shapes go to Eigen.
+bool gemm_fits(Eigen::Index m, Eigen::Index n, Eigen::Index k) {
+  return m % 8 == 0 && n % 4 == 0 && k >= 1 && k <= 256 && m > 0 && n > 0;
+}
+
+#ifdef DEBUNCH_NN_AVX
+bool have_avx() {
+  static const bool yes = __builtin_cpu_supports("avx") != 0;
+  return yes;
+}
+
+// C (m x n, column-major, ld m) = A (m x k, column-major, ld m) times B, with
+// B(kk, j) = b[kk * b_k + j * b_j]. m % 8 == 0, n % 4 == 0.
+__attribute__((target("avx"))) void gemm_avx(Eigen::Index m, Eigen::Index n, Eigen::Index k, const double* a,
+                                             const double* b, Eigen::Index b_k, Eigen::Index b_j, double* c) {
+  const __m256d zero = _mm256_setzero_pd();
+  for (Eigen::Index j = 0; j < n; j += 4) {
+    const double* b0 = b + j * b_j;
+    const double* b1 = b0 + b_j;
+    const double* b2 = b1 + b_j;
+    const double* b3 = b2 + b_j;
+    for (Eigen::Index i = 0; i < m; i += 8) {
+      __m256d c00 = zero, c01 = zero, c02 = zero, c03 = zero;
+      __m256d c10 = zero, c11 = zero, c12 = zero, c13 = zero;
+      const double* ak = a + i;
+      for (Eigen::Index kk = 0; kk < k; ++kk, ak += m) {
+        const __m256d a0 = _mm256_loadu_pd(ak);
+        const __m256d a1 = _mm256_loadu_pd(ak + 4);
+        const Eigen::Index at = kk * b_k;
+        __m256d x = _mm256_broadcast_sd(b0 + at);
+        c00 = _mm256_add_pd(c00, _mm256_mul_pd(a0, x));
+        c10 = _mm256_add_pd(c10, _mm256_mul_pd(a1, x));
+        x = _mm256_broadcast_sd(b1 + at);
+        c01 = _mm256_add_pd(c01, _mm256_mul_pd(a0, x));
+        c11 = _mm256_add_pd(c11, _mm256_mul_pd(a1, x));
+        x = _mm256_broadcast_sd(b2 + at);
+        c02 = _mm256_add_pd(c02, _mm256_mul_pd(a0, x));
+        c12 = _mm256_add_pd(c12, _mm256_mul_pd(a1, x));
+        x = _mm256_broadcast_sd(b3 + at);
+        c03 = _mm256_add_pd(c03, _mm256_mul_pd(a0, x));
+        c13 = _mm256_add_pd(c13, _mm256_mul_pd(a1, x));
+      }
+      // C = 0 + acc, as Eigen's zeroed destination plus alpha (1) times the accumulator.
+      double* cj = c + i + j * m;
+      _mm256_storeu_pd(cj, _mm256_add_pd(zero, c00));
+      _mm256_storeu_pd(cj + 4, _mm256_add_pd(zero, c10));
+      _mm256_storeu_pd(cj + m, _mm256_add_pd(zero, c01));
+      _mm256_storeu_pd(cj + m + 4, _mm256_add_pd(zero, c11));
+      _mm256_storeu_pd(cj + 2 * m, _mm256_add_pd(zero, c02));
+      _mm256_storeu_pd(cj + 2 * m + 4, _mm256_add_pd(zero, c12));
+      _mm256_storeu_pd(cj + 3 * m, _mm256_add_pd(zero, c03));
+      _mm256_storeu_pd(cj + 3 * m + 4, _mm256_add_pd(zero, c13));
+    }
+  }
+}
+#endif
+
+// out = w * x (w: a layer's weights, x: a batch).
+void product(const Eigen::Map<const Eigen::MatrixXd>& w, const Eigen::MatrixXd& x, Eigen::MatrixXd& out) {
+#ifdef DEBUNCH_NN_AVX
+  if (have_avx() && gemm_fits(w.rows(), x.cols(), w.cols())) {
+    out.resize(w.rows(), x.cols());
+    gemm_avx(w.rows(), x.cols(), w.cols(), w.data(), x.data(), 1, x.rows(), out.data());
+    return;
+  }
+#endif
+  out.noalias() = w * x;
+}
+
+// gw = delta * a^T (the weight gradient; gw is the gradient vector's slice).
+void product_transposed(const Eigen::MatrixXd& delta, const Eigen::MatrixXd& a, Eigen::Map<Eigen::MatrixXd>& gw) {
+#ifdef DEBUNCH_NN_AVX
+  if (have_avx() && gemm_fits(delta.rows(), a.rows(), delta.cols())) {
+    gemm_avx(delta.rows(), a.rows(), delta.cols(), delta.data(), a.data(), a.rows(), 1, gw.data());
+    return;
+  }
+#endif
+  gw.noalias() = delta * a.transpose();
+}
+
+// out = w^T * delta; `wt` keeps w^T (a copy, exact) between calls.
+void transposed_product(const Eigen::Map<const Eigen::MatrixXd>& w, const Eigen::MatrixXd& delta,
+                        Eigen::MatrixXd& wt, Eigen::MatrixXd& out) {
+#ifdef DEBUNCH_NN_AVX
+  if (have_avx() && gemm_fits(w.cols(), delta.cols(), w.rows())) {
+    wt = w.transpose();
+    out.resize(w.cols(), delta.cols());
+    gemm_avx(w.cols(), delta.cols(), w.rows(), wt.data(), delta.data(), 1, delta.rows(), out.data());
+    return;
+  }
+#endif
+  out.noalias() = w.transpose() * delta;
+}
+
 // tanh(z) = 1 - 2 / (exp(2z) + 1) on Eigen's vectorized exp: about 3x faster than
 // std::tanh element by element, within 4e-16 of it, and saturating correctly to +-1.
 // (The backward pass uses 1 - a^2 of the value computed here, so it stays consistent.)
@@ -105,7 +216,7 @@ const Eigen::MatrixXd& Mlp::forward(const Eigen::MatrixXd& x, Cache& cache) cons
   for (int l = 0; l < layers(); ++l) {
     const size_t i = static_cast<size_t>(l);
     Eigen::MatrixXd& out = cache.a[i + 1];
-    out.noalias() = weight(l) * cache.a[i];
+    product(weight(l), cache.a[i], out);
     out.colwise() += bias(l);
     if (l + 1 < layers()) tanh_in_place(out);
   }
@@ -124,22 +235,26 @@ void Mlp::backward(const Cache& cache, const Eigen::MatrixXd& dy, Eigen::VectorX
     throw std::invalid_argument("Mlp::backward: cache or gradient does not match the network");
   }
   grad.resize(params_.size());
-  Eigen::MatrixXd delta = dy;  // dL/dz of the current layer (linear output: dz = dy)
+  cache.delta.resize(cache.a.size());
+  cache.back.resize(cache.a.size());
+  cache.wt.resize(cache.a.size());
+  const Eigen::MatrixXd* delta = &dy;  // dL/dz of the current layer (linear output: dz = dy)
   for (int l = layers() - 1; l >= 0; --l) {
     const size_t i = static_cast<size_t>(l);
     const Eigen::MatrixXd& a_in = cache.a[i];
     Eigen::Map<Eigen::MatrixXd> gw(grad.data() + offsets_[i], sizes_[i + 1], sizes_[i]);
     Eigen::Map<Eigen::VectorXd> gb(grad.data() + bias_offset(l), sizes_[i + 1]);
-    gw.noalias() = delta * a_in.transpose();
-    gb = delta.rowwise().sum();
-    if (l > 0 || dx != nullptr) {
-      Eigen::MatrixXd back = weight(l).transpose() * delta;
-      if (l == 0) {
-        *dx = std::move(back);
-      } else {
-        // a_in = tanh(z_prev): dL/dz_prev = dL/da_in .* (1 - a_in^2)
-        delta = (back.array() * (1.0 - a_in.array().square())).matrix();
-      }
+    product_transposed(*delta, a_in, gw);
+    gb = delta->rowwise().sum();
+    if (l == 0) {
+      if (dx != nullptr) *dx = weight(l).transpose() * *delta;
+    } else {
+      Eigen::MatrixXd& back = cache.back[i];
+      transposed_product(weight(l), *delta, cache.wt[i], back);
+      // a_in = tanh(z_prev): dL/dz_prev = dL/da_in .* (1 - a_in^2)
+      Eigen::MatrixXd& prev = cache.delta[i - 1];
+      prev = (back.array() * (1.0 - a_in.array().square())).matrix();
+      delta = &prev;
     }
   }
 }
@@ -178,14 +293,12 @@ double Adam::step(Eigen::Ref<Eigen::VectorXd> params, const Eigen::Ref<const Eig
   ++t_;
   const double c1 = 1.0 - integer_power(b1, t_);  // bias corrections
   const double c2 = 1.0 - integer_power(b2, t_);
-  for (Eigen::Index i = 0; i < m_.size(); ++i) {
-    const double g = grad(i) * scale;
-    m_(i) = b1 * m_(i) + (1.0 - b1) * g;
-    v_(i) = b2 * v_(i) + (1.0 - b2) * g * g;
-    const double m_hat = m_(i) / c1;
-    const double v_hat = v_(i) / c2;
-    params(i) -= config_.learning_rate * m_hat / (std::sqrt(v_hat) + config_.epsilon);
-  }
+  // Element by element as written, on Eigen's packets: the same IEEE operations in the
+  // same order per parameter (division and sqrt are correctly rounded in any width).
+  const auto g = grad.array() * scale;
+  m_.array() = b1 * m_.array() + (1.0 - b1) * g;
+  v_.array() = b2 * v_.array() + (1.0 - b2) * g * g;
+  params.array() -= config_.learning_rate * (m_.array() / c1) / ((v_.array() / c2).sqrt() + config_.epsilon);
   return norm;
 }
 

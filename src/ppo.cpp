@@ -210,14 +210,16 @@ Eigen::VectorXd log_probs(const GaussianPolicy& policy, const Eigen::MatrixXd& s
   return gaussian_log_prob(policy.log_std(), policy.actor().forward(states), actions, active, z);
 }
 
-ActorLoss actor_loss(const GaussianPolicy& policy, const Eigen::MatrixXd& states,
-                     const Eigen::MatrixXd& actions, const Eigen::MatrixXd& active,
-                     const Eigen::VectorXd& old_log_prob, const Eigen::VectorXd& advantages,
-                     double clip_epsilon, double entropy_coef, Eigen::VectorXd* grad_actor,
-                     Eigen::Vector3d* grad_log_std) {
+namespace {
+// actor_loss with the network's activations in `cache`, which the update reuses over its
+// minibatches (no allocation after the first).
+ActorLoss actor_loss_in(const GaussianPolicy& policy, const Eigen::MatrixXd& states,
+                        const Eigen::MatrixXd& actions, const Eigen::MatrixXd& active,
+                        const Eigen::VectorXd& old_log_prob, const Eigen::VectorXd& advantages,
+                        double clip_epsilon, double entropy_coef, Eigen::VectorXd* grad_actor,
+                        Eigen::Vector3d* grad_log_std, Mlp::Cache& cache) {
   const Eigen::Index n = states.cols();
   const double inv_n = 1.0 / static_cast<double>(n);
-  Mlp::Cache cache;
   const Eigen::MatrixXd& mu = policy.actor().forward(states, cache);
   Eigen::MatrixXd z;
   const Eigen::VectorXd logp = gaussian_log_prob(policy.log_std(), mu, actions, active, z);
@@ -259,10 +261,9 @@ ActorLoss actor_loss(const GaussianPolicy& policy, const Eigen::MatrixXd& states
   return out;
 }
 
-double critic_loss(const Mlp& critic, const Eigen::MatrixXd& states, const Eigen::VectorXd& returns,
-                   Eigen::VectorXd* grad_critic) {
+double critic_loss_in(const Mlp& critic, const Eigen::MatrixXd& states, const Eigen::VectorXd& returns,
+                      Eigen::VectorXd* grad_critic, Mlp::Cache& cache) {
   const Eigen::Index n = states.cols();
-  Mlp::Cache cache;
   const Eigen::MatrixXd& v = critic.forward(states, cache);  // 1 x n
   const Eigen::RowVectorXd err = v.row(0) - returns.transpose();
   const double loss = err.squaredNorm() / static_cast<double>(n);  // Eq. 26
@@ -271,6 +272,23 @@ double critic_loss(const Mlp& critic, const Eigen::MatrixXd& states, const Eigen
     critic.backward(cache, dv, *grad_critic);
   }
   return loss;
+}
+}  // namespace
+
+ActorLoss actor_loss(const GaussianPolicy& policy, const Eigen::MatrixXd& states,
+                     const Eigen::MatrixXd& actions, const Eigen::MatrixXd& active,
+                     const Eigen::VectorXd& old_log_prob, const Eigen::VectorXd& advantages,
+                     double clip_epsilon, double entropy_coef, Eigen::VectorXd* grad_actor,
+                     Eigen::Vector3d* grad_log_std) {
+  Mlp::Cache cache;
+  return actor_loss_in(policy, states, actions, active, old_log_prob, advantages, clip_epsilon, entropy_coef,
+                       grad_actor, grad_log_std, cache);
+}
+
+double critic_loss(const Mlp& critic, const Eigen::MatrixXd& states, const Eigen::VectorXd& returns,
+                   Eigen::VectorXd* grad_critic) {
+  Mlp::Cache cache;
+  return critic_loss_in(critic, states, returns, grad_critic, cache);
 }
 
 // ---------------------------------------------------------------------------------------
@@ -332,6 +350,7 @@ UpdateStats PpoLearner::update(const Rollout& batch, Rng& rng, double progress, 
     const Eigen::Index np = net.parameter_count();
     Eigen::VectorXd theta(np + kActionSize), grad(np + kActionSize), g_net;
     Eigen::Vector3d g_log_std;
+    Mlp::Cache cache;
     for (int epoch = 0; epoch < c.epochs; ++epoch) {
       double epoch_kl = 0.0;
       int epoch_steps = 0;
@@ -339,10 +358,10 @@ UpdateStats PpoLearner::update(const Rollout& batch, Rng& rng, double progress, 
       for (Eigen::Index start = 0; start < n; start += mb) {
         const Eigen::Index len = std::min(mb, n - start);
         const std::vector<int> idx(perm.begin() + start, perm.begin() + start + len);
-        const ActorLoss l = actor_loss(*policy_, batch.states(Eigen::all, idx),
-                                       batch.actions(Eigen::all, idx), batch.active(Eigen::all, idx),
-                                       old_log_prob(idx), advantages(idx), c.clip_epsilon,
-                                       c.entropy_coef, &g_net, &g_log_std);
+        const ActorLoss l = actor_loss_in(*policy_, batch.states(Eigen::all, idx),
+                                          batch.actions(Eigen::all, idx), batch.active(Eigen::all, idx),
+                                          old_log_prob(idx), advantages(idx), c.clip_epsilon,
+                                          c.entropy_coef, &g_net, &g_log_std, cache);
         theta << net.parameters(), policy_->log_std();
         grad << g_net, g_log_std;
         actor_adam_.step(theta, grad);
@@ -362,12 +381,13 @@ UpdateStats PpoLearner::update(const Rollout& batch, Rng& rng, double progress, 
   // 4b. Critic: minimize Eq. 26.
   auto critic_job = [&] {
     Eigen::VectorXd grad;
+    Mlp::Cache cache;
     for (int epoch = 0; epoch < c.epochs; ++epoch) {
       const auto& perm = order[static_cast<size_t>(epoch)];
       for (Eigen::Index start = 0; start < n; start += mb) {
         const Eigen::Index len = std::min(mb, n - start);
         const std::vector<int> idx(perm.begin() + start, perm.begin() + start + len);
-        stats.critic_loss += critic_loss(*critic_, batch.states(Eigen::all, idx), returns(idx), &grad);
+        stats.critic_loss += critic_loss_in(*critic_, batch.states(Eigen::all, idx), returns(idx), &grad, cache);
         critic_adam_.step(critic_->parameters(), grad);
         ++stats.critic_steps;
       }

@@ -2,7 +2,10 @@
 // layer, orthogonal initialization, one-sample inference, Adam against the hand formula.
 #include <gtest/gtest.h>
 
+#include <array>
 #include <cmath>
+#include <cstring>
+#include <vector>
 
 #include "debunch/error.hpp"
 #include "debunch/nn.hpp"
@@ -113,6 +116,79 @@ TEST(Mlp, OneSampleInferenceMatchesBatch) {
     const Eigen::VectorXd col = x.col(j);
     net.forward_one(col.data(), out, ws);
     for (int d = 0; d < 3; ++d) EXPECT_NEAR(out[d], y(d, j), 1e-13);
+  }
+}
+
+// Every entry of a product as Eigen's GEBP kernel sums it for the shapes of a 64-unit
+// batch (nn.cpp): acc = 0, acc += a(i,k) b(k,j) in k order, then 0 + acc.
+Eigen::MatrixXd sequential_product(const Eigen::MatrixXd& a, const Eigen::MatrixXd& b) {
+  Eigen::MatrixXd c(a.rows(), b.cols());
+  for (Eigen::Index j = 0; j < b.cols(); ++j)
+    for (Eigen::Index i = 0; i < a.rows(); ++i) {
+      volatile double acc = 0.0;  // volatile: one rounding per operation, as in the kernels
+      for (Eigen::Index k = 0; k < a.cols(); ++k) {
+        const double p = a(i, k) * b(k, j);
+        acc = acc + p;
+      }
+      c(i, j) = 0.0 + acc;
+    }
+  return c;
+}
+
+bool same_bits(const Eigen::MatrixXd& x, const Eigen::MatrixXd& y) {
+  return x.rows() == y.rows() && x.cols() == y.cols() &&
+         std::memcmp(x.data(), y.data(), sizeof(double) * static_cast<size_t>(x.size())) == 0;
+}
+
+// The premise of nn.cpp's kernel: on the shapes training uses (64 hidden units, 3 inputs
+// and outputs or 1, minibatches of 256 and whole batches), Eigen's product is the plain
+// sequential sum, so a kernel making the same operations gives the same bits.
+TEST(Mlp, EigenProductIsTheSequentialSumOnTrainingShapes) {
+  for (const auto& [m, k, n] : std::vector<std::array<Eigen::Index, 3>>{
+           {64, 64, 256}, {64, 256, 64}, {64, 3, 256}, {64, 1, 256}, {64, 256, 4}, {64, 64, 3840}, {8, 5, 12}}) {
+    const Eigen::MatrixXd a = random_matrix(m, k, 11), b = random_matrix(k, n, 12);
+    const Eigen::MatrixXd eigen = a * b;
+    EXPECT_TRUE(same_bits(eigen, sequential_product(a, b))) << m << "x" << k << " * " << k << "x" << n;
+  }
+}
+
+// Forward and backward of a batch (the AVX kernel where the CPU has it) give the bits of
+// the same formulas written with Eigen's products.
+TEST(Mlp, BatchPassesGiveTheBitsOfEigensProducts) {
+  for (const std::vector<int>& sizes : {std::vector<int>{3, 64, 64, 3}, std::vector<int>{3, 64, 64, 1},
+                                        std::vector<int>{3, 16, 8, 2}}) {
+    const Mlp net = random_net(sizes, 5);
+    const Eigen::MatrixXd x = random_matrix(3, 256, 6);
+    Mlp::Cache cache;
+    const Eigen::MatrixXd y = net.forward(x, cache);
+    std::vector<Eigen::MatrixXd> a{x};
+    for (int l = 0; l < net.layers(); ++l) {
+      Eigen::MatrixXd z = net.weight(l) * a.back();
+      z.colwise() += net.bias(l);
+      if (l + 1 < net.layers()) z = (1.0 - 2.0 / ((2.0 * z.array()).exp() + 1.0)).matrix();
+      a.push_back(z);
+    }
+    EXPECT_TRUE(same_bits(y, a.back()));
+    const Eigen::MatrixXd dy = random_matrix(net.outputs(), 256, 7);
+    Eigen::VectorXd grad;
+    Eigen::MatrixXd dx;
+    net.backward(cache, dy, grad, &dx);
+    net.backward(cache, dy, grad, &dx);  // a reused cache gives the same again
+    Eigen::VectorXd want(net.parameter_count());
+    Eigen::MatrixXd delta = dy;
+    for (int l = net.layers() - 1; l >= 0; --l) {
+      const size_t i = static_cast<size_t>(l);
+      want.segment(net.weight_offset(l), net.weight(l).size()) =
+          Eigen::Map<const Eigen::VectorXd>(Eigen::MatrixXd(delta * a[i].transpose()).data(), net.weight(l).size());
+      want.segment(net.bias_offset(l), net.bias(l).size()) = delta.rowwise().sum();
+      const Eigen::MatrixXd back = net.weight(l).transpose() * delta;
+      if (l == 0) {
+        EXPECT_TRUE(same_bits(dx, back));
+      } else {
+        delta = (back.array() * (1.0 - a[i].array().square())).matrix();
+      }
+    }
+    EXPECT_TRUE(same_bits(grad, want));
   }
 }
 

@@ -59,6 +59,9 @@ class Mlp {
   // Activations of a batched forward pass: a[0] = input, a[l + 1] = output of layer l.
   struct Cache {
     std::vector<Eigen::MatrixXd> a;
+    // Scratch of backward() per layer (dL/dz, W^T dL/dz and W^T), kept so that a cache
+    // reused over many batches of one size allocates nothing after the first.
+    mutable std::vector<Eigen::MatrixXd> delta, back, wt;
   };
   // Batched forward, keeping what backward() needs. Returns the output (cache.a.back()).
   const Eigen::MatrixXd& forward(const Eigen::MatrixXd& x, Cache& cache) const;
