@@ -54,6 +54,7 @@ inline CLI::Validator non_negative_seed() {
       "");
 }
 void register_sweep(CLI::App& app);
+void register_benchmark(CLI::App& app);  // cmd_benchmark.cpp (issue 13)
 
 // `debunch serve` and `debunch replay` (cmd_serve.cpp; built when cpp-httplib and SQLite
 // are found, DEBUNCH_HAVE_SERVE).

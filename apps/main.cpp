@@ -63,6 +63,7 @@ int main(int argc, char** argv) {
   debunch::cli::register_bound(app);
   debunch::cli::register_gtfs(app);
   debunch::cli::register_sweep(app);
+  debunch::cli::register_benchmark(app);
 #ifdef DEBUNCH_HAVE_SERVE
   debunch::cli::register_serve(app);
   debunch::cli::register_replay(app);

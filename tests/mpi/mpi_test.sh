@@ -39,6 +39,12 @@ ev=(evaluate --scenario beijing-line-16-train -c none,schedule,headway -S 5 --se
 "${mpi[@]}" "$exe" "${ev[@]}" --out "$dir/ev2" >/dev/null 2>&1 || fail "mpirun evaluate"
 for f in evaluation.csv evaluation_seeds.csv evaluation.md; do same "$dir/ev1/$f" "$dir/ev2/$f"; done
 
+# benchmark: 2 lines, 3 seeds (seed blocks split), the bound on 2 (line, seed) pairs, one per rank (none in passenger mode).
+bm=(benchmark --lines beijing-line-16-train,beijing-line-16-passengers -c none,mpc -S 3 --bound-seeds 2 --threads 1)
+"$exe" "${bm[@]}" --out "$dir/bm1" >/dev/null 2>&1
+"${mpi[@]}" "$exe" "${bm[@]}" --out "$dir/bm2" >/dev/null 2>&1 || fail "mpirun benchmark"
+same "$dir/bm1/benchmark.csv" "$dir/bm2/benchmark.csv"
+
 # train: 12 episodes in updates of 4 (2 per rank), model and logs bit for bit.
 tr=(train --scenario beijing-line-16-train --episodes 12 --episodes-per-update 4 --workers 1 -q --checkpoint-every 4)
 "$exe" "${tr[@]}" --out "$dir/tr1" >/dev/null 2>&1
@@ -62,4 +68,4 @@ status=$?
 set -e
 [ "$status" -ne 0 ] && [ "$status" -ne 124 ] || fail "an error on rank 0 alone: exit status $status"
 grep -q "debunch: .*afile" "$dir/bad0.log" || fail "no message: $(cat "$dir/bad0.log")"
-echo "mpi_test: sweep, resume, evaluate and train on 2 ranks match one process; errors end every rank"
+echo "mpi_test: sweep, resume, evaluate, benchmark and train on 2 ranks match one process; errors end every rank"
