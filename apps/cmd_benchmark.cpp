@@ -23,6 +23,7 @@ namespace {
 struct BenchmarkArgs {
   Common common;
   std::string lines;  // empty: every built-in scenario
+  std::string generated = "1000001:1000020";  // the held-out lines (benchmark.hpp)
   std::string controllers;  // empty: the default list (default_controllers)
   int seeds = 100;
   int bound_seeds = 5;
@@ -52,7 +53,11 @@ void register_benchmark(CLI::App& app) {
   std::string names;
   for (const auto& n : builtin_scenario_names()) names += (names.empty() ? "" : ", ") + n;
   cmd->add_option("--lines", a->lines,
-                  "Comma-separated built-in scenario names or TOML files (default: every built-in: " + names + ")");
+                  "Comma-separated built-in scenario names or TOML files, or none (default: every built-in: " + names + ")");
+  cmd->add_option("--generated", a->generated,
+                  "Generator seeds of generated lines (debunch scenario random), A:B or a list; 'none' for none. "
+                  "The default, 1000001:1000020, are the held-out lines: never used for training")
+      ->capture_default_str();
   cmd->add_option("--controllers,-c", a->controllers,
                   "Comma-separated controllers (default: none,schedule,headway,backward,two-way,mpc, drl when "
                   "--model gives its file, drl-robust when built in); valid: " +
@@ -96,8 +101,8 @@ void register_benchmark(CLI::App& app) {
     // Every line is read and validated before anything runs.
     std::vector<BenchmarkLine> lines;
     const std::vector<std::string> builtin = builtin_scenario_names();
-    const std::vector<std::string> given = a->lines.empty() ? builtin : split(a->lines);
-    if (given.empty()) throw Error("--lines: give at least one scenario");
+    const std::vector<std::string> given =
+        a->lines.empty() ? builtin : (a->lines == "none" ? std::vector<std::string>{} : split(a->lines));
     for (const auto& name : given) {
       BenchmarkLine line;
       line.scenario = debunch::load_scenario(name, ScenarioLimits{c.max_visits});
@@ -105,6 +110,8 @@ void register_benchmark(CLI::App& app) {
       line.origin = std::find(builtin.begin(), builtin.end(), name) != builtin.end() ? "built-in" : name;
       lines.push_back(std::move(line));
     }
+    for (uint64_t seed : parse_seed_list(a->generated, "--generated")) lines.push_back(generated_line(seed));
+    if (lines.empty()) throw Error("--lines none and --generated none: no line to run");
 
     BenchmarkOptions o;
     for (int s = 0; s < a->seeds; ++s) o.seeds.push_back(c.seed + static_cast<uint64_t>(s));
@@ -126,6 +133,8 @@ void register_benchmark(CLI::App& app) {
     const fs::path dir = c.out;
     write_file_atomic(dir / "benchmark.csv", benchmark_csv(r));
     write_file_atomic(dir / "benchmark.md", md);
+    for (const BenchmarkLine& line : lines)  // the generated lines, to read or rerun one
+      if (line.generated) write_file_atomic(dir / "lines" / (line.name + ".toml"), format_scenario(line.scenario));
     fmt::print("{}\nwrote {}/benchmark.csv and benchmark.md\n", md, dir.string());
   });
 }

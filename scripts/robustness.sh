@@ -29,11 +29,11 @@ for line in $lines; do
   for w in 0 0.01 0.02 0.03 0.04 0.05; do
     sweep "$line" "demand_noise/$w" --set "disturbance.demand.min=-$w" --set "disturbance.demand.max=$w"
   done
-  # One bus more keeps H = 300 s (more layover); 18 buses cannot cover the 5659 s cycle of
+  # One bus more keeps H = 300 s (more layover); 18 buses cannot cover the cycle of
   # Table 2 at 300 s (scenarios/README.md), so one fewer runs at the least whole-second
-  # headway they can keep, 315 s.
+  # headway they can keep, 316 s (the cycle grows with H: 5209 s + 1.5 H).
   sweep "$line" buses/19-20 --set service.buses=19,20
-  sweep "$line" buses/18 --set service.buses=18 --set service.headway=315
+  sweep "$line" buses/18 --set service.buses=18 --set service.headway=316
   echo "robustness: $line done ($(( $(date +%s) - start )) s)"
 done
 /usr/bin/python3 figures/robustness.py "$out"

@@ -5,12 +5,14 @@
 
 #include <algorithm>
 #include <atomic>
+#include <charconv>
 #include <chrono>
 #include <cmath>
 #include <exception>
 #include <limits>
 #include <memory>
 #include <mutex>
+#include <system_error>
 #include <thread>
 
 #include "debunch/bounds.hpp"
@@ -18,6 +20,7 @@
 #include "debunch/error.hpp"
 #include "debunch/io.hpp"
 #include "debunch/parallel.hpp"
+#include "debunch/scenario_random.hpp"
 #include "debunch/schedule.hpp"
 
 namespace debunch {
@@ -113,6 +116,45 @@ bool is_classic(const std::string& name) {
 }
 
 }  // namespace
+
+std::vector<uint64_t> held_out_seeds() {
+  std::vector<uint64_t> seeds;
+  for (int i = 0; i < kHeldOutLines; ++i) seeds.push_back(kHeldOutFirstSeed + static_cast<uint64_t>(i));
+  return seeds;
+}
+
+std::vector<uint64_t> parse_seed_list(const std::string& text, const std::string& what) {
+  std::vector<uint64_t> out;
+  if (text.empty() || text == "none") return out;
+  auto number = [&](const std::string& item) {
+    uint64_t v = 0;
+    const auto r = std::from_chars(item.data(), item.data() + item.size(), v);
+    if (item.empty() || r.ec != std::errc{} || r.ptr != item.data() + item.size())
+      throw Error(what + " " + text + ": '" + item + "' is not a seed (a non-negative integer)");
+    return v;
+  };
+  for (const std::string& item : split_list(text)) {
+    const auto colon = item.find(':');
+    if (colon == std::string::npos) {
+      out.push_back(number(item));
+      continue;
+    }
+    const uint64_t a = number(item.substr(0, colon)), b = number(item.substr(colon + 1));
+    if (b < a || b - a >= 100000)
+      throw Error(what + " " + text + ": range '" + item + "' must be A:B with A <= B, at most 100000 seeds");
+    for (uint64_t v = a; v <= b; ++v) out.push_back(v);
+  }
+  return out;
+}
+
+BenchmarkLine generated_line(uint64_t seed) {
+  BenchmarkLine l;
+  l.scenario = random_scenario(seed);
+  l.name = "random-" + std::to_string(seed);
+  l.origin = "generated seed " + std::to_string(seed);
+  l.generated = true;
+  return l;
+}
 
 BenchmarkResult run_benchmark(const std::vector<BenchmarkLine>& lines, const std::vector<NamedController>& controllers,
                               const BenchmarkOptions& options) {

@@ -6,6 +6,7 @@
 
 #include <cmath>
 #include <filesystem>
+#include <set>
 #include <sstream>
 
 #include "cli_support.hpp"
@@ -162,7 +163,7 @@ TEST(Benchmark, MarkdownSummarizesCostOverMpc) {
 // The table's cells equal what `debunch evaluate` prints for the same seeds.
 TEST(BenchmarkCli, CellsEqualEvaluateOnTheSameSeeds) {
   const fs::path dir = debunch::testing::temp_dir("benchmark-cli");
-  const auto b = run_cli("benchmark --lines beijing-line-16-train -c none,mpc -S 3 --seed 7 --bound-seeds 1 "
+  const auto b = run_cli("benchmark --generated none --lines beijing-line-16-train -c none,mpc -S 3 --seed 7 --bound-seeds 1 "
                          "--threads 2 --out " + (dir / "b").string());
   ASSERT_EQ(b.status, 0) << b.output;
   EXPECT_THAT(b.output, HasSubstr("| beijing-line-16-train |"));
@@ -187,23 +188,64 @@ TEST(BenchmarkCli, CellsEqualEvaluateOnTheSameSeeds) {
   EXPECT_TRUE(fs::exists(dir / "b" / "benchmark.md"));
 }
 
+TEST(Benchmark, HeldOutSeedsAreTheDocumentedOnesAndLargerThanTrainingSeeds) {
+  const std::vector<uint64_t> seeds = held_out_seeds();
+  ASSERT_EQ(seeds.size(), 20U);
+  EXPECT_EQ(seeds.front(), 1000001U);
+  EXPECT_EQ(seeds.back(), 1000020U);
+  EXPECT_EQ(parse_seed_list("1000001:1000020", "--generated"), seeds);
+  // docs/benchmark.md lists them; training draws its lines from small seeds (below 10^6).
+  const std::string doc = read_file(fs::path(DEBUNCH_SOURCE_DIR) / "docs" / "benchmark.md");
+  EXPECT_THAT(doc, HasSubstr("1000001 … 1000020"));
+  for (uint64_t s : seeds) EXPECT_GE(s, 1000000U);
+  // Twenty different lines, each valid (random_scenario validates) and named by its seed.
+  std::set<std::string> hashes;
+  for (uint64_t s : seeds) {
+    const BenchmarkLine l = generated_line(s);
+    EXPECT_EQ(l.name, "random-" + std::to_string(s));
+    EXPECT_TRUE(l.generated);
+    hashes.insert(scenario_hash(l.scenario));
+  }
+  EXPECT_EQ(hashes.size(), 20U);
+}
+
+TEST(Benchmark, SeedListsParseAndBadOnesAreRefused) {
+  EXPECT_EQ(parse_seed_list("3,5:7,2", "--generated"), (std::vector<uint64_t>{3, 5, 6, 7, 2}));
+  EXPECT_TRUE(parse_seed_list("none", "--generated").empty());
+  EXPECT_TRUE(parse_seed_list("", "--generated").empty());
+  for (const char* bad : {"x", "5:3", "-1", "1:", "1,,2", "0:200000"}) {
+    try {
+      parse_seed_list(bad, "--generated");
+      ADD_FAILURE() << bad << " was accepted";
+    } catch (const Error& e) {
+      EXPECT_THAT(e.what(), HasSubstr("--generated"));
+    }
+  }
+}
+
 TEST(BenchmarkCli, BadInputExits2WithAClearMessageAndWritesNothing) {
   const fs::path dir = debunch::testing::temp_dir("benchmark-bad");
   const std::string out = " --out " + (dir / "out").string();
-  auto r = run_cli("benchmark --lines no-such-line -c none -S 1" + out);
+  auto r = run_cli("benchmark --generated none --lines no-such-line -c none -S 1" + out);
   EXPECT_EQ(r.status, 2);
   EXPECT_THAT(r.output, HasSubstr("debunch:"));
   EXPECT_THAT(r.output, HasSubstr("no-such-line"));
-  r = run_cli("benchmark --lines beijing-line-16-train -c none -S 2 --bound-seeds 3" + out);
+  r = run_cli("benchmark --generated none --lines beijing-line-16-train -c none -S 2 --bound-seeds 3" + out);
   EXPECT_EQ(r.status, 2);
   EXPECT_THAT(r.output, HasSubstr("--bound-seeds must be in 0 ... 2"));
-  r = run_cli("benchmark --lines beijing-line-16-train -c none,nope -S 1" + out);
+  r = run_cli("benchmark --generated none --lines beijing-line-16-train -c none,nope -S 1" + out);
   EXPECT_EQ(r.status, 2);
   EXPECT_THAT(r.output, HasSubstr("unknown controller 'nope'"));
-  r = run_cli("benchmark --lines beijing-line-16-train -c drl -S 1" + out);
+  r = run_cli("benchmark --generated none --lines beijing-line-16-train -c drl -S 1" + out);
   EXPECT_EQ(r.status, 2);
   EXPECT_THAT(r.output, HasSubstr("drl"));
-  r = run_cli("benchmark --lines beijing-line-16-train -c none -S 0" + out);
+  r = run_cli("benchmark --generated 5:x --lines beijing-line-16-train -c none -S 1" + out);
+  EXPECT_EQ(r.status, 2);
+  EXPECT_THAT(r.output, HasSubstr("--generated 5:x"));
+  r = run_cli("benchmark --generated none --lines none -c none -S 1" + out);
+  EXPECT_EQ(r.status, 2);
+  EXPECT_THAT(r.output, HasSubstr("no line to run"));
+  r = run_cli("benchmark --generated none --lines beijing-line-16-train -c none -S 0" + out);
   EXPECT_EQ(r.status, 2);
   EXPECT_FALSE(fs::exists(dir / "out"));
 }

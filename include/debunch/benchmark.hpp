@@ -19,6 +19,21 @@
 
 namespace debunch {
 
+// The held-out generated lines (issue 13): generator seeds 1000001 ... 1000020 of
+// random_scenario (scenario_random.hpp), never used for training (training draws its
+// lines from small seeds; docs/benchmark.md lists these).
+inline constexpr uint64_t kHeldOutFirstSeed = 1000001;
+inline constexpr int kHeldOutLines = 20;
+std::vector<uint64_t> held_out_seeds();
+
+// Generator seeds from text: "A:B" (inclusive), "A,B,..." or a mix; "none" or "" for none.
+// Throws debunch::Error naming `what` (e.g. "--generated") on bad text.
+std::vector<uint64_t> parse_seed_list(const std::string& text, const std::string& what);
+
+// The generated line of `seed`, named random-SEED, origin "generated seed SEED".
+struct BenchmarkLine;
+BenchmarkLine generated_line(uint64_t seed);
+
 struct BenchmarkLine {
   std::string name;    // shown in the table (the scenario's name)
   std::string origin;  // "built-in", "generated seed S" or the file given

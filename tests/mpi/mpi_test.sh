@@ -40,7 +40,7 @@ ev=(evaluate --scenario beijing-line-16-train -c none,schedule,headway -S 5 --se
 for f in evaluation.csv evaluation_seeds.csv evaluation.md; do same "$dir/ev1/$f" "$dir/ev2/$f"; done
 
 # benchmark: 2 lines, 3 seeds (seed blocks split), the bound on 2 (line, seed) pairs, one per rank (none in passenger mode).
-bm=(benchmark --lines beijing-line-16-train,beijing-line-16-passengers -c none,mpc -S 3 --bound-seeds 2 --threads 1)
+bm=(benchmark --generated 1000001 --lines beijing-line-16-train,beijing-line-16-passengers -c none,mpc -S 3 --bound-seeds 2 --threads 1)
 "$exe" "${bm[@]}" --out "$dir/bm1" >/dev/null 2>&1
 "${mpi[@]}" "$exe" "${bm[@]}" --out "$dir/bm2" >/dev/null 2>&1 || fail "mpirun benchmark"
 same "$dir/bm1/benchmark.csv" "$dir/bm2/benchmark.csv"
