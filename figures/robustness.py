@@ -28,7 +28,7 @@ CONDITIONS = [
     ("delay_std", "disturbance.delay.std", "delay std σ (s)", 10.0),
     ("volume_shift", "disturbance.delay.volume_shift", "volume shift κ of the delay mean (s)", 10.0),
     ("demand_noise", "disturbance.demand.max", "demand noise half-width (s of dwell per s)", 0.02),
-    ("buses", "service.buses", "buses on the line", None),
+    ("buses", "service.buses", "buses on the line (18: at H = 316 s)", None),
 ]
 LABELS = {"total_cost": "total cost Σc", "rms_headway_deviation": "RMS headway deviation (s)",
           "rms_schedule_deviation": "RMS schedule deviation (s)"}
@@ -110,10 +110,11 @@ def main():
             if lab not in labels:
                 handles.append(h)
                 labels.append(lab)
-    fig.legend(handles, labels, loc="upper center", ncol=len(labels), fontsize=9, frameon=False)
+    fig.legend(handles, labels, loc="upper center", bbox_to_anchor=(0.5, 0.965), ncol=len(labels), fontsize=9,
+               frameon=False)
     fig.suptitle("Controllers under conditions they were not tuned for (dashed: the line's nominal value); "
                  "mean over seeds, 95% band", fontsize=10, y=0.995)
-    fig.tight_layout(rect=(0, 0, 1, 0.95))
+    fig.tight_layout(rect=(0, 0, 1, 0.92))
     for ext in ("png", "svg"):
         fig.savefig(os.path.join(args.root, f"robustness.{ext}"), dpi=120)
     print(f"wrote {os.path.join(args.root, 'robustness.png')} and .svg")
