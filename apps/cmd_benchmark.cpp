@@ -35,8 +35,11 @@ struct BenchmarkArgs {
 std::string default_controllers(const ControllerOptions& o) {
   std::string list = "none,schedule,headway,backward,two-way,mpc";
   if (o.models.count("") > 0 || o.models.count("drl") > 0) list += ",drl";
-  const auto names = controller_names();
-  if (std::find(names.begin(), names.end(), "drl-robust") != names.end()) list += ",drl-robust";
+  try {
+    make_controller("drl-robust", o);  // a build without the shipped model refuses it
+    list += ",drl-robust";
+  } catch (const Error&) {
+  }
   return list;
 }
 

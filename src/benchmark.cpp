@@ -69,8 +69,9 @@ Measures bound_measures(const Schedule& schedule, uint64_t seed, const Simulatio
 std::vector<Measures> run_bounds(const std::vector<std::unique_ptr<Schedule>>& schedules,
                                  const std::vector<std::pair<size_t, uint64_t>>& jobs, const SimulationOptions& base,
                                  int threads) {
-  const auto [begin, end] = parallel::share(jobs.size());
-  std::vector<Measures> mine(end - begin);
+  const std::pair<size_t, size_t> block = parallel::share(jobs.size());
+  const size_t begin = block.first;  // a plain variable: lambdas may not capture bindings (clang)
+  std::vector<Measures> mine(block.second - begin);
   std::atomic<size_t> next{0};
   std::mutex error_mutex;
   std::exception_ptr error;

@@ -15,6 +15,7 @@
 #include "debunch/controllers.hpp"
 #include "debunch/io.hpp"
 #include "debunch/scenario_io.hpp"
+#include "debunch/trainer.hpp"
 
 namespace fs = std::filesystem;
 using namespace debunch;
@@ -194,10 +195,23 @@ TEST(Benchmark, HeldOutSeedsAreTheDocumentedOnesAndLargerThanTrainingSeeds) {
   EXPECT_EQ(seeds.front(), 1000001U);
   EXPECT_EQ(seeds.back(), 1000020U);
   EXPECT_EQ(parse_seed_list("1000001:1000020", "--generated"), seeds);
-  // docs/benchmark.md lists them; training draws its lines from small seeds (below 10^6).
+  // docs/benchmark.md lists them.
   const std::string doc = read_file(fs::path(DEBUNCH_SOURCE_DIR) / "docs" / "benchmark.md");
   EXPECT_THAT(doc, HasSubstr("1000001 … 1000020"));
-  for (uint64_t s : seeds) EXPECT_GE(s, 1000000U);
+  // Disjoint from the generated lines the shipped model trained on: --preset robust's
+  // scenarios, each random:K item being seeds 1 ... K and random:K@S seeds S ... S+K-1
+  // (docs/learning.md).
+  std::set<uint64_t> trained;
+  for (const std::string& item : split_list(kRobustScenarios)) {
+    if (item.rfind("random:", 0) != 0) continue;
+    const std::string spec = item.substr(7);
+    const auto at = spec.find('@');
+    const uint64_t k = std::stoull(spec.substr(0, at));
+    const uint64_t first = at == std::string::npos ? 1 : std::stoull(spec.substr(at + 1));
+    for (uint64_t s = first; s < first + k; ++s) trained.insert(s);
+  }
+  ASSERT_FALSE(trained.empty());  // the preset does train on generated lines
+  for (uint64_t s : seeds) EXPECT_EQ(trained.count(s), 0U) << s;
   // Twenty different lines, each valid (random_scenario validates) and named by its seed.
   std::set<std::string> hashes;
   for (uint64_t s : seeds) {
@@ -221,6 +235,16 @@ TEST(Benchmark, SeedListsParseAndBadOnesAreRefused) {
       EXPECT_THAT(e.what(), HasSubstr("--generated"));
     }
   }
+}
+
+// The default controllers: the classic ones and mpc, drl only with its model, and the
+// shipped drl-robust.
+TEST(BenchmarkCli, DefaultControllersIncludeTheShippedModel) {
+  const fs::path dir = debunch::testing::temp_dir("benchmark-default");
+  const auto r = run_cli("benchmark --generated none --lines beijing-line-16-train -S 1 --bound-seeds 0 --out " +
+                         dir.string());
+  ASSERT_EQ(r.status, 0) << r.output;
+  EXPECT_THAT(r.output, HasSubstr("| line | none | schedule | headway | backward | two-way | mpc | drl-robust |"));
 }
 
 TEST(BenchmarkCli, BadInputExits2WithAClearMessageAndWritesNothing) {
