@@ -13,6 +13,7 @@
 #include "debunch/benchmark.hpp"
 #include "debunch/bounds.hpp"
 #include "debunch/controllers.hpp"
+#include "debunch/error.hpp"
 #include "debunch/io.hpp"
 #include "debunch/scenario_io.hpp"
 #include "debunch/trainer.hpp"
@@ -125,10 +126,10 @@ TEST(Benchmark, NoBoundInPassengerModeAndBadOptionsRefused) {
   EXPECT_THAT(benchmark_markdown(r), HasSubstr("| beijing-line-16-passengers |"));
 
   o.bound_seeds = 2;  // more than the seeds
-  EXPECT_THROW(run_benchmark({builtin_line("beijing-line-16-train")}, controllers, o), Error);
+  EXPECT_THROW(run_benchmark({builtin_line("beijing-line-16-train")}, controllers, o), debunch::Error);
   o.bound_seeds = 0;
-  EXPECT_THROW(run_benchmark({}, controllers, o), Error);
-  EXPECT_THROW(run_benchmark({builtin_line("beijing-line-16-train")}, {}, o), Error);
+  EXPECT_THROW(run_benchmark({}, controllers, o), debunch::Error);
+  EXPECT_THROW(run_benchmark({builtin_line("beijing-line-16-train")}, {}, o), debunch::Error);
 }
 
 TEST(Benchmark, MarkdownSummarizesCostOverMpc) {
@@ -231,7 +232,7 @@ TEST(Benchmark, SeedListsParseAndBadOnesAreRefused) {
     try {
       parse_seed_list(bad, "--generated");
       ADD_FAILURE() << bad << " was accepted";
-    } catch (const Error& e) {
+    } catch (const debunch::Error& e) {
       EXPECT_THAT(e.what(), HasSubstr("--generated"));
     }
   }
