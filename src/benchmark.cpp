@@ -47,6 +47,7 @@ BenchmarkCell cell_of(const BenchmarkLine& line, const std::string& controller, 
   c.controller = controller;
   c.seeds = runs.size();
   std::vector<double> cost;
+  cost.reserve(runs.size());
   for (const Measures& m : runs) cost.push_back(m[kCost]);
   c.total_cost = mean_interval(cost);
   c.rms_schedule_deviation = mean_of(runs, kRmsE, runs.size());
@@ -120,6 +121,7 @@ bool is_classic(const std::string& name) {
 
 std::vector<uint64_t> held_out_seeds() {
   std::vector<uint64_t> seeds;
+  seeds.reserve(kHeldOutLines);
   for (int i = 0; i < kHeldOutLines; ++i) seeds.push_back(kHeldOutFirstSeed + static_cast<uint64_t>(i));
   return seeds;
 }
