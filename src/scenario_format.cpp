@@ -7,73 +7,36 @@
 
 #include "debunch/io.hpp"
 #include "debunch/scenario_io.hpp"
+#include "toml_write.hpp"
 
 namespace debunch {
 
 namespace {
 
-std::string quoted(const std::string& s) {  // a TOML basic string
-  std::string out = "\"";
-  for (const char ch : s) {
-    const auto c = static_cast<unsigned char>(ch);
-    if (c == '"' || c == '\\') {
-      out += '\\';
-      out += ch;
-    } else if (c < 0x20 || c == 0x7f) {
-      char buf[8];
-      std::snprintf(buf, sizeof buf, "\\u%04x", c);
-      out += buf;
-    } else {
-      out += ch;
-    }
-  }
-  return out + "\"";
-}
-
-// `key = [a, b, ...]`, wrapped before 100 columns.
 // format_double, but -0 as the float -0.0 (the integer -0 would read back as +0).
 std::string number(double x) { return x == 0 && std::signbit(x) ? "-0.0" : format_double(x); }
 
-std::string array_line(const std::string& key, const std::vector<std::string>& items) {
-  std::string out = key + " = [";
-  size_t col = out.size();
-  for (size_t i = 0; i < items.size(); ++i) {
-    const std::string item = items[i] + (i + 1 < items.size() ? "," : "");
-    if (i > 0) {
-      if (col + 1 + item.size() > 99) {
-        out += "\n  ";
-        col = 2;
-      } else {
-        out += ' ';
-        ++col;
-      }
-    }
-    out += item;
-    col += item.size();
-  }
-  return out + "]\n";
-}
 
 template <typename F>
 std::string station_array(const Scenario& s, const std::string& key, F field) {
   std::vector<std::string> items;
   items.reserve(s.stations.size());
   for (const Station& st : s.stations) items.push_back(field(st));
-  return array_line(key, items);
+  return detail::toml_array_line(key, items);
 }
 
 std::string numbers(const std::string& key, const std::vector<double>& v) {
   std::vector<std::string> items;
   items.reserve(v.size());
   for (double x : v) items.push_back(number(x));
-  return array_line(key, items);
+  return detail::toml_array_line(key, items);
 }
 
 std::string strings(const std::string& key, const std::vector<std::string>& v) {
   std::vector<std::string> items;
   items.reserve(v.size());
-  for (const std::string& x : v) items.push_back(quoted(x));
-  return array_line(key, items);
+  for (const std::string& x : v) items.push_back(detail::toml_string(x));
+  return detail::toml_array_line(key, items);
 }
 
 std::string kv(const char* key, double v) { return std::string(key) + " = " + number(v) + "\n"; }
@@ -93,8 +56,8 @@ const char* delay_name(DelayDistribution d) {
 std::string format_scenario(const Scenario& s) {
   const auto num = [](double x) { return number(x); };
   std::string t;
-  t += "name = " + quoted(s.name) + "\n";
-  t += "description = " + quoted(s.description) + "\n\n";
+  t += "name = " + detail::toml_string(s.name) + "\n";
+  t += "description = " + detail::toml_string(s.description) + "\n\n";
 
   t += "[service]\n";
   t += "buses = " + std::to_string(s.buses) + "\n";
@@ -121,7 +84,7 @@ std::string format_scenario(const Scenario& s) {
   t += std::string("distribution = \"") + delay_name(d.distribution) + "\"\n";
   t += kv("mean", d.mean) + kv("std", d.std) + kv("min", d.min) + kv("max", d.max);
   t += kv("volume_shift", d.volume_shift);
-  if (d.distribution == DelayDistribution::Empirical) t += "file = " + quoted(d.file) + "\n";
+  if (d.distribution == DelayDistribution::Empirical) t += "file = " + detail::toml_string(d.file) + "\n";
   if (!s.passengers) {  // SPEC 9: no demand noise in passenger mode
     t += "\n[disturbance.demand]\n";
     t += std::string("distribution = \"") +
@@ -147,9 +110,51 @@ std::string format_scenario(const Scenario& s) {
   }
   if (!s.provenance.empty()) {
     t += "\n[source]\n";
-    for (const SourceEntry& e : s.provenance) t += quoted(e.key) + " = " + quoted(e.value) + "\n";
+    for (const SourceEntry& e : s.provenance) t += detail::toml_string(e.key) + " = " + detail::toml_string(e.value) + "\n";
   }
   return t;
 }
+
+namespace detail {
+
+std::string toml_string(const std::string& s) {
+  std::string out = "\"";
+  for (const char ch : s) {
+    const auto c = static_cast<unsigned char>(ch);
+    if (c == '"' || c == '\\') {
+      out += '\\';
+      out += ch;
+    } else if (c < 0x20 || c == 0x7f) {
+      char buf[8];
+      std::snprintf(buf, sizeof buf, "\\u%04x", c);
+      out += buf;
+    } else {
+      out += ch;
+    }
+  }
+  return out + "\"";
+}
+
+std::string toml_array_line(const std::string& key, const std::vector<std::string>& items) {
+  std::string out = key + " = [";
+  size_t col = out.size();
+  for (size_t i = 0; i < items.size(); ++i) {
+    const std::string item = items[i] + (i + 1 < items.size() ? "," : "");
+    if (i > 0) {
+      if (col + 1 + item.size() > 99) {
+        out += "\n  ";
+        col = 2;
+      } else {
+        out += ' ';
+        ++col;
+      }
+    }
+    out += item;
+    col += item.size();
+  }
+  return out + "]\n";
+}
+
+}  // namespace detail
 
 }  // namespace debunch

@@ -19,6 +19,7 @@
 #include "debunch/io.hpp"
 #include "debunch/scenario.hpp"
 #include "debunch/scenario_io.hpp"
+#include "../toml_write.hpp"
 
 namespace debunch::gtfs {
 
@@ -439,43 +440,15 @@ std::vector<double> project_on_shape(const std::vector<std::array<double, 3>>& s
   return at;
 }
 
-std::string toml_string(const std::string& s) {
-  std::string out = "\"";
-  for (unsigned char c : s) {
-    if (c == '"' || c == '\\') {
-      out += '\\';
-      out += static_cast<char>(c);
-    } else if (c < 0x20 || c == 0x7f) {
-      char buf[8];
-      std::snprintf(buf, sizeof buf, "\\u%04x", c);
-      out += buf;
-    } else {
-      out += static_cast<char>(c);
-    }
-  }
-  return out + "\"";
-}
+using detail::toml_string;
 
-// `key = [a, b, ...]`, wrapped before 100 columns.
+// `key = [a, b, ...]`, each item formatted by `fmt`, wrapped before 100 columns.
 template <typename T, typename F>
 std::string toml_array(const std::string& key, const std::vector<T>& v, F fmt) {
-  std::string out = key + " = [";
-  size_t col = out.size();
-  for (size_t i = 0; i < v.size(); ++i) {
-    std::string item = fmt(v[i]) + (i + 1 < v.size() ? "," : "");
-    if (i > 0) {
-      if (col + 1 + item.size() > 99) {
-        out += "\n  ";
-        col = 2;
-      } else {
-        out += ' ';
-        ++col;
-      }
-    }
-    out += item;
-    col += item.size();
-  }
-  return out + "]\n";
+  std::vector<std::string> items;
+  items.reserve(v.size());
+  for (const T& x : v) items.push_back(fmt(x));
+  return detail::toml_array_line(key, items);
 }
 
 struct StationDef {
