@@ -13,6 +13,7 @@
 #include "commands.hpp"
 #include "debunch/error.hpp"
 #include "debunch/experiments.hpp"
+#include "debunch/io.hpp"
 
 namespace fs = std::filesystem;
 
@@ -24,7 +25,16 @@ struct Flags {
   std::string models;
   std::string plot_script;
   bool no_figures = false;
+  bool sumo = false;  // issue 16: the controllers in SUMO too
+  int sumo_seeds = 0;  // 0: 10 (quick: 2)
+  std::string sumo_scenarios;
 };
+
+// The scenarios of `reproduce --sumo`: the small ring of scenarios/examples and beijing-line-16.
+std::string default_sumo_scenarios() {
+  const fs::path ring = debunch::cli::find_source_file("scenarios/examples/sumo-small-ring.toml");
+  return (ring.empty() ? std::string() : ring.string() + ",") + "beijing-line-16";
+}
 
 // figures/plot.py: --plot-script, else where find_figure_script looks.
 fs::path find_plot_script(const std::string& given) { return debunch::cli::find_figure_script(given, "plot.py"); }
@@ -99,7 +109,30 @@ void register_reproduce(CLI::App& app) {
   cmd->add_option("--python", f->options.python,
                   "Python interpreter with matplotlib (default /usr/bin/python3, else python3)");
   cmd->add_option("--plot-script", f->plot_script, "The plotting script (default: figures/plot.py of the sources)");
+  cmd->add_flag("--sumo", f->sumo,
+                "Also run every controller in SUMO and in the abstract corridor on the same seeds (docs/sumo.md) "
+                "and add the comparison to the report; about 30-40 minutes on 2 cores with the defaults "
+                "(beijing-line-16: about 30 s per SUMO run)");
+  cmd->add_option("--sumo-seeds", f->sumo_seeds,
+                  "Seeds per controller in each world with --sumo (default 10; --quick: 2)")
+      ->check(CLI::Range(1, 1000));
+  cmd->add_option("--sumo-scenarios", f->sumo_scenarios,
+                  "Scenarios of --sumo, comma-separated names or files (default: scenarios/examples/"
+                  "sumo-small-ring.toml,beijing-line-16)");
   cmd->callback([f] {
+    // --sumo: say now, not after the training, when this build cannot, or a scenario is bad.
+    std::vector<std::string> sumo_scenarios;
+    if (f->sumo) {
+      debunch::cli::require_sumo();
+      sumo_scenarios = debunch::cli::split(f->sumo_scenarios.empty() ? default_sumo_scenarios() : f->sumo_scenarios);
+      for (const std::string& sc : sumo_scenarios) {
+        debunch::cli::Common c;
+        c.scenario = sc;
+        (void)debunch::cli::load_scenario(c);
+      }
+    } else if (f->sumo_seeds > 0 || !f->sumo_scenarios.empty()) {
+      throw debunch::Error("--sumo-seeds and --sumo-scenarios need --sumo");
+    }
     debunch::ReproduceOptions o = f->options;
     o.out = f->out;
     o.models = f->models;
@@ -117,6 +150,9 @@ void register_reproduce(CLI::App& app) {
       if (o.workers > 0) flags += fmt::format(" --workers {}", o.workers);
       if (o.train_seed != 1) flags += fmt::format(" --train-seed {}", o.train_seed);
       if (f->no_figures) flags += " --no-figures";
+      if (f->sumo) flags += " --sumo";
+      if (f->sumo_seeds > 0) flags += fmt::format(" --sumo-seeds {}", f->sumo_seeds);
+      if (!f->sumo_scenarios.empty()) flags += " --sumo-scenarios " + f->sumo_scenarios;
       o.command_line = "debunch reproduce" + flags;
     }
     ProgressDisplay display;
@@ -128,6 +164,23 @@ void register_reproduce(CLI::App& app) {
       throw;
     }
     display.finish();
+    if (f->sumo) {
+      const auto start = std::chrono::steady_clock::now();
+      debunch::cli::ReproduceSumoOptions so;
+      so.out = o.out;
+      so.model = o.out / "models" / "M5" / "model.json";
+      so.scenarios = sumo_scenarios;
+      const int n = f->sumo_seeds > 0 ? f->sumo_seeds : (o.quick ? 2 : 10);
+      for (int s = 0; s < n; ++s) so.seeds.push_back(o.first_seed + static_cast<uint64_t>(s));
+      so.workers = o.workers;
+      so.python = debunch::reproduce_python(o);
+      if (o.figures) so.compare_script = debunch::cli::find_figure_script("", "sumo_compare.py");
+      so.log = [](const std::string& line) { std::fprintf(stderr, "reproduce: %s\n", line.c_str()); };
+      const std::string section = debunch::cli::reproduce_sumo(so);
+      debunch::write_file_atomic(r.report, debunch::read_file(r.report) + section);
+      const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+      r.timings.push_back({"sumo", seconds, -1.0});
+    }
     fmt::print("{}\n", r.headline);
     if (!r.disagreements.empty()) {
       fmt::print("{} claim(s) of the paper not reproduced; report.md says which and why.\n", r.disagreements.size());
@@ -144,20 +197,26 @@ void register_reproduce(CLI::App& app) {
 
 namespace debunch::cli {
 
-// figures/FILE: the given path, else beside the sources this was built from, else
-// beside the executable (build/debunch -> ../figures), else under the current directory.
+// figures/FILE: the given path, else where find_source_file looks.
 fs::path find_figure_script(const std::string& given, const char* file) {
   if (!given.empty()) return given;
+  return find_source_file(fs::path("figures") / file);
+}
+
+// RELATIVE (e.g. figures/plot.py) beside the sources this was built from, else beside the
+// executable (build/debunch -> ../RELATIVE, or ../share/debunch/NAME), else under the
+// current directory.
+fs::path find_source_file(const fs::path& relative) {
   std::vector<fs::path> candidates;
   const fs::path source = fs::path(__FILE__).parent_path().parent_path();
-  if (source.is_absolute()) candidates.push_back(source / "figures" / file);
+  if (source.is_absolute()) candidates.push_back(source / relative);
   std::error_code ec;
   const fs::path exe = fs::read_symlink("/proc/self/exe", ec);
   if (!ec) {
-    candidates.push_back(exe.parent_path().parent_path() / "figures" / file);
-    candidates.push_back(exe.parent_path().parent_path() / "share" / "debunch" / file);
+    candidates.push_back(exe.parent_path().parent_path() / relative);
+    candidates.push_back(exe.parent_path().parent_path() / "share" / "debunch" / relative.filename());
   }
-  candidates.push_back(fs::path("figures") / file);
+  candidates.push_back(relative);
   for (const auto& c : candidates)
     if (fs::exists(c, ec)) return c;
   return {};

@@ -117,10 +117,24 @@ void register_sumo(CLI::App& app) {
   });
 }
 
+bool have_sumo() {
+#ifdef DEBUNCH_HAVE_SUMO
+  return true;
+#else
+  return false;
+#endif
+}
+
+void require_sumo() {
+#ifndef DEBUNCH_HAVE_SUMO
+  no_sumo();
+#endif
+}
+
 // Seeds and controllers as separate `debunch sumo` processes (libsumo runs one simulation
 // per process), `threads` at a time, on one network prepared here first.
-void evaluate_sumo(const Common& c, const std::vector<std::string>& names, const std::vector<uint64_t>& seeds,
-                   int threads, const SumoFlags& flags) {
+SumoEvaluation run_sumo_evaluation(const Common& c, const std::vector<std::string>& names,
+                                   const std::vector<uint64_t>& seeds, int threads, const SumoFlags& flags) {
 #ifndef DEBUNCH_HAVE_SUMO
   (void)c, (void)names, (void)seeds, (void)threads, (void)flags;
   no_sumo();
@@ -169,7 +183,13 @@ void evaluate_sumo(const Common& c, const std::vector<std::string>& names, const
     });
   for (auto& t : pool) t.join();
   if (!failed.empty()) throw Error("a SUMO run failed; see " + failed);
-  Evaluation ev;
+  SumoEvaluation out;
+  out.calibration_max_error = prep.calibration.max_relative_error;
+  out.calibration_mean_error = prep.calibration.mean_relative_error;
+  out.runs = jobs.size();
+  out.workers = workers;
+  out.cross_street_delay.assign(names.size(), 0.0);
+  Evaluation& ev = out.evaluation;
   ev.controllers = names;
   ev.seeds = seeds;
   ev.measures.assign(names.size(), std::vector<Measures>(seeds.size()));
@@ -184,16 +204,26 @@ void evaluate_sumo(const Common& c, const std::vector<std::string>& names, const
              format_double(summary_number(j, "mean_cross_street_delay", file)) + "," +
              format_double(summary_number(j, "mean_along_delay", file)) + "," +
              format_double(summary_number(j, "teleports", file)) + "\n";
+    out.cross_street_delay[job.controller] +=
+        summary_number(j, "mean_cross_street_delay", file) / static_cast<double>(seeds.size());
   }
-  const std::string md = evaluation_markdown(ev, scenario.name + " (SUMO)");
+  out.scenario = scenario.name;
+  out.markdown = evaluation_markdown(ev, scenario.name + " (SUMO)");
+  const std::string& md = out.markdown;
   write_file_atomic(dir / "evaluation.csv", evaluation_csv(ev));
   write_file_atomic(dir / "evaluation_seeds.csv", evaluation_seeds_csv(ev));
   write_file_atomic(dir / "evaluation.md", md);
   write_file_atomic(dir / "sumo_seeds.csv", extra);
+  return out;
+#endif
+}
+
+void evaluate_sumo(const Common& c, const std::vector<std::string>& names, const std::vector<uint64_t>& seeds,
+                   int threads, const SumoFlags& flags) {
+  const SumoEvaluation r = run_sumo_evaluation(c, names, seeds, threads, flags);
   fmt::print("{}\nwrote {}/evaluation.csv, evaluation_seeds.csv, evaluation.md, sumo_seeds.csv ({} SUMO runs, {} "
              "at a time)\n",
-             md, dir.string(), jobs.size(), workers);
-#endif
+             r.markdown, c.out, r.runs, r.workers);
 }
 
 }  // namespace debunch::cli

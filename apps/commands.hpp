@@ -5,10 +5,12 @@
 
 #include <cstdint>
 #include <filesystem>
+#include <functional>
 #include <string>
 #include <vector>
 
 #include "debunch/controllers.hpp"
+#include "debunch/evaluation.hpp"
 #include "debunch/scenario.hpp"
 
 namespace debunch::cli {
@@ -44,6 +46,9 @@ void register_scenario(CLI::App& app);  // scenario random (issue 13)
 // A script of figures/ (e.g. "plot.py"): `given` if not empty, else beside the sources this
 // was built from, else beside the executable, else under the current directory; {} if none.
 std::filesystem::path find_figure_script(const std::string& given, const char* file);
+// A file of the sources by its relative path (figures/..., scenarios/examples/...), looked
+// for as find_figure_script does; {} if none.
+std::filesystem::path find_source_file(const std::filesystem::path& relative);
 
 // Refuses a negative seed ("-1" would wrap to 2^64 - 1 in a uint64_t).
 inline CLI::Validator non_negative_seed() {
@@ -73,6 +78,37 @@ void add_sumo_options(CLI::App* cmd, SumoFlags& f);
 void register_sumo(CLI::App& app);
 void evaluate_sumo(const Common& c, const std::vector<std::string>& names, const std::vector<uint64_t>& seeds,
                    int threads, const SumoFlags& flags);
+// What evaluate_sumo computes, without printing (it also writes the same files under c.out).
+struct SumoEvaluation {
+  std::string scenario;
+  Evaluation evaluation;
+  std::vector<double> cross_street_delay;  // per controller: mean over seeds, s per cross-street car
+  double calibration_max_error = 0.0;      // worst segment's |T_j - r_j| / r_j
+  double calibration_mean_error = 0.0;     // over the loop
+  size_t runs = 0;
+  int workers = 0;
+  std::string markdown;                    // evaluation_markdown of the SUMO world
+};
+SumoEvaluation run_sumo_evaluation(const Common& c, const std::vector<std::string>& names,
+                                   const std::vector<uint64_t>& seeds, int threads, const SumoFlags& flags);
+// `reproduce --sumo` (reproduce_sumo.cpp): every controller in both worlds on `seeds`, for
+// each scenario; files under out/sumo/NAME/, figures under out/figures/ (when
+// `compare_script` is given). Returns the report section (Markdown).
+struct ReproduceSumoOptions {
+  std::filesystem::path out;            // reproduce's --out
+  std::filesystem::path model;          // drl: the run's M5
+  std::vector<std::string> scenarios;   // built-in names or files
+  std::vector<uint64_t> seeds;
+  int workers = 0;                      // threads and SUMO processes at a time (0: hardware threads)
+  std::string python;                   // interpreter for the figure
+  std::filesystem::path compare_script; // figures/sumo_compare.py; empty: no figure
+  std::function<void(const std::string&)> log;  // progress lines
+};
+std::string reproduce_sumo(const ReproduceSumoOptions& options);
+
+// Whether this build has the SUMO backend; require_sumo() throws the install hint if not.
+bool have_sumo();
+void require_sumo();
 
 // --model values (FILE, or NAME=FILE per learned controller) into o.models.
 void add_model_files(ControllerOptions& o, const std::vector<std::string>& models);

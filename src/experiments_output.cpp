@@ -31,6 +31,11 @@ namespace fs = std::filesystem;
 
 namespace debunch {
 
+std::string reproduce_python(const ReproduceOptions& o) {
+  if (!o.python.empty()) return o.python;
+  return fs::exists("/usr/bin/python3") ? "/usr/bin/python3" : "python3";
+}
+
 namespace {
 
 using Clock = std::chrono::steady_clock;
@@ -375,13 +380,8 @@ std::string tail(const std::string& text, size_t lines) {
 
 // Draws the figures; returns "" when every one was drawn, else why not. Throws Error
 // when plot.py itself fails.
-std::string python_of(const ReproduceOptions& o) {
-  if (!o.python.empty()) return o.python;
-  return fs::exists("/usr/bin/python3") ? "/usr/bin/python3" : "python3";
-}
-
 std::string draw_figures(const ReproduceOptions& o, const fs::path& out) {
-  const std::string python = python_of(o);
+  const std::string python = reproduce_python(o);
   if (o.plot_script.empty() || !fs::exists(o.plot_script)) {
     return fmt::format("the plotting script figures/plot.py was not found{}; pass --plot-script FILE",
                        o.plot_script.empty() ? "" : " at " + o.plot_script.string());
@@ -553,7 +553,7 @@ ReproduceResult reproduce(const ReproduceOptions& options, const ReproduceCallba
     try {
       result.figures_message = draw_figures(o, o.out);
       sensitivity_figures = result.figures_message.empty() &&
-                            detail::draw_sensitivity_figures(sensitivity, python_of(o), o.plot_script.parent_path() / "sweep.py",
+                            detail::draw_sensitivity_figures(sensitivity, reproduce_python(o), o.plot_script.parent_path() / "sweep.py",
                                                              o.out)
                                 .empty();
     } catch (const Error& e) {

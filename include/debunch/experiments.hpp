@@ -144,4 +144,7 @@ struct ReproduceResult {
 // how to install it.
 ReproduceResult reproduce(const ReproduceOptions& options, const ReproduceCallback& progress = {});
 
+// The interpreter reproduce draws figures with: options.python, else /usr/bin/python3, else python3.
+std::string reproduce_python(const ReproduceOptions& options);
+
 }  // namespace debunch
