@@ -31,9 +31,10 @@ file(GLOB DEBUNCH_SCENARIO_FILES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/scenarios
 set(DEBUNCH_EMBEDDED ${CMAKE_BINARY_DIR}/generated/builtin_scenarios.cpp)
 add_custom_command(
   OUTPUT ${DEBUNCH_EMBEDDED}
-  COMMAND ${CMAKE_COMMAND} -DOUT=${DEBUNCH_EMBEDDED} -DDIR=${CMAKE_SOURCE_DIR}/scenarios
-          -P ${CMAKE_SOURCE_DIR}/cmake/embed_scenarios.cmake
-  DEPENDS ${DEBUNCH_SCENARIO_FILES} ${CMAKE_SOURCE_DIR}/cmake/embed_scenarios.cmake
+  COMMAND ${CMAKE_COMMAND} -DOUT=${DEBUNCH_EMBEDDED} -DDIR=${CMAKE_SOURCE_DIR}/scenarios -DEXT=toml
+          -DTYPE=BuiltinScenario -DFUNCTION=builtin_scenarios -DHEADER=builtin_scenarios.hpp
+          -P ${CMAKE_SOURCE_DIR}/cmake/embed_files.cmake
+  DEPENDS ${DEBUNCH_SCENARIO_FILES} ${CMAKE_SOURCE_DIR}/cmake/embed_files.cmake
   COMMENT "Embedding built-in scenarios")
 
 # Shipped models (issue 13: drl-robust): models/*.json embedded the same way.
@@ -41,9 +42,10 @@ file(GLOB DEBUNCH_MODEL_FILES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/models/*.jso
 set(DEBUNCH_EMBEDDED_MODELS ${CMAKE_BINARY_DIR}/generated/builtin_models.cpp)
 add_custom_command(
   OUTPUT ${DEBUNCH_EMBEDDED_MODELS}
-  COMMAND ${CMAKE_COMMAND} -DOUT=${DEBUNCH_EMBEDDED_MODELS} -DDIR=${CMAKE_SOURCE_DIR}/models
-          -P ${CMAKE_SOURCE_DIR}/cmake/embed_models.cmake
-  DEPENDS ${DEBUNCH_MODEL_FILES} ${CMAKE_SOURCE_DIR}/cmake/embed_models.cmake
+  COMMAND ${CMAKE_COMMAND} -DOUT=${DEBUNCH_EMBEDDED_MODELS} -DDIR=${CMAKE_SOURCE_DIR}/models -DEXT=json
+          -DTYPE=BuiltinModel -DFUNCTION=builtin_models -DHEADER=builtin_models.hpp -DSHA=ON
+          -P ${CMAKE_SOURCE_DIR}/cmake/embed_files.cmake
+  DEPENDS ${DEBUNCH_MODEL_FILES} ${CMAKE_SOURCE_DIR}/cmake/embed_files.cmake
   COMMENT "Embedding shipped models")
 
 # src/serve/live_corridor.cpp is the decision core of `debunch serve` (no HTTP, no

@@ -1,0 +1,33 @@
+# Writes OUT: a C++ source with every DIR/*.EXT as a raw string, looked up by file stem.
+# The scenarios (EXT toml, TYPE BuiltinScenario, FUNCTION builtin_scenarios) and the shipped
+# models (EXT json, TYPE BuiltinModel, FUNCTION builtin_models, SHA ON: the file's SHA-256
+# too, checked by the tests against the README's); HEADER is the declaring header.
+file(GLOB files ${DIR}/*.${EXT})
+list(SORT files)
+get_filename_component(dir_name ${DIR} NAME)
+set(body "// Generated from ${dir_name}/*.${EXT} by cmake/embed_files.cmake. Do not edit.\n")
+string(APPEND body "#include \"debunch/${HEADER}\"\n\nnamespace debunch {\n\n")
+string(APPEND body "const std::vector<${TYPE}>& ${FUNCTION}() {\n")
+string(APPEND body "  static const std::vector<${TYPE}> all = {\n")
+foreach(f ${files})
+  get_filename_component(stem ${f} NAME_WE)
+  file(READ ${f} text)
+  set(sha "")
+  if(SHA)
+    file(SHA256 ${f} sha)
+    set(sha "\"${sha}\", ")
+  endif()
+  # Raw strings are limited in length by some compilers: split into 16 KiB pieces.
+  string(LENGTH "${text}" size)
+  set(pieces "")
+  set(at 0)
+  while(at LESS size)
+    string(SUBSTRING "${text}" ${at} 16384 piece)
+    string(APPEND pieces "R\"debunch_${EXT}(${piece})debunch_${EXT}\"\n")
+    math(EXPR at "${at} + 16384")
+  endwhile()
+  string(APPEND body "    {\"${stem}\", ${sha}${pieces}},\n")
+endforeach()
+string(APPEND body "  };\n  return all;\n}\n\n}  // namespace debunch\n")
+file(WRITE ${OUT}.tmp "${body}")
+file(RENAME ${OUT}.tmp ${OUT})
