@@ -201,7 +201,7 @@ std::pair<std::string, std::string> scenarios_identity(const std::vector<Scenari
 // ---------------------------------------------------------------------------------------
 
 struct Trainer::Worker {
-  std::vector<std::unique_ptr<Simulation>> sims;  // one per training scenario
+  std::vector<std::unique_ptr<Corridor>> sims;  // one per training scenario: the abstract corridor
   Trace trace;
   Mlp::Workspace ws;
   ModelPredictive mpc;  // the residual policy's base
@@ -382,7 +382,7 @@ void Trainer::run_episode(Worker& w, int64_t episode, EpisodeResult& out) const 
   w.rewards.assign(n, 0.0);
   w.landed.assign(n, 0);
 
-  Simulation& sim = *w.sims[which];
+  Corridor& sim = *w.sims[which];
   sim.reset(w.trace);
   w.mpc.reset();
   for (;;) {
@@ -438,7 +438,7 @@ void Trainer::clone_mpc() {
     const size_t which = static_cast<size_t>((e - 1) % static_cast<int64_t>(scenarios_.size()));
     disturbances_[which]->sample(counter_bits(options_.seed, Stream::Training, kClone, static_cast<uint32_t>(e)),
                                  w.trace);
-    Simulation& sim = *w.sims[which];
+    Corridor& sim = *w.sims[which];
     sim.reset(w.trace);
     w.mpc.reset();
     while (const DecisionContext* ctx = sim.next()) {
@@ -504,8 +504,9 @@ double Trainer::validate() const {
     double sum = 0.0;
     for (size_t v = 0; v < seeds; ++v) {
       disturbances_[which]->sample(draws(which, v), w.trace);
-      Simulation& sim = *w.sims[which];
-      run(sim, w.trace, c);
+      Corridor& sim = *w.sims[which];
+      sim.reset(w.trace);
+      drive(sim, c);
       sum += measure(*schedules_[which], sim.records())[measure_index("total_cost")];
     }
     return sum;

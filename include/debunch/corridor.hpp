@@ -6,7 +6,8 @@
 // (SPEC 2.4: "controllers are causal").
 //
 // Corridor is the step interface behind run(), evaluation, the trainer's rollouts and
-// the Python Env: next() -> DecisionContext, act(forces), landed(), plus the history.
+// the Python Env: reset(trace), next() -> DecisionContext, act(forces), landed(), the
+// history, and the run's records for its owner.
 // Simulation (the abstract corridor of SPEC 2) is its first implementation; a SUMO
 // corridor or a live line implement the same. Simulation is `final`, so code that holds
 // a Simulation& calls it without virtual dispatch.
@@ -23,6 +24,8 @@ struct SimulationOptions;
 struct DecisionContext;
 struct LandedMove;
 struct Forces;
+struct Trace;
+struct VisitRecord;
 
 class CorridorHistory {
  public:
@@ -54,6 +57,9 @@ class CorridorHistory {
 
 class Corridor : public CorridorHistory {
  public:
+  // Starts a run on these draws (kept by reference: the trace must outlive the run). What a
+  // world reads of them is its own: the abstract corridor every draw, SUMO the demand noise.
+  virtual void reset(const Trace& trace) = 0;
   // Processes arrivals until a bus must decide and returns its context, or nullptr when
   // every bus has made its last arrival. Must be followed by act() before calling again.
   virtual const DecisionContext* next() = 0;
@@ -62,6 +68,9 @@ class Corridor : public CorridorHistory {
   // Moves whose rewards landed during the last next().
   virtual const std::vector<LandedMove>& landed() const = 0;
   virtual bool finished() const = 0;
+  // The records of the run so far (bus-major, L*N + 1 per bus; SPEC 6), for whoever runs
+  // the corridor (measures, visits.csv) and not for controllers: they get the history.
+  virtual const std::vector<VisitRecord>& records() const = 0;
 };
 
 }  // namespace debunch

@@ -121,7 +121,7 @@ class Simulation final : public Corridor {
   Simulation(const Schedule& schedule, SimulationOptions options = {});
 
   // Starts a run on these draws (kept by reference: the trace must outlive the run).
-  void reset(const Trace& trace);
+  void reset(const Trace& trace) override;
 
   // Processes arrivals until a bus must decide and returns its context, or nullptr when
   // every bus has made its last arrival. Must be followed by act() before calling again.
@@ -142,7 +142,7 @@ class Simulation final : public Corridor {
   const VisitRecord& record(int bus, int visit) const {
     return records_[static_cast<size_t>(bus) * static_cast<size_t>(visits_) + static_cast<size_t>(visit)];
   }
-  const std::vector<VisitRecord>& records() const { return records_; }
+  const std::vector<VisitRecord>& records() const override { return records_; }
 
   // History, causal: only arrivals processed so far (CorridorHistory).
   int last_visit(int bus) const { return last_visit_[static_cast<size_t>(bus)]; }

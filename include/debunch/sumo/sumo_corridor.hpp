@@ -61,7 +61,7 @@ class SumoCorridor final : public Corridor {
   SumoCorridor& operator=(SumoCorridor&&) = delete;
 
   // Starts SUMO for a run on these draws (the demand noise is read; delays come from SUMO).
-  void reset(const Trace& trace);
+  void reset(const Trace& trace) override;
 
   const DecisionContext* next() override;
   void act(const Forces& u) override;
@@ -74,7 +74,7 @@ class SumoCorridor final : public Corridor {
   double arrival(int bus, int visit) const override;
   const std::vector<double>& arrivals_at(int visit) const override;
 
-  const std::vector<VisitRecord>& records() const { return records_; }
+  const std::vector<VisitRecord>& records() const override { return records_; }
   const VisitRecord& record(int bus, int visit) const {
     return records_[static_cast<size_t>(bus) * static_cast<size_t>(visits_) + static_cast<size_t>(visit)];
   }
