@@ -34,6 +34,13 @@
 #include "debunch/policy.hpp"
 #include "debunch/scenario_io.hpp"
 #include "debunch/simulation.hpp"
+#ifdef DEBUNCH_HAVE_SUMO
+#include <unistd.h>
+
+#include <cstdlib>
+
+#include "debunch/sumo/sumo_corridor.hpp"
+#endif
 
 namespace py = pybind11;
 using namespace debunch;
@@ -522,14 +529,20 @@ py::dict simulate_py(py::object controller, py::object scenario, py::object seed
 }
 
 // ---------------------------------------------------------------------------------------
-// The environment core: one simulator stepped decision by decision (no Python inside)
+// The environment core: one corridor stepped decision by decision (no Python inside),
+// held through the step interface (corridor.hpp) whichever world it is.
+
+// Makes the corridor of an episode on `seed` (a world whose runs are fixed at construction,
+// such as SUMO's seed); null for a corridor made once and reset for every episode.
+using CorridorMaker = std::function<std::unique_ptr<Corridor>(uint64_t seed)>;
 
 struct EnvCore {
   std::shared_ptr<const Schedule> schedule;
   DisturbanceModel model;
   std::shared_ptr<const Trace> fixed;  // a replayed trace, or null: draw from the seed
   Trace trace;
-  Simulation sim;
+  CorridorMaker make;
+  std::unique_ptr<Corridor> sim;
   const DecisionContext* ctx = nullptr;
   uint64_t seed = 0;
   bool started = false, done = false;
@@ -539,8 +552,14 @@ struct EnvCore {
   int finals_now = 0;  // final arrivals landed at the last advance
   std::vector<double> final_rewards;
 
+  // The abstract corridor of SPEC 2 (Simulation).
   EnvCore(std::shared_ptr<const Schedule> s, SimulationOptions o, std::shared_ptr<const Trace> f)
-      : schedule(std::move(s)), model(*schedule), fixed(std::move(f)), sim(*schedule, o),
+      : schedule(std::move(s)), model(*schedule), fixed(std::move(f)),
+        sim(std::make_unique<Simulation>(*schedule, o)),
+        final_rewards(static_cast<size_t>(schedule->scenario().buses), kNaN) {}
+  // Another world: `maker` makes each episode's corridor.
+  EnvCore(std::shared_ptr<const Schedule> s, CorridorMaker maker, std::shared_ptr<const Trace> f)
+      : schedule(std::move(s)), model(*schedule), fixed(std::move(f)), make(std::move(maker)),
         final_rewards(static_cast<size_t>(schedule->scenario().buses), kNaN) {}
 
   void reset(uint64_t sd) {
@@ -551,23 +570,28 @@ struct EnvCore {
       trace = *fixed;
       trace.rider_seed = seed;
     }
-    sim.reset(fixed && !schedule->riders().enabled() ? *fixed : trace);
+    if (make) {
+      sim.reset();  // the last episode's world goes first (libsumo: one per process)
+      started = false;
+      sim = make(seed);
+    }
+    sim->reset(fixed && !schedule->riders().enabled() ? *fixed : trace);
     std::fill(final_rewards.begin(), final_rewards.end(), kNaN);
     steps = 0;
     started = true;
     advance();
   }
   void step(const Forces& u) {
-    sim.act(u);
+    sim->act(u);
     ++steps;
     advance();
   }
   void advance() {
-    ctx = sim.next();
+    ctx = sim->next();
     reward = 0.0;
     reward_visit = -1;
     finals_now = 0;
-    for (const LandedMove& l : sim.landed()) {
+    for (const LandedMove& l : sim->landed()) {
       if (l.last) {
         final_rewards[static_cast<size_t>(l.bus)] = l.reward;
         ++finals_now;
@@ -589,8 +613,10 @@ struct EnvCore {
   }
   double end_time() const {
     double t = 0.0;
-    const int last = schedule->visits_per_bus() - 1;
-    for (int i = 0; i < schedule->scenario().buses; ++i) t = std::max(t, sim.record(i, last).arrival);
+    const auto visits = static_cast<size_t>(schedule->visits_per_bus());
+    const std::vector<VisitRecord>& records = sim->records();
+    for (size_t i = 0; i < static_cast<size_t>(schedule->scenario().buses); ++i)
+      t = std::max(t, records[i * visits + visits - 1].arrival);
     return t;
   }
 };
@@ -619,16 +645,147 @@ uint64_t episode_seed(uint64_t base, int k, int n, uint64_t e) {
 }
 
 // ---------------------------------------------------------------------------------------
-// Env: one simulator, stepped from Python
+// The SUMO backend of Env (issue 16, docs/sumo.md)
+
+const char* const kNoSumo =
+    "backend='sumo': this debunch was built without SUMO. Install it (Debian 12: apt-get install sumo "
+    "sumo-tools, as scripts/setup.sh does), then configure and build again: CMake finds it with "
+    "find_package(SUMO CONFIG) and builds the Python module with the SUMO backend";
+
+// What Env(backend="sumo") was given: the network directory (None: a temporary one), SUMO's
+// step length and the calibration's rounds and runs per round (debunch sumo's defaults).
+struct SumoArgs {
+  std::optional<std::string> dir;
+  double step = 1.0;
+  int rounds = 4;
+  int seeds = 2;
+};
+
+SumoArgs to_sumo_args(const std::string& backend, py::handle dir, py::handle step, py::handle rounds,
+                      py::handle seeds) {
+  if (backend != "abstract" && backend != "sumo")
+    throw py::value_error("backend must be 'abstract' (the corridor of SPEC 2, default) or 'sumo', not '" +
+                          backend + "'");
+  if (backend == "abstract") {
+    const char* const names[4] = {"sumo_dir", "sumo_step", "calibration_rounds", "calibration_seeds"};
+    const py::handle given[4] = {dir, step, rounds, seeds};
+    for (int k = 0; k < 4; ++k)
+      if (!given[k].is_none())
+        throw py::value_error(std::string(names[k]) + "= is for backend='sumo' only");
+    return {};
+  }
+  SumoArgs a;
+  if (!dir.is_none()) a.dir = fspath(dir, "sumo_dir");
+  if (!step.is_none()) {
+    if (!py::isinstance<py::float_>(step) && !(PyIndex_Check(step.ptr()) && !PyBool_Check(step.ptr())))
+      throw py::type_error("sumo_step must be a number of seconds, not " + type_name(step));
+    a.step = step.cast<double>();
+    if (!(a.step >= 0.05 && a.step <= 5.0))  // debunch sumo --step
+      throw py::value_error("sumo_step must be in 0.05 ... 5 s, got " + short_repr(step));
+  }
+  if (!rounds.is_none()) {
+    a.rounds = to_int(rounds, "calibration_rounds");
+    if (a.rounds < 1 || a.rounds > 20) throw py::value_error("calibration_rounds must be in 1 ... 20");
+  }
+  if (!seeds.is_none()) {
+    a.seeds = to_int(seeds, "calibration_seeds");
+    if (a.seeds < 1 || a.seeds > 50) throw py::value_error("calibration_seeds must be in 1 ... 50");
+  }
+  return a;
+}
+
+#ifdef DEBUNCH_HAVE_SUMO
+std::atomic<bool> g_sumo_env{false};  // libsumo runs one simulation per process
+
+// A SUMO Env's world: this process's SUMO slot, and the network and calibration prepared as
+// `debunch sumo` prepares them (sumo::prepare) in the given directory or a temporary one,
+// removed with the world. Trip info goes to a directory of this process's own.
+struct SumoWorld {
+  std::filesystem::path dir, work;
+  bool temporary = false;
+  double step = 1.0;
+  sumo::Prepared prep;
+  sumo::SumoMeasures last;  // of the last finished episode
+  bool have_last = false;
+
+  SumoWorld(const Schedule& schedule, const SimulationOptions& options, const SumoArgs& a) : step(a.step) {
+    if (g_sumo_env.exchange(true))
+      throw Error("backend='sumo': another SUMO Env is open in this process, and libsumo runs one simulation "
+                  "per process; close() it (or delete it) first, or run each SUMO Env in its own process");
+    try {
+      // What SUMO cannot run (passenger mode, segments too short for their signals) is
+      // refused before the network is generated and calibrated.
+      const sumo::Network plan = sumo::plan_network(schedule.scenario());
+      const sumo::SumoCorridor probe(schedule, plan, sumo::network_files("."), options, {});
+      if (a.dir) {
+        dir = *a.dir;
+      } else {
+        std::string pattern = (std::filesystem::temp_directory_path() / "debunch-sumo-XXXXXX").string();
+        if (mkdtemp(pattern.data()) == nullptr) throw Error("backend='sumo': cannot make a temporary directory");
+        dir = pattern;
+        temporary = true;
+      }
+      work = dir / ("env-" + std::to_string(getpid()));
+      prep = sumo::prepare(schedule, dir, a.step, a.rounds, a.seeds);
+    } catch (...) {
+      release();
+      throw;
+    }
+  }
+  ~SumoWorld() { release(); }
+  SumoWorld(const SumoWorld&) = delete;
+  SumoWorld& operator=(const SumoWorld&) = delete;
+
+  CorridorMaker maker(const Schedule& schedule, const SimulationOptions& options) const {
+    return [this, &schedule, options](uint64_t seed) -> std::unique_ptr<Corridor> {
+      sumo::SumoRunOptions run;  // as debunch sumo: SUMO's seed is the run's
+      run.seed = seed;
+      run.step = step;
+      run.speed = prep.calibration.speed;
+      run.work = work;
+      return std::make_unique<sumo::SumoCorridor>(schedule, prep.network, prep.files, options, run);
+    };
+  }
+
+ private:
+  void release() {
+    std::error_code ec;
+    if (temporary) std::filesystem::remove_all(dir, ec);
+    else if (!work.empty()) std::filesystem::remove_all(work, ec);
+    g_sumo_env = false;
+  }
+};
+#else
+struct SumoWorld {};
+#endif
+
+// ---------------------------------------------------------------------------------------
+// Env: one corridor, stepped from Python
 
 class PyEnv {
  public:
   PyEnv(py::object scenario, py::object seed, int downstream, py::object strategies,
-        py::object trace) {
+        py::object trace, const std::string& backend, py::object sumo_dir, py::object sumo_step,
+        py::object calibration_rounds, py::object calibration_seeds) {
     schedule_ = to_schedule(scenario);
     options_ = base_options(downstream, strategies);
     base_seed_ = to_seed(seed, "seed");
-    core_ = std::make_unique<EnvCore>(schedule_, options_, to_trace(trace, *schedule_));
+    const SumoArgs sumo = to_sumo_args(backend, sumo_dir, sumo_step, calibration_rounds, calibration_seeds);
+    auto fixed = to_trace(trace, *schedule_);
+    if (backend == "sumo") {
+#ifdef DEBUNCH_HAVE_SUMO
+      {
+        py::gil_scoped_release release;  // netconvert and the calibration runs take seconds
+        world_ = std::make_unique<SumoWorld>(*schedule_, options_, sumo);
+      }
+      core_ = std::make_unique<EnvCore>(schedule_, world_->maker(*schedule_, options_), std::move(fixed));
+#else
+      (void)sumo;
+      throw Error(kNoSumo);
+#endif
+    } else {
+      core_ = std::make_unique<EnvCore>(schedule_, options_, std::move(fixed));
+    }
     const int n = schedule_->stations();
     for (int j = 0; j < n; ++j) {
       const SegmentRanges r = effective(schedule_->ranges(j), options_.mask);
@@ -646,6 +803,7 @@ class PyEnv {
   }
 
   py::tuple reset(py::object seed, py::object options) {
+    require_open("reset()");
     if (!options.is_none() && !py::isinstance<py::dict>(options))
       throw py::type_error("options must be None or a dict, not " + type_name(options));
     if (!seed.is_none()) {
@@ -654,30 +812,75 @@ class PyEnv {
     } else if (core_->started) {
       ++episode_;
     }
-    core_->reset(episode_seed(base_seed_, 0, 1, episode_));
+    if (world_) {
+      py::gil_scoped_release release;
+      core_->reset(episode_seed(base_seed_, 0, 1, episode_));
+      finish_sumo();
+    } else {
+      core_->reset(episode_seed(base_seed_, 0, 1, episode_));
+    }
     py::dict info = info_dict();
     info["seed"] = core_->seed;
     return py::make_tuple(obs(), info);
   }
 
   py::tuple step(py::handle action) {
+    require_open("step()");
     if (!core_->started) throw std::runtime_error("Env.step() called before Env.reset()");
     if (core_->done)
       throw std::runtime_error("Env.step() called after the episode ended (terminated); call "
                                "Env.reset() first");
     const Forces u = to_forces(action, "action");
-    core_->step(u);
+    if (world_) {
+      py::gil_scoped_release release;
+      core_->step(u);
+      finish_sumo();
+    } else {
+      core_->step(u);
+    }
     py::dict info = info_dict();
     return py::make_tuple(obs(), core_->reward, core_->done, false, info);
   }
 
+  // Ends a SUMO Env's simulation and frees the process's SUMO slot (and a temporary
+  // network directory); nothing to do for the abstract corridor.
+  void close() {
+    if (!world_) return;
+    core_->sim.reset();
+    core_->started = false;
+    world_.reset();
+    closed_ = true;
+  }
+
+  py::object sumo() const {
+#ifdef DEBUNCH_HAVE_SUMO
+    if (!world_) return py::none();
+    py::dict d;
+    d["dir"] = world_->dir.string();
+    d["temporary"] = world_->temporary;
+    d["step"] = world_->step;
+    d["generated"] = world_->prep.generated;
+    d["calibrated"] = world_->prep.calibrated;
+    const sumo::Calibration& c = world_->prep.calibration;
+    d["calibration"] = py::dict(py::arg("rounds") = c.rounds, py::arg("speed") = to_array(c.speed),
+                                py::arg("run_time") = to_array(c.run_time),
+                                py::arg("max_relative_error") = c.max_relative_error,
+                                py::arg("mean_relative_error") = c.mean_relative_error);
+    return d;
+#else
+    return py::none();
+#endif
+  }
+  std::string backend() const { return world_ || closed_ ? "sumo" : "abstract"; }
+  bool closed() const { return closed_; }
+
   py::dict visits() const {
     require_done("visits()");
-    return visits_dict(*schedule_, core_->sim.records());
+    return visits_dict(*schedule_, core_->sim->records());
   }
   py::dict measures() const {
     require_done("measures()");
-    return measures_dict(schedule_->scenario(), measure(*schedule_, core_->sim.records()));
+    return measures_dict(schedule_->scenario(), measure(*schedule_, core_->sim->records()));
   }
   py::tuple bounds() const {
     double lo[3], hi[3];
@@ -697,7 +900,19 @@ class PyEnv {
   py::tuple strategies() const { return mask_tuple(options_.mask); }
 
  private:
+  void require_open(const char* what) const {
+    if (closed_) throw std::runtime_error(std::string("Env.") + what + ": this SUMO Env is closed");
+  }
+  // At the end of a SUMO episode: closes SUMO and reads the cars' trip info (sumo_corridor.hpp).
+  void finish_sumo() {
+#ifdef DEBUNCH_HAVE_SUMO
+    if (!core_->done) return;
+    world_->last = static_cast<sumo::SumoCorridor&>(*core_->sim).finish();
+    world_->have_last = true;
+#endif
+  }
   void require_done(const char* what) const {
+    require_open(what);
     if (!core_->started || !core_->done)
       throw std::runtime_error(std::string("Env.") + what + " is available once the episode has "
                                "ended (step() returned terminated=True)");
@@ -742,13 +957,22 @@ class PyEnv {
       set(k.landed, py::tuple());
     } else {
       py::list l;
-      for (const LandedMove& m : c.sim.landed())
+      for (const LandedMove& m : c.sim->landed())
         if (m.last) l.append(py::make_tuple(m.bus, m.visit, m.reward));
       set(k.landed, py::tuple(l));
     }
     if (c.done) {
       d["final_rewards"] = to_array(c.final_rewards);
-      d["measures"] = measures_dict(schedule_->scenario(), measure(*schedule_, c.sim.records()));
+      d["measures"] = measures_dict(schedule_->scenario(), measure(*schedule_, c.sim->records()));
+#ifdef DEBUNCH_HAVE_SUMO
+      if (world_ && world_->have_last) {  // debunch sumo's summary.json fields
+        const sumo::SumoMeasures& m = world_->last;
+        d["sumo"] = py::dict(py::arg("mean_cross_street_delay") = m.mean_cross_street_delay,
+                             py::arg("mean_along_delay") = m.mean_along_delay,
+                             py::arg("cross_vehicles") = m.cross_vehicles, py::arg("teleports") = m.teleports,
+                             py::arg("simulated_seconds") = m.simulated_seconds);
+      }
+#endif
     }
     return d;
   }
@@ -763,6 +987,8 @@ class PyEnv {
   std::shared_ptr<const Schedule> schedule_;
   SimulationOptions options_;
   uint64_t base_seed_ = 0, episode_ = 0;
+  std::unique_ptr<SumoWorld> world_;  // SUMO only; outlives core_'s corridor
+  bool closed_ = false;
   std::unique_ptr<EnvCore> core_;
   std::vector<py::array_t<double>> low_, high_;
   py::array_t<double> zeros_;
@@ -888,7 +1114,14 @@ class Pool {
 class PyVecEnv {
  public:
   PyVecEnv(int n, py::object scenario, py::object seed, int downstream, py::object strategies,
-           int threads, py::object trace) {
+           int threads, py::object trace, const std::string& backend) {
+    if (backend == "sumo")
+      throw py::value_error("VecEnv(backend='sumo') is not possible: VecEnv steps its environments in one "
+                            "process, and libsumo runs one simulation per process; use one "
+                            "Env(backend='sumo') per process instead (e.g. multiprocessing)");
+    if (backend != "abstract")
+      throw py::value_error("backend must be 'abstract' (the corridor of SPEC 2, default) or 'sumo', not '" +
+                            backend + "'");
     if (n < 1) throw py::value_error("VecEnv needs n >= 1 environments, got " + std::to_string(n));
     schedule_ = to_schedule(scenario);
     options_ = base_options(downstream, strategies);
@@ -1112,6 +1345,11 @@ PYBIND11_MODULE(_core, m) {
   }();
   m.attr("VISITS_HEADER") = std::string(kVisitsHeader);
   m.attr("MAX_VISITS") = kMaxVisits;  // default visit limit of a run (ScenarioLimits)
+#ifdef DEBUNCH_HAVE_SUMO
+  m.attr("HAVE_SUMO") = true;  // Env(backend="sumo") works (issue 16)
+#else
+  m.attr("HAVE_SUMO") = false;
+#endif
 
   py::class_<ScenarioHandle>(m, "Scenario",
                              "A validated scenario (SPEC 5) and its timetable (SPEC 2.2).")
@@ -1277,11 +1515,18 @@ PYBIND11_MODULE(_core, m) {
 
   const auto all = py::make_tuple("hold", "signal", "cruise");
   py::class_<PyEnv>(m, "Env", py::dynamic_attr())
-      .def(py::init<py::object, py::object, int, py::object, py::object>(), py::arg("scenario"),
-           py::arg("seed") = 0, py::arg("downstream") = 5, py::arg("strategies") = all,
-           py::arg("trace") = py::none())
+      .def(py::init<py::object, py::object, int, py::object, py::object, const std::string&, py::object,
+                    py::object, py::object, py::object>(),
+           py::arg("scenario"), py::arg("seed") = 0, py::arg("downstream") = 5, py::arg("strategies") = all,
+           py::arg("trace") = py::none(), py::kw_only(), py::arg("backend") = "abstract",
+           py::arg("sumo_dir") = py::none(), py::arg("sumo_step") = py::none(),
+           py::arg("calibration_rounds") = py::none(), py::arg("calibration_seeds") = py::none())
       .def("reset", &PyEnv::reset, py::arg("seed") = py::none(), py::arg("options") = py::none())
       .def("step", &PyEnv::step, py::arg("action"))
+      .def("close", &PyEnv::close)
+      .def_property_readonly("backend", &PyEnv::backend)
+      .def_property_readonly("closed", &PyEnv::closed)
+      .def_property_readonly("sumo", &PyEnv::sumo)
       .def("visits", &PyEnv::visits)
       .def("measures", &PyEnv::measures)
       .def("_bounds", &PyEnv::bounds)
@@ -1297,9 +1542,10 @@ PYBIND11_MODULE(_core, m) {
       .def_property_readonly("strategies", &PyEnv::strategies);
 
   py::class_<PyVecEnv>(m, "VecEnv", py::dynamic_attr())
-      .def(py::init<int, py::object, py::object, int, py::object, int, py::object>(), py::arg("n"),
-           py::arg("scenario"), py::arg("seed") = 0, py::arg("downstream") = 5,
-           py::arg("strategies") = all, py::arg("threads") = 0, py::arg("trace") = py::none())
+      .def(py::init<int, py::object, py::object, int, py::object, int, py::object, const std::string&>(),
+           py::arg("n"), py::arg("scenario"), py::arg("seed") = 0, py::arg("downstream") = 5,
+           py::arg("strategies") = all, py::arg("threads") = 0, py::arg("trace") = py::none(), py::kw_only(),
+           py::arg("backend") = "abstract")
       .def("reset", &PyVecEnv::reset, py::arg("seed") = py::none(), py::arg("options") = py::none())
       .def("step", &PyVecEnv::step, py::arg("actions"))
       .def("_bounds", &PyVecEnv::bounds)

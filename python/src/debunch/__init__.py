@@ -7,7 +7,8 @@ draws depend on ``(seed, bus, visit)`` only).
 
 - :class:`Env` -- one simulation run as a multi-agent environment with asynchronous
   decisions (one bus decides at a time, in event order). Read its docstring for the
-  exact reward convention.
+  exact reward convention. ``Env(..., backend="sumo")`` steps the same line in SUMO
+  (:data:`HAVE_SUMO` says whether this build has it).
 - :class:`VecEnv` -- ``n`` simulators stepped in C++ threads by one batched call.
 - :func:`evaluate` -- a controller (built-in name, model file, or Python callable) over
   many seeds: the per-visit table and the SPEC 7 measures (and SPEC 9's rider measures in passenger mode).
@@ -31,7 +32,7 @@ from . import _core
 from ._core import DecisionContext, Error, Scenario
 
 __all__ = [
-    "Box", "DecisionContext", "Env", "Error", "EvaluationResult", "MEASURES", "RIDER_COLUMNS",
+    "Box", "DecisionContext", "Env", "Error", "EvaluationResult", "HAVE_SUMO", "MEASURES", "RIDER_COLUMNS",
     "RIDER_MEASURES", "Scenario",
     "VISITS_COLUMNS", "VecEnv", "as_structured", "controllers", "evaluate", "format_table",
     "load_scenario", "scenarios", "simulate",
@@ -50,6 +51,8 @@ RIDER_COLUMNS: Tuple[str, ...] = ("boardings", "alightings", "load", "left_behin
 VISITS_COLUMNS: Tuple[str, ...] = tuple(_core.VISITS_HEADER.split(","))
 #: The three control forces, in action order.
 STRATEGIES: Tuple[str, ...] = ("hold", "signal", "cruise")
+#: Whether this build has the SUMO backend (``Env(..., backend="sumo")``, issue 16).
+HAVE_SUMO: bool = bool(_core.HAVE_SUMO)
 
 ScenarioLike = Union[str, "os.PathLike[str]", Scenario]
 Controller = Union[str, "os.PathLike[str]", Callable[[DecisionContext], Sequence[float]]]
@@ -128,7 +131,9 @@ _OBS_HIGH = np.array([np.inf, np.inf, np.inf])
 class Env(_core.Env):
     """One run of a scenario as a multi-agent environment with asynchronous decisions.
 
-    ``Env(scenario, seed=0, downstream=5, strategies=("hold", "signal", "cruise"), trace=None)``
+    ``Env(scenario, seed=0, downstream=5, strategies=("hold", "signal", "cruise"), trace=None,
+    *, backend="abstract", sumo_dir=None, sumo_step=None, calibration_rounds=None,
+    calibration_seeds=None)``
 
     - ``scenario``: a built-in name (``debunch.scenarios()``), a TOML file, or a
       :class:`Scenario`.
@@ -137,6 +142,9 @@ class Env(_core.Env):
       trace CSV (SPEC 2.7) replayed in every episode instead of drawing from the seed.
     - ``downstream``: ``k`` of the weighted headway deviation (Eq. 7-10).
     - ``strategies``: the forces the agent may use; the others are forced to 0.
+    - ``backend``: ``"abstract"`` (default) is the corridor of SPEC 2. ``"sumo"`` steps the
+      same line in the microscopic simulator SUMO through the same step interface, with
+      every convention below unchanged (see "SUMO backend").
 
     **Agents and order.** The ``M`` buses are the agents and share one policy slot: at any
     time exactly one bus is deciding. Decisions come in event order (arrival time, ties by
@@ -179,7 +187,30 @@ class Env(_core.Env):
 
     ``step()`` before ``reset()`` or after termination raises ``RuntimeError``; a malformed
     action raises ``TypeError``/``ValueError`` and leaves the environment as it was.
+
+    **SUMO backend** (``backend="sumo"``, builds with SUMO only: :data:`HAVE_SUMO`). The
+    network is generated and the free bus speeds calibrated as ``debunch sumo`` does, in
+    ``sumo_dir`` (like its ``--net``; reused when it holds this scenario's already) or,
+    with ``sumo_dir=None``, in a temporary directory removed by ``close()``.
+    ``sumo_step`` (s, default 1), ``calibration_rounds`` (4) and ``calibration_seeds``
+    (2) are ``debunch sumo``'s ``--step``, ``--calibration-rounds`` and
+    ``--calibration-seeds``. Episode seed ``s`` is SUMO's ``--seed`` and the demand noise
+    of draw ``s``, so an episode driven with a controller's decisions has exactly the
+    visits of ``debunch sumo --controller C --seed s`` (with ``trace=``, the trace's demand
+    noise; SUMO makes its own delays). At termination ``info["sumo"]``
+    holds the cars' measures (``mean_cross_street_delay``, ``mean_along_delay``,
+    ``cross_vehicles``, ``teleports``, ``simulated_seconds``); ``env.sumo`` says where the
+    network is and what the calibration gave. libsumo runs one simulation per process: a
+    second SUMO ``Env`` while one is open raises :class:`Error`; ``close()`` (or ``with
+    Env(...) as env:``, or deleting it) frees the slot. Passenger mode does not run in
+    SUMO. ``close()`` does nothing on the abstract backend.
     """
+
+    def __enter__(self) -> "Env":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
 
     @property
     def observation_space(self) -> Box:
@@ -197,14 +228,16 @@ class Env(_core.Env):
         return self.buses
 
     def __repr__(self) -> str:
+        world = "" if self.backend == "abstract" else f", backend={self.backend!r}"
         return (f"<debunch.Env {self.scenario.name!r}: {self.buses} buses x "
-                f"{self.moves_per_bus} moves, k={self.downstream}, strategies={self.strategies}>")
+                f"{self.moves_per_bus} moves, k={self.downstream}, strategies={self.strategies}{world}>")
 
 
 class VecEnv(_core.VecEnv):
     """``n`` independent :class:`Env` stepped together in C++ threads, arrays in and out.
 
-    ``VecEnv(n, scenario, seed=0, downstream=5, strategies=(...), threads=0, trace=None)``
+    ``VecEnv(n, scenario, seed=0, downstream=5, strategies=(...), threads=0, trace=None,
+    *, backend="abstract")``
 
     - ``reset(seed=None) -> (obs, info)``: ``obs`` has shape ``(n, 3)``.
     - ``step(actions) -> (obs, rewards, terminated, truncated, info)`` with ``actions`` of
@@ -220,7 +253,8 @@ class VecEnv(_core.VecEnv):
     reward 0, its ``final_rewards``, and the observation/info of the first decision of its
     next episode. Sub-environment ``k`` runs episode ``e`` on seed ``seed + k + e*n``, so
     no two episodes share draws. ``threads=0`` uses every hardware thread (at most ``n``);
-    results do not depend on the thread count.
+    results do not depend on the thread count. ``backend="sumo"`` is refused (libsumo runs
+    one simulation per process): run one ``Env(backend="sumo")`` per process instead.
     """
 
     @property
