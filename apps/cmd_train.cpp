@@ -16,6 +16,7 @@
 
 #include "commands.hpp"
 #include "debunch/error.hpp"
+#include "debunch/es.hpp"
 #include "debunch/io.hpp"
 #include "debunch/policy.hpp"
 #include "debunch/ppo.hpp"
@@ -52,6 +53,12 @@ struct TrainArgs {
   int clone_epochs = 20, validate_every = 0, validate_seeds = 4, mpc_horizon = 5;
   bool residual = false;
   double residual_scale = 0.25;
+  // Evolution strategies (--algorithm es, src/es.cpp).
+  std::string algorithm = "ppo", es_forces = "hold,signal,cruise", es_validate = "max";
+  int64_t es_updates = 60;
+  int es_directions = 8, es_seeds = 2;
+  double es_sigma = 0.05, es_lr = 0.01;
+  bool es_rank = false;
 };
 
 // A --scenarios list is stored in the checkpoint's scenario_source with this prefix.
@@ -95,6 +102,7 @@ std::vector<debunch::Scenario> scenarios_of(const std::string& source, const deb
 
 std::vector<int> parse_sizes(const std::string& text) {
   std::vector<int> sizes;
+  if (text == "none") return sizes;  // no hidden layer: a linear actor (and critic)
   for (const std::string& item : debunch::split_list(text)) {
     try {
       size_t used = 0;
@@ -149,15 +157,60 @@ class ProgressReporter {
   int last_decile_ = 0;
 };
 
+// --algorithm es: a line per update on a terminal (redrawn in place), every 10% otherwise.
+class EsReporter {
+ public:
+  explicit EsReporter(bool quiet) : quiet_(quiet), tty_(::isatty(::fileno(stderr)) != 0) {}
+  void operator()(const debunch::EsProgress& p) {
+    if (quiet_) return;
+    const std::string stats =
+        fmt::format("es update {}/{}  cost/mpc {:.5f} (this update's draws)  validated {:.5f}  {} episodes  ETA {}",
+                    p.update, p.updates, p.mean_score, p.best_validation, p.episodes, clock_text(p.eta_seconds));
+    if (tty_) {
+      std::fprintf(stderr, "\rtrain: %s\x1b[K", stats.c_str());
+      if (p.update >= p.updates) std::fputc('\n', stderr);
+      std::fflush(stderr);
+      return;
+    }
+    const int decile = static_cast<int>(10.0 * static_cast<double>(p.update) / static_cast<double>(p.updates) + 1e-9);
+    if (decile <= last_decile_ && p.update < p.updates) return;
+    last_decile_ = decile;
+    std::fprintf(stderr, "train: %s\n", stats.c_str());
+  }
+
+ private:
+  bool quiet_, tty_;
+  int last_decile_ = 0;
+};
+
 // The options a checkpoint fixes: refused with --resume.
 constexpr const char* kRunSettings = "Run settings (stored in the checkpoint; not with --resume)";
 constexpr const char* kPpoSettings = "PPO (override the preset; not with --resume)";
+
+// Trains an ES run to its end and writes its outputs (src/es.cpp).
+void run_es(debunch::EsTrainer& es, const TrainArgs& a, bool set_every, const fs::path& out) {
+  if (set_every) es.set_checkpoint_every(a.checkpoint_every);
+  es.set_checkpoint_file(out / "checkpoint.json");
+  EsReporter report(a.quiet);
+  const auto start = std::chrono::steady_clock::now();
+  es.train([&](const debunch::EsProgress& p) { report(p); });
+  es.write_outputs(out);
+  const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  if (!a.quiet) {
+    std::fprintf(stderr, "train: es, %lld updates, %lld episodes in %.1f s (%d workers); wrote %s\n",
+                 static_cast<long long>(es.update()), static_cast<long long>(es.episodes()), secs, es.options().workers,
+                 (out / "model.json").string().c_str());
+  }
+}
 
 void run_train(const TrainArgs& a, const CLI::App& cmd) {
   auto given = [&](const char* flag) { return cmd.get_option(flag)->count() > 0; };
   ProgressReporter report(a.quiet);
   std::unique_ptr<debunch::Trainer> trainer;
+  std::unique_ptr<debunch::EsTrainer> es;  // --algorithm es
   fs::path out = a.out;
+  const bool es_flags = given("--es-directions") || given("--es-sigma") || given("--es-seeds") || given("--es-lr") ||
+                        given("--es-rank") || given("--es-forces") || given("--es-validate");
 
   if (!a.resume.empty()) {
     // The run's settings come from its checkpoint; only length, speed and place may change.
@@ -170,6 +223,18 @@ void run_train(const TrainArgs& a, const CLI::App& cmd) {
     }
     const fs::path file = fs::path(a.resume) / "checkpoint.json";
     const std::string text = debunch::read_file(file);
+    if (debunch::is_es_checkpoint(text)) {
+      if (given("--episodes")) throw debunch::Error("--episodes: an ES run's length is --es-updates");
+      const auto stored = debunch::es_checkpoint_options(text, file.string());
+      std::vector<debunch::Scenario> scenarios = scenarios_of(given("--scenario") ? a.scenario : stored.first.scenario_source,
+                                                              debunch::ScenarioLimits{a.max_visits});
+      if (!given("--out")) out = a.resume;
+      es = std::make_unique<debunch::EsTrainer>(std::move(scenarios), text, file.string(), a.workers,
+                                                given("--es-updates") ? a.es_updates : 0);
+      run_es(*es, a, given("--checkpoint-every"), out);
+      return;
+    }
+    if (given("--es-updates")) throw debunch::Error("--es-updates: the checkpoint is a PPO run's (use --episodes)");
     const debunch::TrainOptions stored = debunch::checkpoint_options(text, file.string());
     std::vector<debunch::Scenario> scenarios =
         scenarios_of(given("--scenario") ? a.scenario : stored.scenario_source, debunch::ScenarioLimits{a.max_visits});
@@ -183,6 +248,18 @@ void run_train(const TrainArgs& a, const CLI::App& cmd) {
   } else {
     debunch::TrainOptions o;
     const bool robust = a.preset == "robust";
+    const bool use_es = debunch::parse_algorithm(a.algorithm) == debunch::TrainAlgorithm::Es;
+    if (!use_es && (es_flags || given("--es-updates")))
+      throw debunch::Error("the --es-... options need --algorithm es");
+    if (use_es && given("--episodes")) throw debunch::Error("--episodes: with --algorithm es the run's length is --es-updates");
+    if (use_es) {  // what only PPO uses is refused rather than ignored
+      for (const CLI::Option* opt : cmd.get_options()) {
+        const std::string& name = opt->get_name();
+        if (opt->count() > 0 && (opt->get_group() == kPpoSettings || name == "--reward" || name == "--clone" ||
+                                 name == "--clone-epochs"))
+          throw debunch::Error(name + " does not apply to --algorithm es (it scores total cost directly)");
+      }
+    }
     if (given("--scenario") && given("--scenarios")) throw debunch::Error("give --scenario or --scenarios, not both");
     std::string list = a.scenarios;
     if (robust && !given("--scenario") && !given("--scenarios")) list = debunch::kRobustScenarios;
@@ -222,6 +299,21 @@ void run_train(const TrainArgs& a, const CLI::App& cmd) {
     if (given("--initial-log-std")) p.initial_log_std = a.initial_log_std;
     if (!robust || given("--hidden")) o.hidden = parse_sizes(a.hidden);
     o.seed = a.seed;
+    if (use_es) {
+      debunch::EsSettings s;
+      s.updates = a.es_updates;
+      s.directions = a.es_directions;
+      s.sigma = a.es_sigma;
+      s.seeds = a.es_seeds;
+      s.learning_rate = a.es_lr;
+      s.rank = a.es_rank;
+      s.forces = debunch::parse_strategies(a.es_forces, "--es-forces");
+      s.validate_mean = a.es_validate == "mean";
+      es = std::make_unique<debunch::EsTrainer>(scenarios_of(o.scenario_source, debunch::ScenarioLimits{a.max_visits}),
+                                                o, s);
+      run_es(*es, a, true, out);
+      return;
+    }
     trainer = std::make_unique<debunch::Trainer>(scenarios_of(o.scenario_source, debunch::ScenarioLimits{a.max_visits}), o);
   }
   // Periodic checkpoints go beside the outputs; a resumed run keeps its interval unless
@@ -309,6 +401,41 @@ void register_train(CLI::App& app) {
   cmd->add_option("--validate-seeds", a.validate_seeds, "Validation runs per training line")
       ->group(kRunSettings)
       ->check(CLI::Range(1, 1000));
+  cmd->add_option("--algorithm", a.algorithm,
+                  "ppo (DPPO, SPEC 4) or es (antithetic evolution strategies with common random numbers on a "
+                  "residual policy; docs/learning.md)")
+      ->group(kRunSettings)
+      ->capture_default_str()
+      ->check(CLI::IsMember({"ppo", "es"}));
+  cmd->add_option("--es-updates", a.es_updates, "ES: updates of the run (its length; may change with --resume)")
+      ->capture_default_str()
+      ->check(CLI::Range(int64_t{1}, int64_t{1000000}));
+  cmd->add_option("--es-directions", a.es_directions, "ES: antithetic direction pairs P per update")
+      ->group(kRunSettings)
+      ->capture_default_str()
+      ->check(CLI::Range(1, 10000));
+  cmd->add_option("--es-sigma", a.es_sigma, "ES: perturbation std sigma on the actor's parameters")
+      ->group(kRunSettings)
+      ->capture_default_str()
+      ->check(CLI::Range(1e-9, 10.0));
+  cmd->add_option("--es-seeds", a.es_seeds, "ES: disturbance draws of every line per update (shared by all policies)")
+      ->group(kRunSettings)
+      ->capture_default_str()
+      ->check(CLI::Range(1, 1000));
+  cmd->add_option("--es-lr", a.es_lr, "ES: Adam learning rate")
+      ->group(kRunSettings)
+      ->capture_default_str()
+      ->check(CLI::Range(1e-12, 10.0));
+  cmd->add_flag("--es-rank,!--no-es-rank", a.es_rank, "ES: centered ranks of the scores instead of the scores")
+      ->group(kRunSettings);
+  cmd->add_option("--es-forces", a.es_forces, "ES: forces the correction may change (others stay mpc's)")
+      ->group(kRunSettings)
+      ->capture_default_str();
+  cmd->add_option("--es-validate", a.es_validate,
+                  "ES: validation score over the lines, max (the worst line's cost / mpc's, as PPO) or mean")
+      ->group(kRunSettings)
+      ->capture_default_str()
+      ->check(CLI::IsMember({"max", "mean"}));
   cmd->add_option("--seed", a.seed, "Run seed: initialization, episodes' draws and action noise")
       ->group(kRunSettings)
       ->capture_default_str()
@@ -319,7 +446,7 @@ void register_train(CLI::App& app) {
       ->capture_default_str()
       ->check(CLI::NonNegativeNumber);
   cmd->add_option("--resume", a.resume, "Continue the run whose checkpoint.json is in this directory");
-  cmd->add_option("--hidden", a.hidden, "Hidden layer sizes of actor and critic")
+  cmd->add_option("--hidden", a.hidden, "Hidden layer sizes of actor and critic (none: linear)")
       ->group(kRunSettings)
       ->capture_default_str();
   cmd->add_flag("--quiet,-q", a.quiet, "No progress output");
