@@ -246,13 +246,14 @@ TEST(EsCli, TrainResumeAndBadInput) {
   using testing::run_cli;
   const auto dir = testing::temp_dir("train-es");
   const std::string common =
-      " --algorithm es --scenarios random:1@100 --residual --observation extended --hidden 4 --es-directions 2"
+      " --algorithm es --scenarios random:1@100 --residual --observation extended --hidden none --es-directions 2"
       " --es-seeds 1 --validate-every 1 --validate-seeds 1 --workers 1 -q";
   const auto r = run_cli("train" + common + " --es-updates 2 --out " + (dir / "a").string());
   ASSERT_EQ(r.status, 0) << r.output;
   const PolicyModel m = load_model(dir / "a" / "model.json");
   EXPECT_TRUE(m.learning.residual);
   EXPECT_EQ(m.scenario_name, "random-100");
+  EXPECT_EQ(m.policy.actor().sizes(), (std::vector<int>{kExtendedSize + kResidualInputs, 3}));  // --hidden none: linear
   for (const char* f : {"es.csv", "validation.csv", "checkpoint.json"}) EXPECT_TRUE(std::filesystem::exists(dir / "a" / f)) << f;
   EXPECT_EQ(read_file(dir / "a" / "es.csv").rfind("update,episodes,mean_score,gradient_norm\n1,", 0), 0u);
   // One update, then resumed to two: the same model file.
