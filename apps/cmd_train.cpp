@@ -54,7 +54,7 @@ struct TrainArgs {
   bool residual = false;
   double residual_scale = 0.25;
   // Evolution strategies (--algorithm es, src/es.cpp).
-  std::string algorithm = "ppo", es_forces = "hold,signal,cruise", es_validate = "max";
+  std::string algorithm = "ppo", es_forces = "hold,signal,cruise", es_validate = "max", es_objective = "mean";
   int64_t es_updates = 60;
   int es_directions = 8, es_seeds = 2;
   double es_sigma = 0.05, es_lr = 0.01;
@@ -210,7 +210,8 @@ void run_train(const TrainArgs& a, const CLI::App& cmd) {
   std::unique_ptr<debunch::EsTrainer> es;  // --algorithm es
   fs::path out = a.out;
   const bool es_flags = given("--es-directions") || given("--es-sigma") || given("--es-seeds") || given("--es-lr") ||
-                        given("--es-rank") || given("--es-forces") || given("--es-validate");
+                        given("--es-rank") || given("--es-forces") || given("--es-validate") ||
+                        given("--es-objective");
 
   if (!a.resume.empty()) {
     // The run's settings come from its checkpoint; only length, speed and place may change.
@@ -309,6 +310,7 @@ void run_train(const TrainArgs& a, const CLI::App& cmd) {
       s.rank = a.es_rank;
       s.forces = debunch::parse_strategies(a.es_forces, "--es-forces");
       s.validate_mean = a.es_validate == "mean";
+      s.objective_max = a.es_objective == "max";
       es = std::make_unique<debunch::EsTrainer>(scenarios_of(o.scenario_source, debunch::ScenarioLimits{a.max_visits}),
                                                 o, s);
       run_es(*es, a, true, out);
@@ -431,6 +433,11 @@ void register_train(CLI::App& app) {
   cmd->add_option("--es-forces", a.es_forces, "ES: forces the correction may change (others stay mpc's)")
       ->group(kRunSettings)
       ->capture_default_str();
+  cmd->add_option("--es-objective", a.es_objective,
+                  "ES: the score J trained on, mean (over lines of cost / mpc's) or max (the worst line's)")
+      ->group(kRunSettings)
+      ->capture_default_str()
+      ->check(CLI::IsMember({"mean", "max"}));
   cmd->add_option("--es-validate", a.es_validate,
                   "ES: validation score over the lines, max (the worst line's cost / mpc's, as PPO) or mean")
       ->group(kRunSettings)

@@ -74,6 +74,7 @@ Json es_json(const EsSettings& es) {
   j["rank"] = es.rank;
   j["forces"] = format_strategies(es.forces);
   if (es.validate_mean) j["validate"] = "mean";  // absent: "max"
+  if (es.objective_max) j["objective"] = "max";   // absent: "mean"
   return j;
 }
 
@@ -189,6 +190,10 @@ std::pair<TrainOptions, EsSettings> read_options(const Json& j, const std::strin
     const auto v = rd.get<std::string>(e, "validate");
     if (v != "mean" && v != "max") rd.fail("checkpoint entry 'validate' must be \"mean\" or \"max\"");
     es.validate_mean = v == "mean";
+  }
+  if (e.contains("objective")) {
+    if (rd.get<std::string>(e, "objective") != "max") rd.fail("checkpoint entry 'objective' must be \"max\"");
+    es.objective_max = true;
   }
   return {t, es};
 }
@@ -437,7 +442,7 @@ std::vector<double> EsTrainer::run_tasks(const std::vector<Eigen::VectorXd>& the
 double EsTrainer::score(const Eigen::VectorXd& theta, int64_t update) const {
   const std::vector<double> cost = run_tasks({theta}, false, update, es_.seeds, true);
   const size_t k_lines = scenarios_.size(), s_count = static_cast<size_t>(es_.seeds);
-  double j = 0.0;
+  double j = 0.0, worst = 0.0;
   for (size_t k = 0; k < k_lines; ++k) {
     double mine = 0.0, mpc = 0.0;
     for (size_t s = 0; s < s_count; ++s) {
@@ -445,8 +450,9 @@ double EsTrainer::score(const Eigen::VectorXd& theta, int64_t update) const {
       mpc += cost[(k * s_count + s) * 2 + 1];
     }
     j += mine / std::max(1e-12, mpc);
+    worst = std::max(worst, mine / std::max(1e-12, mpc));
   }
-  return j / static_cast<double>(k_lines);
+  return es_.objective_max ? worst : j / static_cast<double>(k_lines);
 }
 
 double EsTrainer::validation_score(const Eigen::VectorXd& theta) const {
@@ -505,10 +511,12 @@ void EsTrainer::train(const EsProgressCallback& progress, int64_t until) {
       for (size_t i = 0; i < 2 * p_count; ++i) {
         double mine = 0.0;
         for (size_t s = 0; s < s_count; ++s) mine += cost[(k * s_count + s) * policies + i];
-        j(static_cast<Eigen::Index>(i)) += mine / std::max(1e-12, mpc);
+        const double ratio = mine / std::max(1e-12, mpc);
+        double& ji = j(static_cast<Eigen::Index>(i));
+        ji = es_.objective_max ? std::max(ji, ratio) : ji + ratio;
       }
     }
-    j /= static_cast<double>(k_lines);
+    if (!es_.objective_max) j /= static_cast<double>(k_lines);
     const auto pc = static_cast<Eigen::Index>(p_count);
     const Eigen::VectorXd g = es_gradient(eps, j.head(pc), j.tail(pc), es_.sigma, es_.rank);
     adam_.step(theta_, g);

@@ -163,6 +163,13 @@ TEST(EsCommonRandomNumbers, PerturbationsThatChangeNoDecisionScoreAsMpc) {
   EXPECT_EQ(t.score(theta - 0.0 * e.col(0), 1), once);
   EXPECT_NE(once, 1.0);
   EXPECT_NE(t.score(theta, 2), once);  // another update: other draws
+  // Trained on the worst line (--es-objective max): mpc still scores 1, and the largest of
+  // the two lines' ratios is at least their mean on the same draws.
+  EsSettings worst = small_es(2);
+  worst.objective_max = true;
+  EsTrainer tm({small_line(), other_line()}, residual_options(), worst);
+  EXPECT_EQ(tm.score(theta0, 1), 1.0);
+  EXPECT_GE(tm.score(theta, 1), once);
   // With the output layer at 0, moving only the hidden layer changes no decision: both
   // signs score exactly as mpc on the shared draws, so J+ - J- = 0, no noise left.
   Eigen::VectorXd hidden_only = 0.5 * e.col(0);

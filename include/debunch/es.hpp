@@ -55,6 +55,7 @@ struct EsSettings {
   bool rank = false;           // centered ranks instead of J
   StrategyMask forces;         // the forces the correction may change (others stay mpc's)
   bool validate_mean = false;  // validation score: the mean over lines of cost / mpc's (not the largest)
+  bool objective_max = false;  // J: the largest over lines of cost / mpc's (not the mean)
 };
 
 // The directions of one update: theta's size x P, standard normal entries keyed by
