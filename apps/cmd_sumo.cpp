@@ -2,6 +2,7 @@
 // controllers in SUMO. Built without SUMO, the command says how to install it.
 #include <fmt/format.h>
 
+#include <algorithm>
 #include <atomic>
 #include <filesystem>
 #include <memory>
@@ -29,6 +30,19 @@ namespace {
   throw Error(
       "this debunch was built without SUMO. Install it (Debian 12: apt-get install sumo sumo-tools, as "
       "scripts/setup.sh does), then configure and build again: CMake finds it with find_package(SUMO CONFIG)");
+}
+#endif
+
+#ifdef DEBUNCH_HAVE_SUMO
+// "calibrated the free bus speeds in 3 rounds (worst segment 4.10%, 1.62%, 0.71%): ..."
+void print_calibration(const sumo::Calibration& cal, const fs::path& file) {
+  std::string rounds;
+  for (double e : cal.round_max_error) rounds += (rounds.empty() ? "" : ", ") + fmt::format("{:.2f}%", 100 * e);
+  fmt::print("calibrated the free bus speeds in {} rounds of {} uncontrolled runs (worst segment per round: {}): "
+             "mean uncontrolled run time within {:.2f}% of r_j per segment (at most; target {:.1f}%), {:.2f}% over "
+             "the loop, sampling error {:.2f}%; wrote {}\n",
+             cal.rounds, cal.seeds, rounds, 100 * cal.max_relative_error, 100 * sumo::kCalibrationTolerance,
+             100 * cal.mean_relative_error, 100 * cal.sampling_error, file.string());
 }
 #endif
 
@@ -75,12 +89,9 @@ void register_sumo(CLI::App& app) {
     const NamedController named = make_controller(*controller, controller_options(*c));
     const fs::path dir = c->out;
     const fs::path net_dir = flags->net.empty() ? dir / "sumo" : fs::path(flags->net);
-    const sumo::Prepared prep = sumo::prepare(schedule, net_dir, flags->step, flags->rounds, flags->seeds);
-    if (prep.calibrated)
-      fmt::print("calibrated the free bus speeds in {} rounds: mean uncontrolled run time within {:.2f}% of r_j "
-                 "per segment (at most), {:.2f}% over the loop; wrote {}\n",
-                 prep.calibration.rounds, 100 * prep.calibration.max_relative_error,
-                 100 * prep.calibration.mean_relative_error, (net_dir / "calibration.json").string());
+    const sumo::Prepared prep = sumo::prepare(schedule, net_dir, flags->step, flags->rounds, flags->seeds,
+                                              static_cast<int>(std::max(1U, std::thread::hardware_concurrency())));
+    if (prep.calibrated) print_calibration(prep.calibration, net_dir / "calibration.json");
     Trace trace = DisturbanceModel(schedule).sample(c->seed);  // the demand noise of the seed
     auto ctl = named.make();
     SimulationOptions base;
@@ -129,7 +140,10 @@ void evaluate_sumo(const Common& c, const std::vector<std::string>& names, const
   const Schedule schedule(scenario);
   const fs::path dir = c.out;
   const fs::path net_dir = flags.net.empty() ? dir / "sumo" : fs::path(flags.net);
-  const sumo::Prepared prep = sumo::prepare(schedule, net_dir, flags.step, flags.rounds, flags.seeds);
+  const int hardware = static_cast<int>(std::max(1U, std::thread::hardware_concurrency()));
+  const sumo::Prepared prep =
+      sumo::prepare(schedule, net_dir, flags.step, flags.rounds, flags.seeds, threads > 0 ? threads : hardware);
+  if (prep.calibrated) print_calibration(prep.calibration, net_dir / "calibration.json");
   const fs::path self = fs::read_symlink("/proc/self/exe");
   struct Job {
     size_t controller, seed;

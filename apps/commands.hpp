@@ -66,8 +66,8 @@ void register_replay(CLI::App& app);
 struct SumoFlags {
   std::string net;   // network directory; empty: OUT/sumo
   double step = 1.0;
-  int rounds = 4;    // calibration rounds (at most)
-  int seeds = 2;     // uncontrolled runs per round
+  int rounds = 10;   // calibration rounds (at most; it stops within kCalibrationTolerance)
+  int seeds = 4;     // uncontrolled runs per round
 };
 void add_sumo_options(CLI::App* cmd, SumoFlags& f);
 void register_sumo(CLI::App& app);

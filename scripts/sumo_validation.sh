@@ -3,7 +3,8 @@
 # on the small ring and on beijing-line-16, side by side; then the table and a figure.
 # Usage: scripts/sumo_validation.sh [OUT] [DEBUNCH]   (default out/sumo-validation, build/debunch)
 #   SEEDS (default 10) seeds per controller in each world; SCENARIOS to choose;
-#   MODEL=FILE a drl model (default: trained here, M5, 2000 episodes, about 15 s).
+#   MODEL=FILE a drl model (default: trained here, M5, 2000 episodes, about 15 s); drl-robust
+#   is the model shipped in the binary.
 # About 15 minutes on 2 cores with the defaults (beijing-line-16: 15-22 s per SUMO run).
 set -euo pipefail
 out=${1:-out/sumo-validation}
@@ -17,7 +18,7 @@ if [ -z "$model" ]; then
   model="$out/model/model.json"
   [ -f "$model" ] || "$exe" train --downstream 5 --out "$out/model" -q > /dev/null
 fi
-ctl=none,schedule,headway,backward,two-way,mpc,drl
+ctl=none,schedule,headway,backward,two-way,mpc,drl,drl-robust
 for sc in $scenarios; do
   name=$(basename "$sc" .toml)
   "$exe" evaluate --scenario "$sc" -c "$ctl" --model "$model" -S "$seeds" --out "$out/$name/abstract" > /dev/null
@@ -47,7 +48,7 @@ for sc in sys.argv[2:]:
         for r in csv.DictReader(f):
             cross.setdefault(r["controller"], []).append(float(r["mean_cross_street_delay"]))
     ctls = sorted({k[1] for k in rows}, key=lambda c: ["none", "schedule", "headway", "backward", "two-way", "mpc",
-                                                      "drl"].index(c))
+                                                      "drl", "drl-robust"].index(c))
     lines.append(f"\n### {name}: abstract / SUMO (mean over seeds)\n")
     lines.append("| controller | " + " | ".join(m.replace("_", " ") for m in measures) + " | cross-street delay (s/car) |")
     lines.append("|---" * (len(measures) + 2) + "|")

@@ -65,8 +65,14 @@ TEST(SumoNetwork, XmlHasThePlanTheStopsAndOneStopPerVisit) {
   size_t stops = 0;
   for (size_t at = routes.find("<stop "); at != std::string::npos; at = routes.find("<stop ", at + 1)) ++stops;
   EXPECT_EQ(stops, 3u * 7u);  // 3 buses x (L N + 1) visits
+  // Bus 2 is dispatched at 2 H = 160 s (SUMO's clock; the corridor's is one step behind).
   EXPECT_THAT(routes, HasSubstr("<vehicle id=\"bus2\" type=\"bus\" route=\"bus_route\" depart=\"160\""));
-  EXPECT_THAT(routes, HasSubstr("edges=\"c0_0 c0_1 c1_0 c1_1 c2_0 c0_0 c0_1 c1_0 c1_1 c2_0 c0_0\""));
+  EXPECT_THAT(routes, HasSubstr("edges=\"depot c0_0 c0_1 c1_0 c1_1 c2_0 c0_0 c0_1 c1_0 c1_1 c2_0 c0_0\""));
+  EXPECT_THAT(routes, HasSubstr("departSpeed=\"0\">\n    <stop busStop=\"depot\" duration=\"100000\"/>\n"
+                                "    <stop busStop=\"stop1\""));
+  EXPECT_THAT(sumo::stops_xml(net), HasSubstr("<busStop id=\"depot\" lane=\"depot_0\" startPos=\"8\" endPos=\"38\"/>"));
+  EXPECT_THAT(sumo::edges_xml(net), HasSubstr("<edge id=\"depot\" from=\"depot\" to=\"s0\" numLanes=\"1\""));
+  EXPECT_THAT(sumo::connections_xml(net), HasSubstr("<connection from=\"depot\" to=\"c0_0\""));
   EXPECT_THAT(sumo::edges_xml(net), HasSubstr("<edge id=\"c0_1\" from=\"t0_0\" to=\"s1\" numLanes=\"2\""));
 }
 

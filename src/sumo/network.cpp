@@ -110,6 +110,10 @@ std::string nodes_xml(const Scenario& s, const Network& net) {
     }
     along += s.stations[static_cast<size_t>(j)].length;
   }
+  // The depot's end: kDepotLength m before s0 along the ring's direction (counterclockwise
+  // from angle 0), a few metres outside it, so the bus joins the ring almost straight.
+  out += fmt::format("  <node id=\"depot\" x=\"{:.3f}\" y=\"{:.3f}\" type=\"dead_end\"/>\n", radius + 8.0,
+                     -kDepotLength);
   return out + "</nodes>\n";
 }
 
@@ -129,6 +133,9 @@ std::string edges_xml(const Network& net) {
                          num(net.piece_length[static_cast<size_t>(j)][k]));
     }
   }
+  out += fmt::format("  <edge id=\"{}\" from=\"depot\" to=\"{}\" numLanes=\"1\" speed=\"{}\" length=\"{}\" "
+                     "priority=\"1\" allow=\"bus\"/>\n",
+                     net.depot_edge, station_node(0), num(kLaneSpeed), num(kDepotLength));
   for (const Signal& sg : net.signals) {
     out += fmt::format("  <edge id=\"{0}_xin\" from=\"{0}_out\" to=\"{0}\" numLanes=\"1\" speed=\"{1}\" length=\"{2}\" "
                        "priority=\"1\"/>\n",
@@ -154,6 +161,7 @@ std::string connections_xml(const Network& net) {
   }
   for (const Signal& sg : net.signals)
     out += fmt::format("  <connection from=\"{0}_xin\" to=\"{0}_xout\" fromLane=\"0\" toLane=\"0\"/>\n", sg.id);
+  out += fmt::format("  <connection from=\"{}\" to=\"{}\" fromLane=\"0\" toLane=\"0\"/>\n", net.depot_edge, net.edges[0][0]);
   return out + "</connections>\n";
 }
 
@@ -186,6 +194,8 @@ std::string stops_xml(const Network& net) {
   for (size_t j = 0; j < net.stops.size(); ++j)
     out += fmt::format("  <busStop id=\"{}\" lane=\"{}_0\" startPos=\"{}\" endPos=\"{}\"/>\n", net.stops[j],
                        net.edges[j][0], num(kStopStart), num(kStopEnd));
+  out += fmt::format("  <busStop id=\"{}\" lane=\"{}_0\" startPos=\"{}\" endPos=\"{}\"/>\n", net.depot_stop,
+                     net.depot_edge, num(kDepotStopStart), num(kDepotStopEnd));
   return out + "</additional>\n";
 }
 
@@ -200,8 +210,9 @@ std::string routes_xml(const Schedule& schedule, const Network& net, double end)
   std::string out = "<routes>\n";
   // Buses: no random speed deviation or dawdling (their speed is set per segment);
   // cars: SUMO's defaults (Krauss, sigma 0.5, speed factor deviation 0.1).
-  out += "  <vType id=\"bus\" vClass=\"bus\" length=\"12\" minGap=\"2.5\" accel=\"1.2\" decel=\"4\" sigma=\"0\" "
-         "maxSpeed=\"20\" speedDev=\"0\" guiShape=\"bus\"/>\n";
+  out += fmt::format("  <vType id=\"bus\" vClass=\"bus\" length=\"12\" minGap=\"2.5\" accel=\"1.2\" decel=\"4\" "
+                     "sigma=\"0\" maxSpeed=\"{}\" speedFactor=\"{:.6f}\" speedDev=\"0\" guiShape=\"bus\"/>\n",
+                     num(kBusMaxSpeed), kBusMaxSpeed / kLaneSpeed);
   out += "  <vType id=\"car\" vClass=\"passenger\"/>\n";
   std::string loop;
   for (int j = 0; j < n; ++j)
@@ -209,7 +220,7 @@ std::string routes_xml(const Schedule& schedule, const Network& net, double end)
   std::string bus_edges;
   for (int l = 0; l < s.loops; ++l) bus_edges += (bus_edges.empty() ? "" : " ") + loop;
   bus_edges += " " + net.edges[0][0];  // the final arrival at the terminal
-  out += fmt::format("  <route id=\"bus_route\" edges=\"{}\"/>\n", bus_edges);
+  out += fmt::format("  <route id=\"bus_route\" edges=\"{} {}\"/>\n", net.depot_edge, bus_edges);
   // Background traffic: along each segment (entering at the station, leaving at the next)
   // and across each signal; random arrivals with the mean flow (SUMO's seed).
   for (int j = 0; j < n; ++j) {
@@ -227,16 +238,18 @@ std::string routes_xml(const Schedule& schedule, const Network& net, double end)
                        "departSpeed=\"max\">\n    <route edges=\"{0}_xin {0}_xout\"/>\n  </flow>\n",
                        sg.id, num(end), num(std::min(1.0, sg.cross_flow / 3600.0)));
   }
-  // Buses in dispatch order, one stop per visit p = 0 ... L N (SPEC 2.1); the durations
-  // are placeholders, each replaced by the decision at the arrival.
+  // Buses in dispatch order, one stop per visit p = 0 ... L N (SPEC 2.1), visit 0 at the
+  // depot's stop; inserted there at SUMO's i H, a bus has reached it one step later (the
+  // corridor's i H). The durations are placeholders, each replaced by the decision at the
+  // arrival.
   const int visits = schedule.visits_per_bus();
   for (int i = 0; i < s.buses; ++i) {
     out += fmt::format("  <vehicle id=\"bus{}\" type=\"bus\" route=\"bus_route\" depart=\"{}\" departLane=\"0\" "
                        "departPos=\"{}\" departSpeed=\"0\">\n",
-                       i, num(schedule.arrival(i, 0)), num(kStopEnd));
+                       i, num(schedule.arrival(i, 0)), num(kDepotStopEnd));
     for (int p = 0; p < visits; ++p)
-      out += fmt::format("    <stop busStop=\"{}\" duration=\"{}\"/>\n", net.stops[static_cast<size_t>(p % n)],
-                         p + 1 < visits ? "100000" : "1");
+      out += fmt::format("    <stop busStop=\"{}\" duration=\"{}\"/>\n",
+                         p == 0 ? net.depot_stop : net.stops[static_cast<size_t>(p % n)], p + 1 < visits ? "100000" : "1");
     out += "  </vehicle>\n";
   }
   return out + "</routes>\n";

@@ -4,12 +4,20 @@
 #include <fmt/format.h>
 #include <libsumo/libsumo.h>
 
+#include <sys/wait.h>
+#include <unistd.h>
+
 #include <algorithm>
 #include <atomic>
+#include <cerrno>
 #include <cmath>
+#include <cstdio>
 #include <cstdlib>
+#include <cstring>
 #include <fstream>
+#include <limits>
 #include <nlohmann/json.hpp>
+#include <sstream>
 #include <stdexcept>
 
 #include "debunch/error.hpp"
@@ -31,12 +39,6 @@ int bus_index(const std::string& id, int buses) {
     if (i >= buses) return -1;
   }
   return i;
-}
-
-// "stop7" -> 7.
-int stop_index(const std::string& id) {
-  if (id.size() < 5 || id.compare(0, 4, "stop") != 0) return -1;
-  return std::atoi(id.c_str() + 4);
 }
 
 // The value of attribute `key` in one XML line, or "" when absent.
@@ -92,6 +94,7 @@ void SumoCorridor::close() {
 }
 
 double SumoCorridor::time() const { return libsumo::Simulation::getTime(); }
+double SumoCorridor::clock() const { return libsumo::Simulation::getTime() - run_.step; }
 
 void SumoCorridor::reset(const Trace& trace) {
   const Scenario& s = schedule_->scenario();
@@ -143,6 +146,11 @@ void SumoCorridor::reset(const Trace& trace) {
     throw Error(std::string("SUMO did not start on ") + files_.net.string() + ": " + e.what());
   }
   started_ = true;
+  // The first move starts at the depot's stop: this much further from station 1 than a
+  // move from the terminal's stop (act() scales its free speed to keep its drive time).
+  const std::string& first = net_->edges[0][0];
+  depot_extra_ = libsumo::Simulation::getDistanceRoad(net_->depot_edge, kDepotStopEnd, first, kStopEnd, true);
+  if (!(depot_extra_ > 0 && depot_extra_ < 1000)) depot_extra_ = kDepotLength - kDepotStopEnd + kStopEnd;
 }
 
 double SumoCorridor::arrival(int bus, int visit) const {
@@ -175,7 +183,7 @@ void SumoCorridor::step() {
     const auto past = libsumo::Vehicle::getStops(id, -1);
     if (!past.empty() && past.back().depart != libsumo::INVALID_DOUBLE_VALUE && past.back().depart >= 0)
       dep = past.back().depart;
-    r.departure = dep;
+    r.departure = dep - run_.step;  // the corridor's clock
     moves_[static_cast<size_t>(i)].moving = true;
   }
   // Arrivals: a bus's stop started (the stop's own arrival time).
@@ -185,11 +193,11 @@ void SumoCorridor::step() {
     const auto stops = libsumo::Vehicle::getStops(id, 1);
     if (stops.empty()) continue;
     const int p = next_visit_[static_cast<size_t>(i)];
-    const int at = stop_index(stops[0].stoppingPlaceID);
-    if (at != p % n_)
+    const std::string& expected = p == 0 ? net_->depot_stop : net_->stops[static_cast<size_t>(p % n_)];
+    if (stops[0].stoppingPlaceID != expected)
       throw Error(fmt::format("SUMO: bus {} stopped at {} on visit {}, expected {}", i, stops[0].stoppingPlaceID, p,
-                              net_->stops[static_cast<size_t>(p % n_)]));
-    const double a = stops[0].arrival >= 0 ? stops[0].arrival : now;
+                              expected));
+    const double a = (stops[0].arrival >= 0 ? stops[0].arrival : now) - run_.step;  // the corridor's clock
     queue_.push_back({a, i});
     moves_[static_cast<size_t>(i)].moving = false;
   }
@@ -345,7 +353,7 @@ const DecisionContext* SumoCorridor::next() {
       finished_ = true;
       return nullptr;
     }
-    if (time() > limit_)
+    if (clock() > limit_)
       throw Error(fmt::format("SUMO: the run did not finish by {} s ({} of {} buses made their last arrival, {} "
                               "teleports); the network is jammed",
                               format_double(limit_), done_, s.buses, teleports_));
@@ -365,11 +373,13 @@ void SumoCorridor::act(const Forces& u) {
   const double dep = departure_time(ctx_, c);
   r.departure = dep;  // the planned departure, replaced by SUMO's when the stop ends
   const std::string& id = bus_ids_[static_cast<size_t>(i)];
-  libsumo::Vehicle::setStop(id, net_->stops[static_cast<size_t>(j)], 1.0, 0, std::max(0.0, dep - time()),
-                            libsumo::STOP_BUS_STOP);
+  libsumo::Vehicle::setStop(id, p == 0 ? net_->depot_stop : net_->stops[static_cast<size_t>(j)], 1.0, 0,
+                            std::max(0.0, dep - clock()), libsumo::STOP_BUS_STOP);
   const Station& st = s.stations[static_cast<size_t>(j)];
   const double v = speed_[static_cast<size_t>(j)];
-  libsumo::Vehicle::setMaxSpeed(id, st.length / (st.length / v + c.cruise));  // cruise advice
+  // Cruise advice: the free drive time l_j / v_j + u_c (from the depot, over the longer way).
+  const double way = st.length + (p == 0 ? depot_extra_ : 0.0);
+  libsumo::Vehicle::setMaxSpeed(id, way / (st.length / v + c.cruise));
   Move& m = moves_[static_cast<size_t>(i)];
   const int signals = static_cast<int>(net_->signals_of[static_cast<size_t>(j)].size());
   m.moving = false;
@@ -407,60 +417,208 @@ SumoMeasures SumoCorridor::finish() {
 
 // --- calibration --------------------------------------------------------------------
 
-Calibration calibrate(const Schedule& schedule, const Network& network, const NetworkFiles& files, int rounds,
-                      int seeds, const std::filesystem::path& work, double step) {
+double next_drive_time(const std::vector<CalibrationPoint>& history, double target, double lo, double hi) {
+  if (history.empty()) throw std::logic_error("next_drive_time: no calibration round yet");
+  const CalibrationPoint& last = history.back();
+  double slope = 1.0;  // T = drive + loss, the loss held fixed
+  if (history.size() >= 2) {
+    const CalibrationPoint& prev = history[history.size() - 2];
+    const double dx = last.drive - prev.drive;
+    if (std::fabs(dx) > 1e-9) {
+      const double secant = (last.run_time - prev.run_time) / dx;
+      if (secant >= 0.25 && secant <= 4.0) slope = secant;  // else noise or a jump (a signal caught or missed)
+    }
+  }
+  double x = last.drive - (last.run_time - target) / slope;
+  // The bracket: the largest drive seen with T < target, the smallest with T > target.
+  bool have_below = false, have_above = false;
+  double below = 0.0, above = 0.0;
+  for (const CalibrationPoint& h : history) {
+    if (h.run_time < target && (!have_below || h.drive > below)) below = h.drive, have_below = true;
+    if (h.run_time > target && (!have_above || h.drive < above)) above = h.drive, have_above = true;
+  }
+  if (have_below && have_above && below < above && !(x > below && x < above)) x = 0.5 * (below + above);
+  return std::clamp(x, lo, hi);
+}
+
+namespace {
+
+// Sum and count of the run times per segment of one uncontrolled run.
+struct SeedRun {
+  std::vector<double> sum;
+  std::vector<int> count;
+};
+
+SeedRun run_uncontrolled(const Schedule& schedule, const Network& network, const NetworkFiles& files,
+                         const std::vector<double>& speed, int seed, double step, const std::filesystem::path& work) {
   const Scenario& s = schedule.scenario();
   const int n = s.station_count();
-  Calibration cal;
-  for (const Station& st : s.stations) cal.speed.push_back(std::min(kLaneSpeed, 1.15 * st.length / st.run_time));
-  const DisturbanceModel model(schedule);
-  for (int round = 0; round < rounds; ++round) {
-    std::vector<double> sum(static_cast<size_t>(n), 0.0);
-    std::vector<int> count(static_cast<size_t>(n), 0);
-    for (int seed = 0; seed < seeds; ++seed) {
-      const Trace trace = model.sample(static_cast<uint64_t>(seed));
-      SumoRunOptions run;
-      run.seed = static_cast<uint64_t>(seed);
-      run.step = step;
-      run.speed = cal.speed;
-      run.tripinfo = false;
-      run.work = work;
-      SumoCorridor corridor(schedule, network, files, {}, run);
-      corridor.reset(trace);
-      while (corridor.next()) corridor.act({});
-      corridor.finish();
-      const int visits = schedule.visits_per_bus();
-      for (int i = 0; i < s.buses; ++i)
-        for (int p = 0; p + 1 < visits; ++p) {
-          const int j = p % n;
-          sum[static_cast<size_t>(j)] += corridor.record(i, p + 1).arrival - corridor.record(i, p).departure;
-          ++count[static_cast<size_t>(j)];
-        }
+  const Trace trace = DisturbanceModel(schedule).sample(static_cast<uint64_t>(seed));
+  SumoRunOptions run;
+  run.seed = static_cast<uint64_t>(seed);
+  run.step = step;
+  run.speed = speed;
+  run.tripinfo = false;
+  run.work = work;
+  SumoCorridor corridor(schedule, network, files, {}, run);
+  corridor.reset(trace);
+  while (corridor.next()) corridor.act({});
+  corridor.finish();
+  SeedRun out{std::vector<double>(static_cast<size_t>(n), 0.0), std::vector<int>(static_cast<size_t>(n), 0)};
+  const int visits = schedule.visits_per_bus();
+  for (int i = 0; i < s.buses; ++i)
+    for (int p = 0; p + 1 < visits; ++p) {
+      const auto j = static_cast<size_t>(p % n);
+      out.sum[j] += corridor.record(i, p + 1).arrival - corridor.record(i, p).departure;
+      ++out.count[j];
     }
+  return out;
+}
+
+std::string seed_run_text(const SeedRun& r) {
+  std::string out;
+  for (size_t j = 0; j < r.sum.size(); ++j) out += fmt::format("{:.17g} {}\n", r.sum[j], r.count[j]);
+  return out;
+}
+
+SeedRun parse_seed_run(const std::string& text, int n, const std::filesystem::path& file) {
+  SeedRun r{std::vector<double>(static_cast<size_t>(n), 0.0), std::vector<int>(static_cast<size_t>(n), 0)};
+  std::istringstream in(text);
+  for (int j = 0; j < n; ++j)
+    if (!(in >> r.sum[static_cast<size_t>(j)] >> r.count[static_cast<size_t>(j)]))
+      throw Error(file.string() + ": a calibration run's result is incomplete");
+  return r;
+}
+
+// The uncontrolled runs of seeds 0 ... seeds-1 at `speed`: in this process when jobs <= 1,
+// else as forked children, `jobs` at a time, each writing its sums to WORK/seed-N.txt (the
+// same numbers either way: each run is its own SUMO start with its own seed).
+std::vector<SeedRun> run_round(const Schedule& schedule, const Network& network, const NetworkFiles& files,
+                               const std::vector<double>& speed, int seeds, double step,
+                               const std::filesystem::path& work, int jobs) {
+  std::vector<SeedRun> out;
+  if (jobs <= 1 || seeds <= 1) {
+    for (int seed = 0; seed < seeds; ++seed)
+      out.push_back(run_uncontrolled(schedule, network, files, speed, seed, step, work / ("seed-" + std::to_string(seed))));
+    return out;
+  }
+  std::filesystem::create_directories(work);
+  const int n = schedule.stations();
+  auto result_file = [&](int seed) { return work / ("seed-" + std::to_string(seed) + ".txt"); };
+  std::vector<std::pair<pid_t, int>> running;  // (child, seed), oldest first
+  std::string failure;
+  auto reap = [&] {
+    const auto [pid, seed] = running.front();
+    running.erase(running.begin());
+    int status = 0;
+    while (waitpid(pid, &status, 0) < 0 && errno == EINTR) {
+    }
+    if (!(WIFEXITED(status) && WEXITSTATUS(status) == 0) && failure.empty()) {
+      std::error_code ec;
+      failure = std::filesystem::exists(result_file(seed), ec) ? read_file(result_file(seed))
+                                                               : "the calibration run of seed " + std::to_string(seed) +
+                                                                     " ended abnormally (status " +
+                                                                     std::to_string(status) + ")";
+    }
+  };
+  for (int seed = 0; seed < seeds; ++seed) {
+    std::error_code ec;
+    std::filesystem::remove(result_file(seed), ec);
+    if (static_cast<int>(running.size()) >= jobs) reap();
+    std::fflush(nullptr);  // nothing buffered is written twice
+    const pid_t pid = fork();
+    if (pid < 0) throw Error("calibration: fork failed: " + std::string(std::strerror(errno)));
+    if (pid == 0) {  // the child: one SUMO run, its sums to a file, then out without cleanup
+      int rc = 0;
+      try {
+        const SeedRun r =
+            run_uncontrolled(schedule, network, files, speed, seed, step, work / ("seed-" + std::to_string(seed)));
+        write_file_atomic(result_file(seed), seed_run_text(r));
+      } catch (const std::exception& e) {
+        try {
+          write_file_atomic(result_file(seed), "calibration run of seed " + std::to_string(seed) + ": " + e.what());
+        } catch (const std::exception&) {  // nothing more to tell
+        }
+        rc = 3;
+      }
+      std::_Exit(rc);
+    }
+    running.emplace_back(pid, seed);
+  }
+  while (!running.empty()) reap();
+  if (!failure.empty()) throw Error(failure);
+  for (int seed = 0; seed < seeds; ++seed) out.push_back(parse_seed_run(read_file(result_file(seed)), n, result_file(seed)));
+  return out;
+}
+
+}  // namespace
+
+Calibration calibrate(const Schedule& schedule, const Network& network, const NetworkFiles& files, int rounds,
+                      int seeds, const std::filesystem::path& work, double step, int jobs, double tolerance,
+                      const std::vector<double>& start) {
+  const Scenario& s = schedule.scenario();
+  const int n = s.station_count();
+  if (rounds < 1 || seeds < 1) throw Error("calibration needs at least one round of one seed");
+  std::vector<double> speed = start;
+  if (speed.size() != static_cast<size_t>(n)) {
+    speed.clear();
+    for (const Station& st : s.stations) speed.push_back(std::min(kLaneSpeed, 1.15 * st.length / st.run_time));
+  }
+  for (double& v : speed) v = std::clamp(v, 0.5, kBusMaxSpeed);
+  std::vector<std::vector<CalibrationPoint>> history(static_cast<size_t>(n));
+  Calibration best;
+  best.max_relative_error = std::numeric_limits<double>::infinity();
+  std::vector<double> round_errors;
+  for (int round = 0; round < rounds; ++round) {
+    const std::vector<SeedRun> runs = run_round(schedule, network, files, speed, seeds, step, work, jobs);
+    Calibration cal;
+    cal.speed = speed;
+    cal.seeds = seeds;
     cal.run_time.assign(static_cast<size_t>(n), 0.0);
-    double worst = 0.0, total = 0.0, target = 0.0;
+    double worst = 0.0, total = 0.0, target = 0.0, noise = 0.0;
     for (int j = 0; j < n; ++j) {
-      const Station& st = s.stations[static_cast<size_t>(j)];
-      const double T = sum[static_cast<size_t>(j)] / std::max(1, count[static_cast<size_t>(j)]);
-      cal.run_time[static_cast<size_t>(j)] = T;
+      const auto sj = static_cast<size_t>(j);
+      const Station& st = s.stations[sj];
+      double sum = 0.0;
+      int count = 0;
+      std::vector<double> means;  // per seed
+      for (const SeedRun& r : runs) {
+        sum += r.sum[sj];
+        count += r.count[sj];
+        if (r.count[sj] > 0) means.push_back(r.sum[sj] / r.count[sj]);
+      }
+      const double T = sum / std::max(1, count);
+      cal.run_time[sj] = T;
       worst = std::max(worst, std::fabs(T - st.run_time) / st.run_time);
       total += T;
       target += st.run_time;
+      if (means.size() >= 2) {  // standard error of the mean over seeds
+        double m = 0.0, v = 0.0;
+        for (double x : means) m += x;
+        m /= static_cast<double>(means.size());
+        for (double x : means) v += (x - m) * (x - m);
+        v /= static_cast<double>(means.size() - 1);
+        noise = std::max(noise, std::sqrt(v / static_cast<double>(means.size())) / st.run_time);
+      }
+      history[sj].push_back({st.length / speed[sj], T});
     }
     cal.max_relative_error = worst;
     cal.mean_relative_error = std::fabs(total - target) / target;
-    cal.rounds = round + 1;
-    if (worst < 0.01 || round + 1 == rounds) break;
-    // T_j = l_j / v_j + loss_j (signals, acceleration, queues): solve l_j / v + loss_j = r_j.
+    cal.sampling_error = noise;
+    round_errors.push_back(worst);
+    if (worst < best.max_relative_error) best = cal;
+    if (worst <= tolerance) break;
+    if (round + 1 == rounds) break;
     for (int j = 0; j < n; ++j) {
-      const Station& st = s.stations[static_cast<size_t>(j)];
-      double& v = cal.speed[static_cast<size_t>(j)];
-      const double loss = cal.run_time[static_cast<size_t>(j)] - st.length / v;
-      const double drive = std::max(st.run_time - loss, st.length / kLaneSpeed);
-      v = st.length / drive;
+      const auto sj = static_cast<size_t>(j);
+      const Station& st = s.stations[sj];
+      const double drive = next_drive_time(history[sj], st.run_time, st.length / kBusMaxSpeed, st.length / 0.5);
+      speed[sj] = st.length / drive;
     }
   }
-  return cal;
+  best.round_max_error = round_errors;
+  best.rounds = static_cast<int>(round_errors.size());
+  return best;
 }
 
 std::string calibration_json(const Calibration& c, const std::string& scenario_hash) {
@@ -469,6 +627,9 @@ std::string calibration_json(const Calibration& c, const std::string& scenario_h
   j["rounds"] = c.rounds;
   j["max_relative_error"] = c.max_relative_error;
   j["mean_relative_error"] = c.mean_relative_error;
+  j["sampling_error"] = c.sampling_error;
+  j["seeds"] = c.seeds;
+  j["round_max_error"] = c.round_max_error;
   j["speed"] = c.speed;
   j["run_time"] = c.run_time;
   return j.dump(2) + "\n";
@@ -485,6 +646,9 @@ bool load_calibration(const std::filesystem::path& file, const std::string& scen
     c.rounds = j.at("rounds").get<int>();
     c.max_relative_error = j.at("max_relative_error").get<double>();
     c.mean_relative_error = j.at("mean_relative_error").get<double>();
+    c.sampling_error = j.at("sampling_error").get<double>();
+    c.seeds = j.at("seeds").get<int>();
+    c.round_max_error = j.at("round_max_error").get<std::vector<double>>();
     c.speed = j.at("speed").get<std::vector<double>>();
     c.run_time = j.at("run_time").get<std::vector<double>>();
     if (c.speed.size() != static_cast<size_t>(stations)) return false;
@@ -501,14 +665,16 @@ bool load_calibration(const std::filesystem::path& file, const std::string& scen
 
 namespace debunch::sumo {
 
-Prepared prepare(const Schedule& schedule, const std::filesystem::path& dir, double step, int rounds, int seeds) {
+Prepared prepare(const Schedule& schedule, const std::filesystem::path& dir, double step, int rounds, int seeds,
+                 int jobs) {
   const Scenario& s = schedule.scenario();
   Prepared out;
   out.network = plan_network(s);
   out.files = network_files(dir);
   // The network's identity: the scenario's hash (the [signals] table included) and the
-  // generator's version; the calibration's adds the step length.
-  const std::string stamp = "debunch-sumo-network-1 " + scenario_hash(s);
+  // generator's version (2: the depot); the calibration's adds its own version (2: secant
+  // rounds to within 1.5%) and the step length.
+  const std::string stamp = "debunch-sumo-network-2 " + scenario_hash(s);
   const std::filesystem::path stamp_file = dir / "network.stamp";
   std::error_code ec;
   const bool have = std::filesystem::exists(out.files.net, ec) && std::filesystem::exists(stamp_file, ec) &&
@@ -518,10 +684,22 @@ Prepared prepare(const Schedule& schedule, const std::filesystem::path& dir, dou
     write_file_atomic(stamp_file, stamp + "\n");
     out.generated = true;
   }
-  const std::string key = scenario_hash(s) + " step " + format_double(step);
+  const std::string key = "debunch-sumo-calibration-2 " + scenario_hash(s) + " step " + format_double(step);
   const std::filesystem::path cal_file = dir / "calibration.json";
   if (out.generated || !load_calibration(cal_file, key, s.station_count(), out.calibration)) {
-    out.calibration = calibrate(schedule, out.network, out.files, rounds, seeds, dir / "calibration-work", step);
+    // A stale calibration.json (another version, step or network) gives the starting speeds.
+    std::vector<double> start;
+    try {
+      if (std::filesystem::exists(cal_file, ec)) {
+        const auto old = nlohmann::json::parse(read_file(cal_file));
+        start = old.at("speed").get<std::vector<double>>();
+      }
+    } catch (const std::exception&) {  // unreadable: start from l_j / r_j
+      start.clear();
+    }
+    out.calibration =
+        calibrate(schedule, out.network, out.files, rounds, seeds, dir / "calibration-work", step, jobs,
+                  kCalibrationTolerance, start);
     write_file_atomic(cal_file, calibration_json(out.calibration, key));
     out.calibrated = true;
   }

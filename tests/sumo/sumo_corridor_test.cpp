@@ -6,6 +6,7 @@
 #include <cmath>
 #include <map>
 #include <set>
+#include <sstream>
 
 #include "../cli_support.hpp"
 #include "debunch/controller.hpp"
@@ -184,11 +185,15 @@ TEST(SumoCorridor, CruiseAdviceSetsTheBusSpeed) {
     Tiny t;
     double top = 0.0;
     SumoRunOptions run = t.run();
+    const SumoCorridor* seen = nullptr;
     run.on_step = [&](double) {
+      // After the first move (from the depot, a longer way at a proportionally higher speed).
+      if (seen == nullptr || seen->last_visit(1) < 1) return;
       for (const std::string& id : libsumo::Vehicle::getIDList())
         if (id == "bus1") top = std::max(top, libsumo::Vehicle::getSpeed(id));
     };
     SumoCorridor corridor(t.schedule, t.network, t.files, {}, run);
+    seen = &corridor;
     corridor.reset(t.trace);
     Fixed ctl({0.0, 0.0, cruise});
     drive(corridor, ctl);
@@ -241,6 +246,98 @@ TEST(SumoCorridor, ControllersSeeTheSameDecisionContextAsInTheAbstractWorld) {
   EXPECT_EQ(n, 18);
 }
 
+TEST(SumoCorridor, BusesEnterAtTheirScheduledDispatch) {
+  // Visit 0 is at the depot's stop: every bus is there at i H (one step of slack).
+  Tiny t;
+  SumoCorridor corridor(t.schedule, t.network, t.files, {}, t.run());
+  corridor.reset(t.trace);
+  Fixed ctl({});
+  drive(corridor, ctl);
+  const double H = t.schedule.scenario().headway;
+  for (int i = 0; i < t.schedule.scenario().buses; ++i) {
+    EXPECT_NEAR(corridor.record(i, 0).arrival, i * H, 1.0) << "bus " << i;
+    EXPECT_DOUBLE_EQ(corridor.record(i, 0).scheduled_arrival, i * H);
+  }
+}
+
+// The update rule on synthetic run times T(drive) whose target drive time is known.
+TEST(Calibration, UpdateRuleFindsTheDriveTimeOfASyntheticRunTime) {
+  const auto iterate = [](const auto& T, double target, double x, int rounds, double lo = 1.0, double hi = 1000.0) {
+    std::vector<CalibrationPoint> h;
+    for (int k = 0; k < rounds; ++k) {
+      h.push_back({x, T(x)});
+      x = next_drive_time(h, target, lo, hi);
+    }
+    return x;
+  };
+  // Linear, slope 1.3 (the loss grows with the drive time): T = 1.3 x + 12 = 60 at x = 48 / 1.3.
+  // The first step (slope 1) misses it; the secant through two points of a line hits it.
+  const auto linear = [](double x) { return 1.3 * x + 12.0; };
+  EXPECT_NEAR(iterate(linear, 60.0, 60.0, 1), 60.0 - (1.3 * 60.0 + 12.0 - 60.0), 1e-12);
+  EXPECT_NEAR(iterate(linear, 60.0, 60.0, 2), 48.0 / 1.3, 1e-9);
+  // Concave: T = x + 30 (1 - exp(-x / 40)) + 5 = 250; the root by bisection here.
+  const auto concave = [](double x) { return x + 30.0 * (1.0 - std::exp(-x / 40.0)) + 5.0; };
+  double a = 1.0, b = 1000.0;
+  for (int k = 0; k < 200; ++k) (concave(0.5 * (a + b)) < 250.0 ? a : b) = 0.5 * (a + b);
+  EXPECT_NEAR(iterate(concave, 250.0, 200.0, 6), 0.5 * (a + b), 1e-6);
+  // A jump across the target (a signal caught or missed: T = 50 or 70 about x = 50):
+  // no root; the bracket keeps the iterates on either side and closes on the jump.
+  const auto jump = [](double x) { return x + (x > 50.0 ? 20.0 : 0.0); };
+  EXPECT_NEAR(iterate(jump, 60.0, 40.0, 40), 50.0, 1e-3);
+  // Out of reach (T = x + 100 > 60 for every x >= lo): the shortest drive time allowed.
+  EXPECT_DOUBLE_EQ(iterate([](double x) { return x + 100.0; }, 60.0, 30.0, 3, 15.0), 15.0);
+}
+
+TEST(Calibration, CalibratedMeanRunTimesAreWithinTheToleranceOfRj) {
+  const Schedule schedule(load_scenario(kTiny));
+  const fs::path dir = debunch::testing::process_temp_root() / "calibrated";
+  const int seeds = 4;
+  // Two calibration runs at a time as child processes.
+  const Prepared prep = prepare(schedule, dir, 1.0, 10, seeds, 2);
+  const Calibration& cal = prep.calibration;
+  ASSERT_TRUE(prep.calibrated);
+  ASSERT_EQ(cal.speed.size(), 3u);
+  EXPECT_LE(cal.rounds, 10);
+  EXPECT_EQ(cal.round_max_error.size(), static_cast<size_t>(cal.rounds));
+  const Scenario& s = schedule.scenario();
+  // Uncontrolled runs of the same seeds on that network, as a user runs them (debunch sumo),
+  // and the mean run time per segment from their visits.csv.
+  std::vector<double> sum(3, 0.0);
+  std::vector<int> count(3, 0);
+  for (int seed = 0; seed < seeds; ++seed) {
+    const fs::path out = dir.parent_path() / ("none-" + std::to_string(seed));
+    const auto r = run_cli("sumo --scenario " + kTiny + " -c none --seed " + std::to_string(seed) + " --net " +
+                           dir.string() + " --out " + out.string());
+    ASSERT_EQ(r.status, 0) << r.output;
+    EXPECT_EQ(r.output.find("calibrated"), std::string::npos) << "the stored calibration is reused";
+    std::map<std::pair<int, int>, std::pair<double, double>> visit;  // (bus, visit) -> (arrival, departure)
+    std::istringstream in(read_file(out / "visits.csv"));
+    std::string line;
+    std::getline(in, line);  // header: bus,visit,trip,station,scheduled_arrival,arrival,departure,...
+    while (std::getline(in, line)) {
+      std::vector<std::string> f;
+      std::string cell;
+      std::istringstream row(line);
+      while (std::getline(row, cell, ',')) f.push_back(cell);
+      ASSERT_GE(f.size(), 7u) << line;
+      visit[{std::stoi(f[0]), std::stoi(f[1])}] = {std::stod(f[5]), f[6].empty() ? -1.0 : std::stod(f[6])};
+    }
+    for (int i = 0; i < s.buses; ++i)
+      for (int p = 0; p + 1 < schedule.visits_per_bus(); ++p) {
+        sum[static_cast<size_t>(p % 3)] += visit.at({i, p + 1}).first - visit.at({i, p}).second;
+        ++count[static_cast<size_t>(p % 3)];
+      }
+  }
+  for (size_t j = 0; j < 3; ++j) {
+    EXPECT_EQ(count[j], seeds * s.buses * s.loops);
+    const double mean = sum[j] / count[j];
+    const double r = s.stations[j].run_time;
+    EXPECT_LE(std::fabs(mean - r) / r, kCalibrationTolerance) << "segment " << j << ": " << mean << " s, r_j " << r;
+    // The children's figures are those of the runs here.
+    EXPECT_NEAR(cal.run_time[j], mean, 1e-9);
+  }
+}
+
 TEST(SumoCorridor, OneSimulationPerProcess) {
   Tiny t;
   SumoCorridor a(t.schedule, t.network, t.files, {}, t.run());
@@ -253,7 +350,7 @@ TEST(SumoCli, SameSeedGivesTheSameBytesAndCalibrationIsStored) {
   const fs::path root = debunch::testing::process_temp_root();
   const auto sumo_run = [&](const std::string& out, int seed) {
     const auto r = run_cli("sumo --scenario " + kTiny + " --controller headway --seed " + std::to_string(seed) +
-                           " --out " + (root / out).string());
+                           " --out " + (root / out).string() + " --calibration-rounds 2 --calibration-seeds 2");
     EXPECT_EQ(r.status, 0) << r.output;
     return std::pair{read_file(root / out / "visits.csv"), read_file(root / out / "summary.json")};
   };

@@ -20,6 +20,16 @@ inline constexpr double kStopEnd = 45.0;     // ... room for three 12 m buses
 inline constexpr double kMinPiece = 60.0;    // m: the shortest edge between two junctions
 inline constexpr double kCrossLength = 150.0;  // m of cross street on each side of a signal
 inline constexpr double kLaneSpeed = 13.89;  // m/s (50 km/h) on the corridor and cross streets
+// Buses may drive faster than the lane limit where the calibration needs it: their vType
+// has maxSpeed kBusMaxSpeed and speedFactor kBusMaxSpeed / kLaneSpeed, so the speed set per
+// segment (Vehicle::setMaxSpeed) is the one that binds, up to kBusMaxSpeed.
+inline constexpr double kBusMaxSpeed = 20.0;  // m/s
+// The depot (docs/sumo.md): a one-lane bus-only edge ending at the terminal's node s0, with
+// its own stop for visit 0, so a bus enters at its dispatch even when the terminal's stop
+// is full of buses waiting for their scheduled departure.
+inline constexpr double kDepotLength = 40.0;     // m
+inline constexpr double kDepotStopStart = 8.0;   // m: room for two buses ...
+inline constexpr double kDepotStopEnd = 38.0;    // ... a bus is inserted with its front here
 
 struct Signal {
   std::string id;         // the junction and its traffic light: "t<j>_<k>"
@@ -38,6 +48,8 @@ struct Network {
   std::vector<std::vector<std::string>> edges;  // per segment j, in driving order
   std::vector<std::vector<double>> piece_length;  // m, per segment, per edge
   std::vector<std::string> stops;          // per station j: on edges[j][0]
+  std::string depot_edge = "depot";        // feeds s0, the start of edges[0][0]
+  std::string depot_stop = "depot";        // visit 0 of every bus
   std::vector<std::vector<int>> signals_of;  // per segment: indices into `signals`
   std::vector<Signal> signals;
   std::vector<double> along_flow;          // veh/h entering each segment (both lanes)
@@ -54,7 +66,9 @@ std::string connections_xml(const Network& net);
 std::string tll_xml(const Network& net);
 std::string stops_xml(const Network& net);
 // Background flows (random arrivals, SUMO's seed) until `end` s, then the buses with one
-// stop per visit, each bus inserted at its scheduled first arrival i H.
+// stop per visit (visit 0 at the depot's stop), each bus inserted at SUMO's time i H, its
+// scheduled first arrival: it has reached the stop one step later, which is i H on the
+// corridor's clock (SumoCorridor: SUMO's clock minus one step).
 std::string routes_xml(const Schedule& schedule, const Network& net, double end);
 
 // The files SUMO needs, in `dir` (e.g. OUT/sumo).

@@ -89,7 +89,10 @@ class SumoCorridor final : public Corridor {
     double seconds = 0.0; // green extension (> 0) or early green (< 0)
   };
   const std::vector<PriorityAction>& priority_actions() const { return actions_; }
-  double time() const;  // SUMO's clock
+  double time() const;   // SUMO's clock (on_step, priority actions, signals)
+  // The corridor's clock (arrivals, departures, the schedule): SUMO's minus one step, as a
+  // bus inserted at SUMO's i H has reached the depot's stop one step later (docs/sumo.md).
+  double clock() const;
 
  private:
   struct Arrival {
@@ -136,22 +139,49 @@ class SumoCorridor final : public Corridor {
   int done_ = 0;
   int teleports_ = 0;
   double limit_ = 0.0;
+  double depot_extra_ = 0.0;  // m: the first move (from the depot's stop) is this much longer
   bool started_ = false;
   bool decision_ = false;
   bool finished_ = false;
 };
 
 // Free bus speeds per segment so that the mean uncontrolled run time matches r_j
-// (calibration.json). Each round runs `seeds` uncontrolled runs one after the other.
+// (issue 16; calibration.json, docs/sumo.md). Each round runs the uncontrolled (`none`)
+// runs of seeds 0 ... seeds-1 (the same seeds every round), `jobs` of them at a time as
+// forked child processes (libsumo: one simulation per process); then every segment's drive
+// time l_j / v_j takes one step of next_drive_time. It stops once the worst segment is
+// within `tolerance` of r_j, or after `rounds`; the best round's speeds are kept. It starts
+// from `start` (m/s per segment) when given, else from min(1.15 l_j / r_j, 13.89 m/s).
+inline constexpr double kCalibrationTolerance = 0.015;
 struct Calibration {
   std::vector<double> speed;      // m/s per segment
-  std::vector<double> run_time;   // s, mean uncontrolled run time per segment, last round
-  double max_relative_error = 0.0;  // max_j |run_time_j - r_j| / r_j, last round
+  std::vector<double> run_time;   // s, mean uncontrolled run time per segment (the kept round)
+  double max_relative_error = 0.0;  // max_j |run_time_j - r_j| / r_j (the kept round)
   double mean_relative_error = 0.0; // |sum_j run_time_j - sum_j r_j| / sum_j r_j
-  int rounds = 0;
+  // max_j of the standard error of run_time_j over the seeds, relative to r_j (the kept
+  // round; 0 with one seed): the sampling noise of the calibration's own measurement.
+  double sampling_error = 0.0;
+  std::vector<double> round_max_error;  // max_j relative error of every round run
+  int rounds = 0;                       // rounds run
+  int seeds = 0;
 };
+
+// One calibration round of a segment: its drive time l_j / v_j and the mean run time seen.
+struct CalibrationPoint {
+  double drive = 0.0;
+  double run_time = 0.0;
+};
+// The next drive time for a segment whose rounds so far are `history` (oldest first) and
+// whose target run time is `target`: a secant step through the last two points (T rises
+// with the drive time; a slope outside [0.25, 4], or one point only, takes slope 1, i.e.
+// the loss T - drive held fixed), kept strictly inside the bracket of the history (the
+// largest drive with T < target, the smallest with T > target; bisection when the step
+// leaves it), and within [lo, hi].
+double next_drive_time(const std::vector<CalibrationPoint>& history, double target, double lo, double hi);
+
 Calibration calibrate(const Schedule& schedule, const Network& network, const NetworkFiles& files,
-                      int rounds, int seeds, const std::filesystem::path& work, double step = 1.0);
+                      int rounds, int seeds, const std::filesystem::path& work, double step = 1.0, int jobs = 1,
+                      double tolerance = kCalibrationTolerance, const std::vector<double>& start = {});
 std::string calibration_json(const Calibration& c, const std::string& scenario_hash);
 // Reads calibration.json; returns false when absent or made for another scenario.
 bool load_calibration(const std::filesystem::path& file, const std::string& scenario_hash, int stations,
@@ -171,6 +201,8 @@ struct Prepared {
   bool generated = false;   // the network was (re)written now
   bool calibrated = false;  // the calibration was computed now
 };
-Prepared prepare(const Schedule& schedule, const std::filesystem::path& dir, double step, int rounds, int seeds);
+// `jobs`: calibration runs at a time (child processes).
+Prepared prepare(const Schedule& schedule, const std::filesystem::path& dir, double step, int rounds, int seeds,
+                 int jobs = 1);
 
 }  // namespace debunch::sumo
