@@ -5,7 +5,8 @@
 #   SEEDS (default 10) seeds per controller in each world; SCENARIOS to choose;
 #   MODEL=FILE a drl model (default: trained here, M5, 2000 episodes, about 15 s); drl-robust
 #   is the model shipped in the binary.
-# About 15 minutes on 2 cores with the defaults (beijing-line-16: 15-22 s per SUMO run).
+# beijing-line-16: 25-30 CPU-s per SUMO run, 8 controllers x SEEDS runs plus its calibration;
+# with SEEDS=10 about 25 minutes on 2 free cores, far longer on a loaded machine.
 set -euo pipefail
 out=${1:-out/sumo-validation}
 exe=${2:-build/debunch}
