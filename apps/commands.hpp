@@ -12,6 +12,7 @@
 #include "debunch/controllers.hpp"
 #include "debunch/evaluation.hpp"
 #include "debunch/scenario.hpp"
+#include "debunch/sumo/network.hpp"
 
 namespace debunch::cli {
 
@@ -71,8 +72,8 @@ void register_replay(CLI::App& app);
 struct SumoFlags {
   std::string net;   // network directory; empty: OUT/sumo
   double step = 1.0;
-  int rounds = 10;   // calibration rounds (at most; it stops within kCalibrationTolerance)
-  int seeds = 4;     // uncontrolled runs per round
+  int rounds = sumo::kCalibrationRounds;  // calibration rounds (at most; it stops within kCalibrationTolerance)
+  int seeds = sumo::kCalibrationSeeds;    // uncontrolled runs per round
 };
 void add_sumo_options(CLI::App* cmd, SumoFlags& f);
 void register_sumo(CLI::App& app);

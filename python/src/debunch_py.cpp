@@ -34,6 +34,7 @@
 #include "debunch/policy.hpp"
 #include "debunch/scenario_io.hpp"
 #include "debunch/simulation.hpp"
+#include "debunch/sumo/network.hpp"
 #ifdef DEBUNCH_HAVE_SUMO
 #include <unistd.h>
 
@@ -657,8 +658,8 @@ const char* const kNoSumo =
 struct SumoArgs {
   std::optional<std::string> dir;
   double step = 1.0;
-  int rounds = 4;
-  int seeds = 2;
+  int rounds = sumo::kCalibrationRounds;  // as debunch sumo
+  int seeds = sumo::kCalibrationSeeds;
 };
 
 SumoArgs to_sumo_args(const std::string& backend, py::handle dir, py::handle step, py::handle rounds,

@@ -24,6 +24,10 @@ inline constexpr double kLaneSpeed = 13.89;  // m/s (50 km/h) on the corridor an
 // has maxSpeed kBusMaxSpeed and speedFactor kBusMaxSpeed / kLaneSpeed, so the speed set per
 // segment (Vehicle::setMaxSpeed) is the one that binds, up to kBusMaxSpeed.
 inline constexpr double kBusMaxSpeed = 20.0;  // m/s
+// The calibration's defaults (docs/sumo.md), for `debunch sumo` and the Python Env alike:
+// at most this many rounds of this many uncontrolled runs each.
+inline constexpr int kCalibrationRounds = 10;
+inline constexpr int kCalibrationSeeds = 4;
 // The depot (docs/sumo.md): a one-lane bus-only edge ending at the terminal's node s0, with
 // its own stop for visit 0, so a bus enters at its dispatch even when the terminal's stop
 // is full of buses waiting for their scheduled departure.

@@ -192,8 +192,8 @@ class Env(_core.Env):
     network is generated and the free bus speeds calibrated as ``debunch sumo`` does, in
     ``sumo_dir`` (like its ``--net``; reused when it holds this scenario's already) or,
     with ``sumo_dir=None``, in a temporary directory removed by ``close()``.
-    ``sumo_step`` (s, default 1), ``calibration_rounds`` (4) and ``calibration_seeds``
-    (2) are ``debunch sumo``'s ``--step``, ``--calibration-rounds`` and
+    ``sumo_step`` (s, default 1), ``calibration_rounds`` (10) and ``calibration_seeds``
+    (4) are ``debunch sumo``'s ``--step``, ``--calibration-rounds`` and
     ``--calibration-seeds``. Episode seed ``s`` is SUMO's ``--seed`` and the demand noise
     of draw ``s``, so an episode driven with a controller's decisions has exactly the
     visits of ``debunch sumo --controller C --seed s`` (with ``trace=``, the trace's demand
