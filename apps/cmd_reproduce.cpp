@@ -111,7 +111,7 @@ void register_reproduce(CLI::App& app) {
   cmd->add_option("--plot-script", f->plot_script, "The plotting script (default: figures/plot.py of the sources)");
   cmd->add_flag("--sumo", f->sumo,
                 "Also run every controller in SUMO and in the abstract corridor on the same seeds (docs/sumo.md) "
-                "and add the comparison to the report; about 30-40 minutes on 2 cores with the defaults "
+                "and add the comparison to the report; about 45 minutes on 2 cores with the defaults "
                 "(beijing-line-16: about 30 s per SUMO run)");
   cmd->add_option("--sumo-seeds", f->sumo_seeds,
                   "Seeds per controller in each world with --sumo (default 10; --quick: 2)")

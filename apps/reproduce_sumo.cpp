@@ -40,8 +40,8 @@ struct Column {
   const char* format;
 };
 constexpr Column kColumns[] = {
-    {measure_index("rms_schedule_deviation"), "RMS d (s)", "{:.1f}"},
-    {measure_index("rms_headway_deviation"), "RMS e (s)", "{:.1f}"},
+    {measure_index("rms_schedule_deviation"), "RMS e (s)", "{:.1f}"},
+    {measure_index("rms_headway_deviation"), "RMS d (s)", "{:.1f}"},
     {measure_index("headway_cv"), "headway CV", "{:.3f}"},
     {measure_index("excess_wait_time"), "excess wait (s)", "{:.1f}"},
     {measure_index("bunching_share"), "bunching share", "{:.3f}"},
