@@ -3,6 +3,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "checkpoint_reader.hpp"
 #include "strict_json.hpp"
 
 #include <algorithm>
@@ -107,40 +108,11 @@ Json options_json(const TrainOptions& o) {
   return j;
 }
 
-struct Reader {
-  const std::string& source;
-  [[noreturn]] void fail(const std::string& what) const { throw Error(source + ": " + what); }
-  const Json& at(const Json& j, const char* key) const {
-    if (!j.is_object()) fail("not an ES checkpoint (expected a JSON object)");
-    auto it = j.find(key);
-    if (it == j.end()) fail("checkpoint lacks '" + std::string(key) + "'");
-    return *it;
-  }
-  template <class T>
-  T get(const Json& j, const char* key) const {
-    const Json& v = at(j, key);
-    if constexpr (std::is_integral_v<T> && !std::is_same_v<T, bool>) {
-      if (!v.is_number_integer()) fail("checkpoint entry '" + std::string(key) + "' must be an integer");
-    }
-    try {
-      return v.get<T>();
-    } catch (const nlohmann::json::exception&) {
-      fail("checkpoint entry '" + std::string(key) + "' has the wrong type");
-    }
-  }
-  Eigen::VectorXd vec(const Json& j, const char* key, Eigen::Index size) const {
-    const auto v = get<std::vector<double>>(j, key);
-    if (static_cast<Eigen::Index>(v.size()) != size) {
-      fail("checkpoint entry '" + std::string(key) + "' has " + std::to_string(v.size()) + " values, expected " +
-           std::to_string(size));
-    }
-    return Eigen::Map<const Eigen::VectorXd>(v.data(), size);
-  }
-};
+using detail::CheckpointReader;
 
 Json parse_es_checkpoint(std::string_view text, const std::string& source) {
   Json j = parse_json_strict(text, source, "checkpoint");
-  const Reader rd{source};
+  const CheckpointReader rd{source, "an ES checkpoint"};
   if (!j.is_object() || !j.contains("format") || j["format"] != kEsFormat)
     rd.fail(std::string("not an ES checkpoint (\"format\" is not \"") + kEsFormat + "\")");
   const auto version = rd.get<int64_t>(j, "version");
@@ -152,7 +124,7 @@ Json parse_es_checkpoint(std::string_view text, const std::string& source) {
 }
 
 std::pair<TrainOptions, EsSettings> read_options(const Json& j, const std::string& source) {
-  const Reader rd{source};
+  const CheckpointReader rd{source, "an ES checkpoint"};
   const Json& o = rd.at(j, "options");
   TrainOptions t;
   t.scenario_source = rd.get<std::string>(o, "scenario_source");
@@ -331,7 +303,7 @@ EsTrainer::EsTrainer(std::vector<Scenario> scenarios, TrainOptions options, EsSe
 EsTrainer::EsTrainer(std::vector<Scenario> scenarios, std::string_view checkpoint_json, const std::string& source,
                      int workers, int64_t updates) {
   const Json j = parse_es_checkpoint(checkpoint_json, source);
-  const Reader rd{source};
+  const CheckpointReader rd{source, "an ES checkpoint"};
   std::tie(options_, es_) = read_options(j, source);
   if (workers > 0) options_.workers = workers;
   if (updates > 0) es_.updates = updates;
