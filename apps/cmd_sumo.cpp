@@ -39,7 +39,7 @@ void print_calibration(const sumo::Calibration& cal, const fs::path& file) {
   std::string rounds;
   for (double e : cal.round_max_error) rounds += (rounds.empty() ? "" : ", ") + fmt::format("{:.2f}%", 100 * e);
   fmt::print("calibrated the free bus speeds in {} rounds of {} uncontrolled runs (worst segment per round: {}): "
-             "mean uncontrolled run time within {:.2f}% of r_j per segment (at most; target {:.1f}%), {:.2f}% over "
+             "mean uncontrolled run time within {:.2f}% of the abstract corridor's r_j + E[w_j] per segment (at most; target {:.1f}%), {:.2f}% over "
              "the loop, sampling error {:.2f}%; wrote {}\n",
              cal.rounds, cal.seeds, rounds, 100 * cal.max_relative_error, 100 * sumo::kCalibrationTolerance,
              100 * cal.mean_relative_error, 100 * cal.sampling_error, file.string());

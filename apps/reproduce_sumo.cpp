@@ -112,7 +112,7 @@ std::string cell(const char* format, double x) {
 std::string scenario_markdown(const SumoEvaluation& se, const Evaluation& abstract, const std::string& figure) {
   const Evaluation& sumo = se.evaluation;
   std::string md = fmt::format(
-      "\n### {}\n\nCalibrated free bus speeds: mean uncontrolled run time within {:.2f}% of r_j on the worst segment, "
+      "\n### {}\n\nCalibrated free bus speeds: mean uncontrolled run time within {:.2f}% of the abstract corridor's (r_j + E[w_j]) on the worst segment, "
       "{:.2f}% over the loop. Each cell: abstract / SUMO, mean over {} seeds.\n\n| controller |",
       se.scenario, 100 * se.calibration_max_error, 100 * se.calibration_mean_error, sumo.seeds.size());
   for (const Column& c : kColumns) md += fmt::format(" {} |", c.heading);

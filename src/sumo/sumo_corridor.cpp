@@ -205,7 +205,7 @@ void SumoCorridor::step() {
             [](const Arrival& x, const Arrival& y) { return x.time < y.time || (x.time == y.time && x.bus < y.bus); });
   for (int i = 0; i < buses; ++i) {
     Move& m = moves_[static_cast<size_t>(i)];
-    if (m.moving && m.saving > 0) request_priority(i, m);
+    if (m.moving && m.share != 0) request_priority(i, m);
   }
   keep_plans();
   if (run_.on_step) run_.on_step(now);
@@ -224,7 +224,9 @@ void SumoCorridor::request_priority(int bus, Move& m) {
     if (k == mine.size()) return;  // past this segment's signals
     if (m.served[k]) continue;
     if (tls.dist > run_.lookahead * v) return;
-    if (apply_priority(mine[k], m.saving, tls.dist / std::max(v, 0.1))) m.served[k] = 1;
+    const double eta = tls.dist / std::max(v, 0.1);
+    if (m.share < 0 ? apply_priority(mine[k], -m.share, eta) : apply_red_extension(mine[k], m.share, eta))
+      m.served[k] = 1;
     return;
   }
 }
@@ -251,7 +253,7 @@ bool SumoCorridor::apply_priority(int si, double saving, double eta) {
     if (e > std::min(saving, sg.cross_green - plan.min_green)) return false;  // early green later, perhaps
     libsumo::TrafficLight::setPhaseDuration(sg.id, rem + e);
     pend.push_back({cross, sg.cross_green - e});
-    actions_.push_back({si, now, ph, e});
+    actions_.push_back({si, now, ph, e, SignalAction::GreenExtension});
   } else {  // red for the bus: bring the green forward if it would wait
     double to_green = rem;
     for (int q = ph + 1; q < phases; ++q) to_green += nominal[q];
@@ -270,10 +272,46 @@ bool SumoCorridor::apply_priority(int si, double saving, double eta) {
       return false;  // the cross street's yellow: ask again once it is over
     }
     pend.push_back({0, sg.green + cut});
-    actions_.push_back({si, now, ph, -cut});
+    actions_.push_back({si, now, ph, -cut, SignalAction::EarlyGreen});
   }
   last_phase_[static_cast<size_t>(si)] = ph;
   busy_until_[static_cast<size_t>(si)] = now + plan.cycle + std::fabs(actions_.back().seconds);
+  return true;
+}
+
+// The bus held at signal `si` (u_k > 0, SPEC 2.5) by at most `hold` s, for a bus `eta` s
+// away: red extension when it would meet red, the next corridor green giving the time back
+// (never below min_green), so the offset is kept. A bus that would meet green is not held
+// (green truncation would hold it a whole cross phase, far past its share): settled, not
+// granted. Returns true when settled, false to ask again at the next step.
+bool SumoCorridor::apply_red_extension(int si, double hold, double eta) {
+  const Signal& sg = net_->signals[static_cast<size_t>(si)];
+  auto& pend = pending_[static_cast<size_t>(si)];
+  const SignalPlan& plan = net_->plan;
+  const double now = time();
+  if (!pend.empty() || now < busy_until_[static_cast<size_t>(si)]) return false;
+  const bool yellow = plan.yellow > 0;
+  const int cross = yellow ? 2 : 1, phases = yellow ? 4 : 2;
+  const double nominal[4] = {sg.green, yellow ? plan.yellow : sg.cross_green, sg.cross_green, plan.yellow};
+  const int ph = libsumo::TrafficLight::getPhase(sg.id);
+  const double rem = libsumo::TrafficLight::getNextSwitch(sg.id) - now;
+  if (ph == 0 && eta <= rem) return true;  // it passes on this green
+  double to_green = rem;  // the corridor's next green starts in this many s
+  for (int q = ph + 1; q < phases; ++q) to_green += nominal[q];
+  if (eta >= to_green) return true;  // it reaches the signal on the next green
+  const double x = std::min(hold, sg.green - plan.min_green);
+  if (x <= 0) return true;
+  if (ph == cross) {
+    libsumo::TrafficLight::setPhaseDuration(sg.id, rem + x);
+  } else if (ph < cross) {  // corridor green or yellow: lengthen the coming cross green
+    pend.push_back({cross, sg.cross_green + x});
+  } else {
+    return false;  // the cross street's yellow: too late for this red, ask again
+  }
+  pend.push_back({0, sg.green - x});
+  actions_.push_back({si, now, ph, x, SignalAction::RedExtension});
+  last_phase_[static_cast<size_t>(si)] = ph;
+  busy_until_[static_cast<size_t>(si)] = now + plan.cycle + x;
   return true;
 }
 
@@ -367,8 +405,7 @@ void SumoCorridor::act(const Forces& u) {
   const Scenario& s = schedule_->scenario();
   const int i = ctx_.bus, p = ctx_.visit, j = ctx_.station;
   VisitRecord& r = records_[static_cast<size_t>(i) * static_cast<size_t>(visits_) + static_cast<size_t>(p)];
-  Forces c = clip_forces(u, *ctx_.ranges, options_.mask);  // SPEC 2.5
-  c.signal = std::min(0.0, c.signal);  // priority only: no holding at a green
+  const Forces c = clip_forces(u, *ctx_.ranges, options_.mask);  // SPEC 2.5
   r.u = c;
   const double dep = departure_time(ctx_, c);
   r.departure = dep;  // the planned departure, replaced by SUMO's when the stop ends
@@ -384,7 +421,7 @@ void SumoCorridor::act(const Forces& u) {
   const int signals = static_cast<int>(net_->signals_of[static_cast<size_t>(j)].size());
   m.moving = false;
   m.segment = j;
-  m.saving = signals > 0 ? -c.signal / signals : 0.0;
+  m.share = signals > 0 ? c.signal / signals : 0.0;
   m.served.assign(static_cast<size_t>(signals), 0);
 }
 
@@ -559,10 +596,15 @@ Calibration calibrate(const Schedule& schedule, const Network& network, const Ne
   const Scenario& s = schedule.scenario();
   const int n = s.station_count();
   if (rounds < 1 || seeds < 1) throw Error("calibration needs at least one round of one seed");
+  // The target: the abstract corridor's mean uncontrolled run time r_j + E[w_j] (Eq. 3).
+  const DisturbanceModel delays(schedule);
+  std::vector<double> target;
+  for (int j = 0; j < n; ++j) target.push_back(s.stations[static_cast<size_t>(j)].run_time + delays.delay_mean(j));
   std::vector<double> speed = start;
   if (speed.size() != static_cast<size_t>(n)) {
     speed.clear();
-    for (const Station& st : s.stations) speed.push_back(std::min(kLaneSpeed, 1.15 * st.length / st.run_time));
+    for (int j = 0; j < n; ++j)
+      speed.push_back(std::min(kLaneSpeed, 1.15 * s.stations[static_cast<size_t>(j)].length / target[static_cast<size_t>(j)]));
   }
   for (double& v : speed) v = std::clamp(v, 0.5, kBusMaxSpeed);
   std::vector<std::vector<CalibrationPoint>> history(static_cast<size_t>(n));
@@ -573,9 +615,10 @@ Calibration calibrate(const Schedule& schedule, const Network& network, const Ne
     const std::vector<SeedRun> runs = run_round(schedule, network, files, speed, seeds, step, work, jobs);
     Calibration cal;
     cal.speed = speed;
+    cal.target = target;
     cal.seeds = seeds;
     cal.run_time.assign(static_cast<size_t>(n), 0.0);
-    double worst = 0.0, total = 0.0, target = 0.0, noise = 0.0;
+    double worst = 0.0, total = 0.0, total_goal = 0.0, noise = 0.0;
     for (int j = 0; j < n; ++j) {
       const auto sj = static_cast<size_t>(j);
       const Station& st = s.stations[sj];
@@ -587,23 +630,23 @@ Calibration calibrate(const Schedule& schedule, const Network& network, const Ne
         count += r.count[sj];
         if (r.count[sj] > 0) means.push_back(r.sum[sj] / r.count[sj]);
       }
-      const double T = sum / std::max(1, count);
+      const double T = sum / std::max(1, count), goal = target[sj];
       cal.run_time[sj] = T;
-      worst = std::max(worst, std::fabs(T - st.run_time) / st.run_time);
+      worst = std::max(worst, std::fabs(T - goal) / goal);
       total += T;
-      target += st.run_time;
+      total_goal += goal;
       if (means.size() >= 2) {  // standard error of the mean over seeds
         double m = 0.0, v = 0.0;
         for (double x : means) m += x;
         m /= static_cast<double>(means.size());
         for (double x : means) v += (x - m) * (x - m);
         v /= static_cast<double>(means.size() - 1);
-        noise = std::max(noise, std::sqrt(v / static_cast<double>(means.size())) / st.run_time);
+        noise = std::max(noise, std::sqrt(v / static_cast<double>(means.size())) / goal);
       }
       history[sj].push_back({st.length / speed[sj], T});
     }
     cal.max_relative_error = worst;
-    cal.mean_relative_error = std::fabs(total - target) / target;
+    cal.mean_relative_error = std::fabs(total - total_goal) / total_goal;
     cal.sampling_error = noise;
     round_errors.push_back(worst);
     if (worst < best.max_relative_error) best = cal;
@@ -612,7 +655,7 @@ Calibration calibrate(const Schedule& schedule, const Network& network, const Ne
     for (int j = 0; j < n; ++j) {
       const auto sj = static_cast<size_t>(j);
       const Station& st = s.stations[sj];
-      const double drive = next_drive_time(history[sj], st.run_time, st.length / kBusMaxSpeed, st.length / 0.5);
+      const double drive = next_drive_time(history[sj], target[sj], st.length / kBusMaxSpeed, st.length / 0.5);
       speed[sj] = st.length / drive;
     }
   }
@@ -631,6 +674,7 @@ std::string calibration_json(const Calibration& c, const std::string& scenario_h
   j["seeds"] = c.seeds;
   j["round_max_error"] = c.round_max_error;
   j["speed"] = c.speed;
+  j["target_run_time"] = c.target;
   j["run_time"] = c.run_time;
   return j.dump(2) + "\n";
 }
@@ -650,6 +694,7 @@ bool load_calibration(const std::filesystem::path& file, const std::string& scen
     c.seeds = j.at("seeds").get<int>();
     c.round_max_error = j.at("round_max_error").get<std::vector<double>>();
     c.speed = j.at("speed").get<std::vector<double>>();
+    c.target = j.at("target_run_time").get<std::vector<double>>();
     c.run_time = j.at("run_time").get<std::vector<double>>();
     if (c.speed.size() != static_cast<size_t>(stations)) return false;
     for (double v : c.speed)
@@ -672,8 +717,8 @@ Prepared prepare(const Schedule& schedule, const std::filesystem::path& dir, dou
   out.network = plan_network(s);
   out.files = network_files(dir);
   // The network's identity: the scenario's hash (the [signals] table included) and the
-  // generator's version (2: the depot); the calibration's adds its own version (2: secant
-  // rounds to within 1.5%) and the step length.
+  // generator's version (2: the depot); the calibration's adds its own version (3: secant
+  // rounds to within 1.5% of r_j + E[w_j]) and the step length.
   const std::string stamp = "debunch-sumo-network-2 " + scenario_hash(s);
   const std::filesystem::path stamp_file = dir / "network.stamp";
   std::error_code ec;
@@ -684,7 +729,7 @@ Prepared prepare(const Schedule& schedule, const std::filesystem::path& dir, dou
     write_file_atomic(stamp_file, stamp + "\n");
     out.generated = true;
   }
-  const std::string key = "debunch-sumo-calibration-2 " + scenario_hash(s) + " step " + format_double(step);
+  const std::string key = "debunch-sumo-calibration-3 " + scenario_hash(s) + " step " + format_double(step);
   const std::filesystem::path cal_file = dir / "calibration.json";
   if (out.generated || !load_calibration(cal_file, key, s.station_count(), out.calibration)) {
     // A stale calibration.json (another version, step or network) gives the starting speeds.

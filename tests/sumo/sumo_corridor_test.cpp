@@ -123,7 +123,14 @@ int planned_phase(double time, double ref, const std::vector<double>& durations,
   return 0;
 }
 
-TEST(SumoCorridor, PriorityChangesThePhaseAndTheOffsetIsRestoredWithinACycle) {
+// Runs the tiny ring with signal force `signal` on bus 0's moves until one request is
+// granted (none after), checks that the signal left its plan for about the seconds granted
+// and was back on its offset within a cycle, and returns the action and bus 0's arrivals.
+struct SignalRun {
+  SumoCorridor::PriorityAction action;
+  std::vector<double> arrivals;  // bus 0, by visit
+};
+SignalRun run_signal_request(double signal) {
   Tiny t;
   const double cycle = 60.0;
   // Every step: each signal's phase.
@@ -138,21 +145,29 @@ TEST(SumoCorridor, PriorityChangesThePhaseAndTheOffsetIsRestoredWithinACycle) {
   };
   SumoCorridor corridor(t.schedule, t.network, t.files, {}, run);
   corridor.reset(t.trace);
-  // Priority (u_k = -20 s) on bus 0's moves until a request is granted, none after.
   while (const DecisionContext* c = corridor.next()) {
-    const bool ask = c->bus == 0 && corridor.priority_actions().empty();
-    corridor.act({0.0, ask ? -20.0 : 0.0, 0.0});
+    const bool ask = signal != 0 && c->bus == 0 && corridor.priority_actions().empty();
+    corridor.act({0.0, ask ? signal : 0.0, 0.0});
   }
-  ASSERT_EQ(corridor.priority_actions().size(), 1u);
+  SignalRun out;
+  for (int p = 0; p < t.schedule.visits_per_bus(); ++p) out.arrivals.push_back(corridor.record(0, p).arrival);
+  if (signal == 0) {
+    EXPECT_TRUE(corridor.priority_actions().empty());
+    return out;
+  }
+  EXPECT_EQ(corridor.priority_actions().size(), 1u);
+  if (corridor.priority_actions().empty()) return out;
   const auto& first = corridor.priority_actions().front();
+  out.action = first;
   const Signal& sg = t.network.signals[static_cast<size_t>(first.signal)];
   const std::vector<double> durations = {sg.green, 3.0, sg.cross_green, 3.0};
   EXPECT_DOUBLE_EQ(sg.green + 3.0 + sg.cross_green + 3.0, cycle);
   const auto& seen = phases[sg.id];
   // Reference: at the first step (before any request) the signal is in phase q until
   // its next switch, so phase 0 began at that switch minus the durations of phases 0...q.
-  ASSERT_FALSE(seen.empty());
-  ASSERT_LT(seen.front().first, first.time);
+  EXPECT_FALSE(seen.empty());
+  if (seen.empty()) return out;
+  EXPECT_LT(seen.front().first, first.time);
   double ref = first_switch[sg.id];
   for (int q = 0; q <= seen.front().second; ++q) ref -= durations[static_cast<size_t>(q)];
   int before = 0, differ = 0, after = 0;
@@ -176,6 +191,35 @@ TEST(SumoCorridor, PriorityChangesThePhaseAndTheOffsetIsRestoredWithinACycle) {
   EXPECT_GE(differ, static_cast<int>(std::fabs(first.seconds)) - 1);
   EXPECT_GT(differ, 0);
   EXPECT_GT(after, 60);
+  return out;
+}
+
+TEST(SumoCorridor, PriorityChangesThePhaseAndTheOffsetIsRestoredWithinACycle) {
+  const SignalRun r = run_signal_request(-20.0);
+  EXPECT_NE(r.action.kind, SumoCorridor::SignalAction::RedExtension);
+}
+
+TEST(SumoCorridor, HoldAtTheSignalExtendsTheRedByItsShareAndTheOffsetIsRestored) {
+  // u_k = +20 s over the tiny ring's 1 signal per segment: a share of 20 s, red extension
+  // by min(20, green - min_green) when bus 0 would meet red.
+  const SignalRun held = run_signal_request(20.0);
+  ASSERT_EQ(held.action.kind, SumoCorridor::SignalAction::RedExtension);
+  EXPECT_GT(held.action.seconds, 0.0);
+  EXPECT_LE(held.action.seconds, 20.0);
+  // The same run without any request: identical up to the extension (a request that is not
+  // granted changes nothing in SUMO), then bus 0 reaches the next stop later by the seconds
+  // of red it waited more (within a step or two of the queue's discharge).
+  const SignalRun plain = run_signal_request(0.0);
+  ASSERT_EQ(plain.arrivals.size(), held.arrivals.size());
+  size_t p = 0;
+  while (p < held.arrivals.size() && held.arrivals[p] <= held.action.time) {
+    EXPECT_DOUBLE_EQ(held.arrivals[p], plain.arrivals[p]) << "visit " << p << ", before the extension";
+    ++p;
+  }
+  ASSERT_LT(p, held.arrivals.size());
+  const double later = held.arrivals[p] - plain.arrivals[p];
+  EXPECT_GE(later, held.action.seconds - 1.0) << "visit " << p;
+  EXPECT_LE(later, held.action.seconds + 2.0) << "visit " << p;
 }
 
 TEST(SumoCorridor, CruiseAdviceSetsTheBusSpeed) {
@@ -288,7 +332,18 @@ TEST(Calibration, UpdateRuleFindsTheDriveTimeOfASyntheticRunTime) {
   EXPECT_DOUBLE_EQ(iterate([](double x) { return x + 100.0; }, 60.0, 30.0, 3, 15.0), 15.0);
 }
 
-TEST(Calibration, CalibratedMeanRunTimesAreWithinTheToleranceOfRj) {
+// E[w] of the tiny ring's delays, worked out here from the closed form of a normal
+// N(mu, 10^2) truncated to [-5, 30] (SPEC 2.3 defaults): mu + s (phi(a) - phi(b)) / (Phi(b) - Phi(a)),
+// mu_j = kappa rho_j = 10 min(1, q_j / 100).
+double tiny_expected_delay(double q) {
+  const double mu = 10.0 * std::min(1.0, q / 100.0), sd = 10.0;
+  const double a = (-5.0 - mu) / sd, b = (30.0 - mu) / sd;
+  const auto phi = [](double x) { return std::exp(-0.5 * x * x) / std::sqrt(2.0 * M_PI); };
+  const auto Phi = [](double x) { return 0.5 * (1.0 + std::erf(x / std::sqrt(2.0))); };
+  return mu + sd * (phi(a) - phi(b)) / (Phi(b) - Phi(a));
+}
+
+TEST(Calibration, CalibratedMeanRunTimesAreWithinTheToleranceOfTheAbstractMeanRunTime) {
   const Schedule schedule(load_scenario(kTiny));
   const fs::path dir = debunch::testing::process_temp_root() / "calibrated";
   const int seeds = 4;
@@ -331,8 +386,12 @@ TEST(Calibration, CalibratedMeanRunTimesAreWithinTheToleranceOfRj) {
   for (size_t j = 0; j < 3; ++j) {
     EXPECT_EQ(count[j], seeds * s.buses * s.loops);
     const double mean = sum[j] / count[j];
-    const double r = s.stations[j].run_time;
-    EXPECT_LE(std::fabs(mean - r) / r, kCalibrationTolerance) << "segment " << j << ": " << mean << " s, r_j " << r;
+    // The abstract corridor's mean uncontrolled run time r_j + E[w_j] (Eq. 3, u = 0).
+    const double goal = s.stations[j].run_time + tiny_expected_delay(s.stations[j].volume_cost);
+    EXPECT_NEAR(cal.target[j], goal, 1e-9);
+    EXPECT_GT(goal, s.stations[j].run_time + 4.0);  // about 5.3 s of mean delay: not r_j alone
+    EXPECT_LE(std::fabs(mean - goal) / goal, kCalibrationTarget)
+        << "segment " << j << ": " << mean << " s, r_j + E[w_j] " << goal;
     // The children's figures are those of the runs here.
     EXPECT_NEAR(cal.run_time[j], mean, 1e-9);
   }

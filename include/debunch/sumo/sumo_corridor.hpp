@@ -6,11 +6,11 @@
 //   noise of the run's trace (the same draws as the abstract world for the seed).
 // - Holding: the stop's duration is set at the arrival (departure = a + D + u_b, and the
 //   terminal rule of SPEC 2.4).
-// - Signal priority: u_k <= 0 spread evenly over the segment's signals; about 30 s before a
-//   signal, green extension or early green by at most that share, clipped so neither street
-//   gets less than [signals].min_green; the next phases of the other street absorb it so
-//   the signal's offset is back within a cycle. A positive u_k (hold at the signal) is not
-//   applied: the recorded signal force is min(0, u_k).
+// - Signal control: u_k spread evenly over the segment's signals; about 30 s before a
+//   signal, for u_k < 0 (priority) green extension or early green by at most that share,
+//   for u_k > 0 (the bus held at the signal, SPEC 2.5) red extension when the bus would
+//   meet red; clipped so neither street gets less than [signals].min_green; the next
+//   phases of the other street absorb it so the signal's offset is back within a cycle.
 // - Cruise: the bus's maximum speed on segment j is l_j / (l_j / v_j + u_c), v_j the
 //   calibrated free speed.
 // - The delay w of a move is the observed residual run time a_{p+1} - dep_p - r_j - u_k - u_c.
@@ -81,12 +81,14 @@ class SumoCorridor final : public Corridor {
   // After the run (finished()): closes SUMO and reads the trip info.
   SumoMeasures finish();
 
-  // For tests: the signal state and the priority actions taken so far.
+  // For tests: the signal actions taken so far.
+  enum class SignalAction { GreenExtension, EarlyGreen, RedExtension };
   struct PriorityAction {
     int signal = 0;       // index into Network::signals
     double time = 0.0;
     int phase = 0;        // the phase when it was applied
-    double seconds = 0.0; // green extension (> 0) or early green (< 0)
+    double seconds = 0.0; // green extension (> 0), early green (< 0), red extension (> 0)
+    SignalAction kind = SignalAction::GreenExtension;
   };
   const std::vector<PriorityAction>& priority_actions() const { return actions_; }
   double time() const;   // SUMO's clock (on_step, priority actions, signals)
@@ -106,12 +108,13 @@ class SumoCorridor final : public Corridor {
   struct Move {              // the forces of a bus's current move
     bool moving = false;
     int segment = 0;
-    double saving = 0.0;     // s per signal (>= 0)
+    double share = 0.0;      // s per signal: u_k / n_j (< 0 priority, > 0 held at the signal)
     std::vector<char> served;
   };
   void step();
   void request_priority(int bus, Move& m);
   bool apply_priority(int si, double saving, double eta);
+  bool apply_red_extension(int si, double hold, double eta);
   void keep_plans();
   void close();
 
@@ -145,21 +148,24 @@ class SumoCorridor final : public Corridor {
   bool finished_ = false;
 };
 
-// Free bus speeds per segment so that the mean uncontrolled run time matches r_j
+// Free bus speeds per segment so that the mean uncontrolled run time matches the abstract
+// corridor's, r_j + E[w_j] (Eq. 3 with u = 0; E[w_j] = DisturbanceModel::delay_mean)
 // (issue 16; calibration.json, docs/sumo.md). Each round runs the uncontrolled (`none`)
 // runs of seeds 0 ... seeds-1 (the same seeds every round), `jobs` of them at a time as
 // forked child processes (libsumo: one simulation per process); then every segment's drive
 // time l_j / v_j takes one step of next_drive_time. It stops once the worst segment is
-// within `tolerance` of r_j, or after `rounds`; the best round's speeds are kept. It starts
-// from `start` (m/s per segment) when given, else from min(1.15 l_j / r_j, 13.89 m/s).
-inline constexpr double kCalibrationTolerance = 0.015;
+// within `tolerance` of its target, or after `rounds`; the best round's speeds are kept. It
+// starts from `start` (m/s per segment) when given, else from min(1.15 l_j / T*_j, 13.89 m/s).
+inline constexpr double kCalibrationTolerance = 0.015;  // where the rounds stop
+inline constexpr double kCalibrationTarget = 0.03;      // issue 16: within 3%
 struct Calibration {
   std::vector<double> speed;      // m/s per segment
+  std::vector<double> target;     // s, T*_j = r_j + E[w_j]: the abstract corridor's mean run time
   std::vector<double> run_time;   // s, mean uncontrolled run time per segment (the kept round)
-  double max_relative_error = 0.0;  // max_j |run_time_j - r_j| / r_j (the kept round)
-  double mean_relative_error = 0.0; // |sum_j run_time_j - sum_j r_j| / sum_j r_j
+  double max_relative_error = 0.0;  // max_j |run_time_j - T*_j| / T*_j (the kept round)
+  double mean_relative_error = 0.0; // |sum_j run_time_j - sum_j T*_j| / sum_j T*_j
   // max_j of the standard error of run_time_j over the seeds, relative to r_j (the kept
-  // round; 0 with one seed): the sampling noise of the calibration's own measurement.
+  // round; 0 with one seed), relative to T*_j: the noise of the calibration's own measurement.
   double sampling_error = 0.0;
   std::vector<double> round_max_error;  // max_j relative error of every round run
   int rounds = 0;                       // rounds run
