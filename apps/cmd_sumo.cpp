@@ -44,6 +44,15 @@ void print_calibration(const sumo::Calibration& cal, const fs::path& file) {
              cal.rounds, cal.seeds, rounds, 100 * cal.max_relative_error, 100 * sumo::kCalibrationTolerance,
              100 * cal.mean_relative_error, 100 * cal.sampling_error, file.string());
 }
+
+// One line on stderr per calibration round (at most --calibration-rounds lines).
+sumo::CalibrationProgress calibration_progress(const std::string& scenario) {
+  return [scenario](int round, int rounds, double worst) {
+    fmt::print(stderr, "calibrating the free bus speeds of {}: round {} of at most {}, worst segment {:.2f}%\n",
+               scenario, round, rounds, 100 * worst);
+    std::fflush(stderr);
+  };
+}
 #endif
 
 // Reads `field` of a run's summary.json as a number.
@@ -90,7 +99,8 @@ void register_sumo(CLI::App& app) {
     const fs::path dir = c->out;
     const fs::path net_dir = flags->net.empty() ? dir / "sumo" : fs::path(flags->net);
     const sumo::Prepared prep = sumo::prepare(schedule, net_dir, flags->step, flags->rounds, flags->seeds,
-                                              static_cast<int>(std::max(1U, std::thread::hardware_concurrency())));
+                                              static_cast<int>(std::max(1U, std::thread::hardware_concurrency())),
+                                              calibration_progress(scenario.name));
     if (prep.calibrated) print_calibration(prep.calibration, net_dir / "calibration.json");
     Trace trace = DisturbanceModel(schedule).sample(c->seed);  // the demand noise of the seed
     auto ctl = named.make();
@@ -156,7 +166,8 @@ SumoEvaluation run_sumo_evaluation(const Common& c, const std::vector<std::strin
   const fs::path net_dir = flags.net.empty() ? dir / "sumo" : fs::path(flags.net);
   const int hardware = static_cast<int>(std::max(1U, std::thread::hardware_concurrency()));
   const sumo::Prepared prep =
-      sumo::prepare(schedule, net_dir, flags.step, flags.rounds, flags.seeds, threads > 0 ? threads : hardware);
+      sumo::prepare(schedule, net_dir, flags.step, flags.rounds, flags.seeds, threads > 0 ? threads : hardware,
+                    calibration_progress(scenario.name));
   if (prep.calibrated) print_calibration(prep.calibration, net_dir / "calibration.json");
   const fs::path self = fs::read_symlink("/proc/self/exe");
   struct Job {

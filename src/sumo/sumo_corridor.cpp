@@ -467,10 +467,16 @@ double next_drive_time(const std::vector<CalibrationPoint>& history, double targ
     }
   }
   double x = last.drive - (last.run_time - target) / slope;
-  // The bracket: the largest drive seen with T < target, the smallest with T > target.
+  // The bracket: the largest drive seen with T < target, the smallest with T > target, over
+  // the last kBracketRounds rounds only: the other segments' speeds change every round and
+  // move this segment's T(x) with them (bunching, queues at the stops), so an old point may
+  // no longer lie on the curve (it held one segment of beijing-line-16 at its start speed
+  // for ten rounds).
   bool have_below = false, have_above = false;
   double below = 0.0, above = 0.0;
-  for (const CalibrationPoint& h : history) {
+  const size_t first = history.size() > kBracketRounds ? history.size() - kBracketRounds : 0;
+  for (size_t k = first; k < history.size(); ++k) {
+    const CalibrationPoint& h = history[k];
     if (h.run_time < target && (!have_below || h.drive > below)) below = h.drive, have_below = true;
     if (h.run_time > target && (!have_above || h.drive < above)) above = h.drive, have_above = true;
   }
@@ -592,7 +598,7 @@ std::vector<SeedRun> run_round(const Schedule& schedule, const Network& network,
 
 Calibration calibrate(const Schedule& schedule, const Network& network, const NetworkFiles& files, int rounds,
                       int seeds, const std::filesystem::path& work, double step, int jobs, double tolerance,
-                      const std::vector<double>& start) {
+                      const std::vector<double>& start, const CalibrationProgress& progress) {
   const Scenario& s = schedule.scenario();
   const int n = s.station_count();
   if (rounds < 1 || seeds < 1) throw Error("calibration needs at least one round of one seed");
@@ -649,6 +655,7 @@ Calibration calibrate(const Schedule& schedule, const Network& network, const Ne
     cal.mean_relative_error = std::fabs(total - total_goal) / total_goal;
     cal.sampling_error = noise;
     round_errors.push_back(worst);
+    if (progress) progress(round + 1, rounds, worst);
     if (worst < best.max_relative_error) best = cal;
     if (worst <= tolerance) break;
     if (round + 1 == rounds) break;
@@ -711,14 +718,14 @@ bool load_calibration(const std::filesystem::path& file, const std::string& scen
 namespace debunch::sumo {
 
 Prepared prepare(const Schedule& schedule, const std::filesystem::path& dir, double step, int rounds, int seeds,
-                 int jobs) {
+                 int jobs, const CalibrationProgress& progress) {
   const Scenario& s = schedule.scenario();
   Prepared out;
   out.network = plan_network(s);
   out.files = network_files(dir);
   // The network's identity: the scenario's hash (the [signals] table included) and the
   // generator's version (2: the depot); the calibration's adds its own version (3: secant
-  // rounds to within 1.5% of r_j + E[w_j]) and the step length.
+  // rounds to within 1.5% of r_j + E[w_j], the bracket over the last rounds) and the step length.
   const std::string stamp = "debunch-sumo-network-2 " + scenario_hash(s);
   const std::filesystem::path stamp_file = dir / "network.stamp";
   std::error_code ec;
@@ -744,7 +751,7 @@ Prepared prepare(const Schedule& schedule, const std::filesystem::path& dir, dou
     }
     out.calibration =
         calibrate(schedule, out.network, out.files, rounds, seeds, dir / "calibration-work", step, jobs,
-                  kCalibrationTolerance, start);
+                  kCalibrationTolerance, start, progress);
     write_file_atomic(cal_file, calibration_json(out.calibration, key));
     out.calibrated = true;
   }

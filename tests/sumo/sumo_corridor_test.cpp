@@ -325,9 +325,34 @@ TEST(Calibration, UpdateRuleFindsTheDriveTimeOfASyntheticRunTime) {
   for (int k = 0; k < 200; ++k) (concave(0.5 * (a + b)) < 250.0 ? a : b) = 0.5 * (a + b);
   EXPECT_NEAR(iterate(concave, 250.0, 200.0, 6), 0.5 * (a + b), 1e-6);
   // A jump across the target (a signal caught or missed: T = 50 or 70 about x = 50):
-  // no root; the bracket keeps the iterates on either side and closes on the jump.
+  // no root, and no T closer to 60 than 10 (T <= 50 or T > 70). The calibration keeps its
+  // best round: that error is reached within 3 rounds (x = 50), and every iterate after the
+  // first stays within the jump's neighbourhood [40, 60].
   const auto jump = [](double x) { return x + (x > 50.0 ? 20.0 : 0.0); };
-  EXPECT_NEAR(iterate(jump, 60.0, 40.0, 40), 50.0, 1e-3);
+  {
+    std::vector<CalibrationPoint> h;
+    double x = 40.0, best = 1e9;
+    for (int k = 0; k < 40; ++k) {
+      h.push_back({x, jump(x)});
+      if (k < 3) best = std::min(best, std::fabs(jump(x) - 60.0));
+      if (k > 0) {
+        EXPECT_GE(x, 40.0 - 1e-9) << "round " << k;
+        EXPECT_LE(x, 60.0 + 1e-9) << "round " << k;
+      }
+      x = next_drive_time(h, 60.0, 1.0, 1000.0);
+    }
+    EXPECT_DOUBLE_EQ(best, 10.0);
+  }
+  // A point older than kBracketRounds rounds no longer bounds the step (the other segments'
+  // speeds moved the curve since): one below the target (x 70) and four flat ones above
+  // (T = 125 at x = 80 ... 77: the secant is 0, so slope 1), target 110: the step is
+  // 77 - (125 - 110) = 62 (with the old point kept, bisection of [70, 77] would give 73.5).
+  ASSERT_EQ(kBracketRounds, 4u);
+  const std::vector<CalibrationPoint> stale = {{70.0, 80.0}, {80.0, 125.0}, {79.0, 125.0}, {78.0, 125.0}, {77.0, 125.0}};
+  EXPECT_DOUBLE_EQ(next_drive_time(stale, 110.0, 1.0, 1000.0), 62.0);
+  // Within the window the bracket holds: drop the oldest flat point and it is [70, 78].
+  const std::vector<CalibrationPoint> recent(stale.begin(), stale.begin() + 4);
+  EXPECT_DOUBLE_EQ(next_drive_time(recent, 110.0, 1.0, 1000.0), 74.0);
   // Out of reach (T = x + 100 > 60 for every x >= lo): the shortest drive time allowed.
   EXPECT_DOUBLE_EQ(iterate([](double x) { return x + 100.0; }, 60.0, 30.0, 3, 15.0), 15.0);
 }

@@ -180,14 +180,18 @@ struct CalibrationPoint {
 // The next drive time for a segment whose rounds so far are `history` (oldest first) and
 // whose target run time is `target`: a secant step through the last two points (T rises
 // with the drive time; a slope outside [0.25, 4], or one point only, takes slope 1, i.e.
-// the loss T - drive held fixed), kept strictly inside the bracket of the history (the
-// largest drive with T < target, the smallest with T > target; bisection when the step
-// leaves it), and within [lo, hi].
+// the loss T - drive held fixed), kept strictly inside the bracket of the last
+// kBracketRounds rounds (the largest drive with T < target, the smallest with T > target;
+// bisection when the step leaves it), and within [lo, hi].
+inline constexpr size_t kBracketRounds = 4;
 double next_drive_time(const std::vector<CalibrationPoint>& history, double target, double lo, double hi);
 
+// Called after each round with (round, rounds at most, that round's worst relative error).
+using CalibrationProgress = std::function<void(int, int, double)>;
 Calibration calibrate(const Schedule& schedule, const Network& network, const NetworkFiles& files,
                       int rounds, int seeds, const std::filesystem::path& work, double step = 1.0, int jobs = 1,
-                      double tolerance = kCalibrationTolerance, const std::vector<double>& start = {});
+                      double tolerance = kCalibrationTolerance, const std::vector<double>& start = {},
+                      const CalibrationProgress& progress = {});
 std::string calibration_json(const Calibration& c, const std::string& scenario_hash);
 // Reads calibration.json; returns false when absent or made for another scenario.
 bool load_calibration(const std::filesystem::path& file, const std::string& scenario_hash, int stations,
@@ -209,6 +213,6 @@ struct Prepared {
 };
 // `jobs`: calibration runs at a time (child processes).
 Prepared prepare(const Schedule& schedule, const std::filesystem::path& dir, double step, int rounds, int seeds,
-                 int jobs = 1);
+                 int jobs = 1, const CalibrationProgress& progress = {});
 
 }  // namespace debunch::sumo
