@@ -16,6 +16,7 @@
 #include <cstring>
 #include <fstream>
 #include <limits>
+#include <optional>
 #include <nlohmann/json.hpp>
 #include <sstream>
 #include <stdexcept>
@@ -231,51 +232,71 @@ void SumoCorridor::request_priority(int bus, Move& m) {
   }
 }
 
+// Signal `si` as a request finds it, or nullopt while it is busy: one request per signal
+// and cycle, so the plan is back on its offset before the next.
+std::optional<SumoCorridor::SignalNow> SumoCorridor::free_signal(int si) const {
+  const double now = time();
+  if (!pending_[static_cast<size_t>(si)].empty() || now < busy_until_[static_cast<size_t>(si)]) return std::nullopt;
+  const Signal& sg = net_->signals[static_cast<size_t>(si)];
+  const SignalPlan& plan = net_->plan;
+  SignalNow v;
+  v.sg = &sg;
+  v.now = now;
+  const bool yellow = plan.yellow > 0;
+  v.cross = yellow ? 2 : 1;
+  v.phases = yellow ? 4 : 2;
+  v.nominal = {sg.green, yellow ? plan.yellow : sg.cross_green, sg.cross_green, plan.yellow};
+  v.phase = libsumo::TrafficLight::getPhase(sg.id);
+  v.rem = libsumo::TrafficLight::getNextSwitch(sg.id) - now;
+  v.to_green = v.rem;  // the corridor's next green starts in this many s
+  for (int q = v.phase + 1; q < v.phases; ++q) v.to_green += v.nominal[static_cast<size_t>(q)];
+  return v;
+}
+
+void SumoCorridor::granted(int si, const SignalNow& v, double seconds, SignalAction kind) {
+  actions_.push_back({si, v.now, v.phase, seconds, kind});
+  last_phase_[static_cast<size_t>(si)] = v.phase;
+  busy_until_[static_cast<size_t>(si)] = v.now + net_->plan.cycle + std::fabs(seconds);
+}
+
 // Green extension or early green at signal `si`, by at most `saving` s, for a bus `eta`
 // s away; the other street's next phase gives the time back, so the offset is kept.
 // Returns true when settled: granted, or the bus gets green anyway; false to ask again
 // at the next step (the signal is busy, or cannot help yet).
 bool SumoCorridor::apply_priority(int si, double saving, double eta) {
-  const Signal& sg = net_->signals[static_cast<size_t>(si)];
-  auto& pend = pending_[static_cast<size_t>(si)];
+  const std::optional<SignalNow> v = free_signal(si);
+  if (!v) return false;
+  const Signal& sg = *v->sg;
   const SignalPlan& plan = net_->plan;
-  const double now = time();
-  // One request per signal and cycle: the plan is back on its offset before the next.
-  if (!pend.empty() || now < busy_until_[static_cast<size_t>(si)]) return false;
-  const bool yellow = plan.yellow > 0;
-  const int cross = yellow ? 2 : 1, phases = yellow ? 4 : 2;
-  const double nominal[4] = {sg.green, yellow ? plan.yellow : sg.cross_green, sg.cross_green, plan.yellow};
-  const int ph = libsumo::TrafficLight::getPhase(sg.id);
-  const double rem = libsumo::TrafficLight::getNextSwitch(sg.id) - now;
+  auto& pend = pending_[static_cast<size_t>(si)];
+  const int ph = v->phase;
+  const double rem = v->rem;
   if (ph == 0) {  // corridor green: extend it if the bus would just miss it
     if (eta <= rem) return true;
     const double e = eta - rem + run_.step;
     if (e > std::min(saving, sg.cross_green - plan.min_green)) return false;  // early green later, perhaps
     libsumo::TrafficLight::setPhaseDuration(sg.id, rem + e);
-    pend.push_back({cross, sg.cross_green - e});
-    actions_.push_back({si, now, ph, e, SignalAction::GreenExtension});
-  } else {  // red for the bus: bring the green forward if it would wait
-    double to_green = rem;
-    for (int q = ph + 1; q < phases; ++q) to_green += nominal[q];
-    if (eta >= to_green) return true;
-    double cut = std::min(saving, to_green - eta);
-    if (ph == cross) {
-      const double elapsed = libsumo::TrafficLight::getPhaseDuration(sg.id) - rem;
-      cut = std::min(cut, rem - std::max(0.0, plan.min_green - elapsed));
-      if (cut <= 0) return false;
-      libsumo::TrafficLight::setPhaseDuration(sg.id, rem - cut);
-    } else if (ph < cross) {  // the corridor's yellow: shorten the coming cross green
-      cut = std::min(cut, sg.cross_green - plan.min_green);
-      if (cut <= 0) return false;
-      pend.push_back({cross, sg.cross_green - cut});
-    } else {
-      return false;  // the cross street's yellow: ask again once it is over
-    }
-    pend.push_back({0, sg.green + cut});
-    actions_.push_back({si, now, ph, -cut, SignalAction::EarlyGreen});
+    pend.push_back({v->cross, sg.cross_green - e});
+    granted(si, *v, e, SignalAction::GreenExtension);
+    return true;
   }
-  last_phase_[static_cast<size_t>(si)] = ph;
-  busy_until_[static_cast<size_t>(si)] = now + plan.cycle + std::fabs(actions_.back().seconds);
+  // Red for the bus: bring the green forward if it would wait.
+  if (eta >= v->to_green) return true;
+  double cut = std::min(saving, v->to_green - eta);
+  if (ph == v->cross) {
+    const double elapsed = libsumo::TrafficLight::getPhaseDuration(sg.id) - rem;
+    cut = std::min(cut, rem - std::max(0.0, plan.min_green - elapsed));
+    if (cut <= 0) return false;
+    libsumo::TrafficLight::setPhaseDuration(sg.id, rem - cut);
+  } else if (ph < v->cross) {  // the corridor's yellow: shorten the coming cross green
+    cut = std::min(cut, sg.cross_green - plan.min_green);
+    if (cut <= 0) return false;
+    pend.push_back({v->cross, sg.cross_green - cut});
+  } else {
+    return false;  // the cross street's yellow: ask again once it is over
+  }
+  pend.push_back({0, sg.green + cut});
+  granted(si, *v, -cut, SignalAction::EarlyGreen);
   return true;
 }
 
@@ -285,33 +306,23 @@ bool SumoCorridor::apply_priority(int si, double saving, double eta) {
 // (green truncation would hold it a whole cross phase, far past its share): settled, not
 // granted. Returns true when settled, false to ask again at the next step.
 bool SumoCorridor::apply_red_extension(int si, double hold, double eta) {
-  const Signal& sg = net_->signals[static_cast<size_t>(si)];
+  const std::optional<SignalNow> v = free_signal(si);
+  if (!v) return false;
+  const Signal& sg = *v->sg;
   auto& pend = pending_[static_cast<size_t>(si)];
-  const SignalPlan& plan = net_->plan;
-  const double now = time();
-  if (!pend.empty() || now < busy_until_[static_cast<size_t>(si)]) return false;
-  const bool yellow = plan.yellow > 0;
-  const int cross = yellow ? 2 : 1, phases = yellow ? 4 : 2;
-  const double nominal[4] = {sg.green, yellow ? plan.yellow : sg.cross_green, sg.cross_green, plan.yellow};
-  const int ph = libsumo::TrafficLight::getPhase(sg.id);
-  const double rem = libsumo::TrafficLight::getNextSwitch(sg.id) - now;
-  if (ph == 0 && eta <= rem) return true;  // it passes on this green
-  double to_green = rem;  // the corridor's next green starts in this many s
-  for (int q = ph + 1; q < phases; ++q) to_green += nominal[q];
-  if (eta >= to_green) return true;  // it reaches the signal on the next green
-  const double x = std::min(hold, sg.green - plan.min_green);
+  if (v->phase == 0 && eta <= v->rem) return true;  // it passes on this green
+  if (eta >= v->to_green) return true;              // it reaches the signal on the next green
+  const double x = std::min(hold, sg.green - net_->plan.min_green);
   if (x <= 0) return true;
-  if (ph == cross) {
-    libsumo::TrafficLight::setPhaseDuration(sg.id, rem + x);
-  } else if (ph < cross) {  // corridor green or yellow: lengthen the coming cross green
-    pend.push_back({cross, sg.cross_green + x});
+  if (v->phase == v->cross) {
+    libsumo::TrafficLight::setPhaseDuration(sg.id, v->rem + x);
+  } else if (v->phase < v->cross) {  // corridor green or yellow: lengthen the coming cross green
+    pend.push_back({v->cross, sg.cross_green + x});
   } else {
     return false;  // the cross street's yellow: too late for this red, ask again
   }
   pend.push_back({0, sg.green - x});
-  actions_.push_back({si, now, ph, x, SignalAction::RedExtension});
-  last_phase_[static_cast<size_t>(si)] = ph;
-  busy_until_[static_cast<size_t>(si)] = now + plan.cycle + x;
+  granted(si, *v, x, SignalAction::RedExtension);
   return true;
 }
 

@@ -19,8 +19,10 @@
 // first was destroyed (else debunch::Error).
 #pragma once
 
+#include <array>
 #include <filesystem>
 #include <functional>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -113,6 +115,17 @@ class SumoCorridor final : public Corridor {
   };
   void step();
   void request_priority(int bus, Move& m);
+  struct SignalNow {          // a signal as a request finds it
+    const Signal* sg = nullptr;
+    double now = 0.0;
+    int phase = 0;
+    double rem = 0.0;          // s left in this phase
+    double to_green = 0.0;     // s to the corridor's next green (the rest of the cycle when green)
+    int cross = 2, phases = 4; // the cross street's green phase; phases per cycle
+    std::array<double, 4> nominal{};  // the plan's phase durations
+  };
+  std::optional<SignalNow> free_signal(int si) const;
+  void granted(int si, const SignalNow& v, double seconds, SignalAction kind);
   bool apply_priority(int si, double saving, double eta);
   bool apply_red_extension(int si, double hold, double eta);
   void keep_plans();
