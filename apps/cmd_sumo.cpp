@@ -108,6 +108,7 @@ void register_sumo(CLI::App& app) {
     const sumo::SumoMeasures sm = corridor.finish();
     const Measures m = measure(schedule, corridor.records());
     RunInfo info{scenario.name, scenario_hash(scenario), named.name, c->seed, opts.downstream};
+    info.passengers = scenario.passengers.has_value();  // SPEC 9's measures, as simulate writes them
     auto summary = nlohmann::ordered_json::parse(summary_json(info, m));
     summary["backend"] = "sumo";
     summary["sumo_step"] = flags->step;
@@ -208,12 +209,13 @@ SumoEvaluation run_sumo_evaluation(const Common& c, const std::vector<std::strin
   ev.seeds = seeds;
   ev.measures.assign(names.size(), std::vector<Measures>(seeds.size()));
   ev.noise_floor = noise_floor(schedule);
+  ev.measure_count = measure_count(scenario);  // SPEC 7's, and SPEC 9's in passenger mode
   std::string extra = "controller,seed,mean_cross_street_delay,mean_along_delay,teleports\n";
   for (const Job& job : jobs) {
     const fs::path file = job.out / "summary.json";
     const auto j = nlohmann::json::parse(read_file(file));
     Measures& m = ev.measures[job.controller][job.seed];
-    for (size_t i = 0; i < kMeasureNames.size(); ++i) m[i] = summary_number(j, std::string(kMeasureNames[i]), file);
+    for (size_t i = 0; i < ev.measure_count; ++i) m[i] = summary_number(j, std::string(measure_name(i)), file);
     extra += csv_field(names[job.controller]) + "," + std::to_string(seeds[job.seed]) + "," +
              format_double(summary_number(j, "mean_cross_street_delay", file)) + "," +
              format_double(summary_number(j, "mean_along_delay", file)) + "," +

@@ -45,11 +45,7 @@ Simulation::Simulation(const Schedule& schedule, SimulationOptions options)
   for (auto& list : arrivals_) list.reserve(static_cast<size_t>(s.buses) * static_cast<size_t>(s.loops) + 1);
   heap_.reserve(static_cast<size_t>(s.buses));
   landed_.reserve(static_cast<size_t>(s.buses));
-  if (schedule.riders().enabled()) {  // SPEC 9
-    stations_.resize(static_cast<size_t>(n_));
-    aboard_.resize(static_cast<size_t>(s.buses) * static_cast<size_t>(n_));
-    load_.resize(static_cast<size_t>(s.buses));
-  }
+  riders_ = RiderQueues(schedule.riders(), s.buses, visits_);  // SPEC 9 (disabled without)
 }
 
 Headways measure_headways(std::span<const double> previous, double arrival, double scheduled,
@@ -157,100 +153,9 @@ void Simulation::reset(const Trace& trace) {
     last_arrival_[static_cast<size_t>(i)] = 0.0;
     push({schedule_->arrival(i, 0), i});  // a_0^i = i H, on schedule (SPEC 2.1)
   }
-  if (schedule_->riders().enabled()) {
-    const RiderModel& rm = schedule_->riders();
-    keys_ = RiderModel::keys(trace.rider_seed);
-    for (int j = 0; j < n_; ++j) {
-      StationRiders& st = stations_[static_cast<size_t>(j)];
-      st.waiting.clear();
-      st.head = 0;
-      st.arrived = st.boarded = st.denied_upto = 0;
-      st.next_tau = rm.start(j) + rm.gap(keys_, j, 0);  // tau_{j,0}
-      st.last_departure = -INFINITY;
-      st.last_record = 0;
-    }
-    std::fill(aboard_.begin(), aboard_.end(), 0);
-    std::fill(load_.begin(), load_.end(), 0);
-  }
+  riders_.reset(trace.rider_seed);  // SPEC 9: nothing in the paper's mode
   pending_ = false;
   finished_ = false;
-}
-
-// SPEC 9 steps 1-3 at the arrival of bus i at visit p (station j, time a).
-int Simulation::serve_riders(int bus, int visit, double a, VisitRecord& r) {
-  const int i = bus, p = visit;
-  const RiderModel& rm = schedule_->riders();
-  const int j = p % n_;
-  int* aboard = &aboard_[static_cast<size_t>(i) * static_cast<size_t>(n_)];
-  int& load = load_[static_cast<size_t>(i)];
-  // 1. Alighting: riders bound for j; at the terminal (a return, or the last visit) that is
-  // everyone aboard, as nobody rides through it.
-  int alight = aboard[j];
-  aboard[j] = 0;
-  if (j == 0 && alight != load) {
-    alight = load;
-    std::fill(aboard, aboard + n_, 0);
-  }
-  load -= alight;
-  r.alightings = alight;
-  if (p == visits_ - 1) return 0;  // no boarding at the last visit L*N
-  // 2. Boarding, first come first served: the riders with tau <= a not yet boarded.
-  StationRiders& st = stations_[static_cast<size_t>(j)];
-  while (st.next_tau <= a) {
-    st.waiting.push_back(st.next_tau);
-    ++st.arrived;
-    st.next_tau += rm.gap(keys_, j, st.arrived);
-  }
-  const int queue = static_cast<int>(st.arrived - st.boarded);
-  const int board = std::min(queue, std::max(0, rm.capacity() - load));
-  double wait = 0.0;
-  const double* tau = st.waiting.data() + st.head;
-  for (int b = 0; b < board; ++b) {
-    wait += a - tau[b];
-    ++aboard[rm.destination(keys_, j, st.boarded + static_cast<uint32_t>(b))];
-  }
-  st.head += static_cast<size_t>(board);
-  st.boarded += static_cast<uint32_t>(board);
-  load += board;
-  if (st.head == st.waiting.size()) {
-    st.waiting.clear();
-    st.head = 0;
-  } else if (st.head > 1024 && 2 * st.head > st.waiting.size()) {
-    st.waiting.erase(st.waiting.begin(), st.waiting.begin() + static_cast<std::ptrdiff_t>(st.head));
-    st.head = 0;
-  }
-  // 3. Left behind: each counts one denied boarding; the riders left behind here form the
-  // arrival-order range [boarded, arrived), of which [boarded, denied_upto) were counted.
-  const int left = queue - board;
-  if (left > 0) {
-    r.first_denied = static_cast<int>(st.arrived - std::max(st.boarded, st.denied_upto));
-    st.denied_upto = st.arrived;
-  }
-  r.boardings = board;
-  r.load = load;
-  r.left_behind = left;
-  r.wait = wait;
-  return queue;
-}
-
-// At the end of a run: riders who arrived at a station before its last departure and
-// never boarded (SPEC 9 passengers_unserved), on that departure's record.
-void Simulation::count_unserved() {
-  const RiderModel& rm = schedule_->riders();
-  for (int j = 0; j < n_; ++j) {
-    const StationRiders& st = stations_[static_cast<size_t>(j)];
-    if (!(st.last_departure > -INFINITY)) continue;
-    const double end = st.last_departure;
-    int count = 0;
-    for (size_t q = st.head; q < st.waiting.size(); ++q) count += st.waiting[q] < end;
-    double tau = st.next_tau;
-    uint32_t k = st.arrived;
-    while (tau < end) {
-      ++count;
-      tau += rm.gap(keys_, j, ++k);
-    }
-    records_[st.last_record].unserved = count;
-  }
 }
 
 const DecisionContext* Simulation::next() {
@@ -296,8 +201,8 @@ const DecisionContext* Simulation::next() {
       from.reward = std::exp(-c);
       landed_.push_back({i, p - 1, from.reward, c, p == visits_ - 1});
     }
-    const bool riders = schedule_->riders().enabled();
-    const int queue = riders ? serve_riders(i, p, a, r) : 0;  // SPEC 9
+    const bool riders = riders_.enabled();
+    const int queue = riders ? riders_.serve(i, p, a, r) : 0;  // SPEC 9
     if (p == visits_ - 1) continue;  // the bus's run ends here
 
     // Dwell and ready time; the controller decides next (SPEC 2.4).
@@ -318,7 +223,7 @@ const DecisionContext* Simulation::next() {
     pending_ = true;
     return &ctx_;
   }
-  if (!finished_ && schedule_->riders().enabled()) count_unserved();
+  if (!finished_ && riders_.enabled()) riders_.count_unserved(records_);
   finished_ = true;
   return nullptr;
 }
@@ -335,12 +240,8 @@ void Simulation::act(const Forces& u) {
   const double dep = departure_time(ctx_, c);
   r.departure = dep;
   r.delay = trace_->delay[trace_->index(i, p)];  // w, drawn for this move (SPEC 2.3)
-  if (!stations_.empty()) {  // passenger mode: the last departure from j so far (SPEC 9)
-    StationRiders& st = stations_[static_cast<size_t>(j)];
-    if (dep >= st.last_departure) {
-      st.last_departure = dep;
-      st.last_record = static_cast<size_t>(i) * static_cast<size_t>(visits_) + static_cast<size_t>(p);
-    }
+  if (riders_.enabled()) {  // passenger mode: the last departure from j so far (SPEC 9)
+    riders_.departed(j, dep, static_cast<size_t>(i) * static_cast<size_t>(visits_) + static_cast<size_t>(p));
   }
   // Eq. 3-4: a_{p+1} = dep + r_j + u_k + u_c + w.
   const double next =

@@ -16,6 +16,7 @@
 #include "debunch/measures.hpp"
 #include "debunch/output.hpp"
 #include "debunch/scenario_io.hpp"
+#include "rider_count.hpp"
 
 namespace debunch {
 namespace {
@@ -412,6 +413,71 @@ TEST(Passengers, OutputsOnlyInPassengerMode) {
       const std::string line = csv.substr(row + 1, csv.find('\n', row + 1) - row - 1);
       const int aboard = rec[at(sch, 0, 39)].load;
       EXPECT_THAT(line, ::testing::EndsWith(",,,,,,,,0," + std::to_string(aboard) + ",0,0"));
+    }
+  }
+}
+
+// The rider state of Simulation (RiderQueues) against an independent count of the draws
+// (rider_count.hpp: the streams replayed from RiderModel at the recorded arrival times),
+// visit by visit: the queue each controller saw, boardings, alightings, load, left behind,
+// first denials, waits and the unserved riders. On the crowded line (capacity 70 binds
+// under none) and on the tiny loop of this file (capacity 4, serial doors).
+TEST(Passengers, SimulationServesTheRidersOfAnIndependentCount) {
+  struct Case {
+    Scenario scenario;
+    uint64_t seed;
+  };
+  for (Case k : {Case{load_scenario("beijing-line-16-crowded"), 11}, Case{parse(kTiny), 4}}) {
+    const Schedule sch(k.scenario);
+    const Trace tr = DisturbanceModel(sch).sample(k.seed);
+    NoControl none;
+    HeadwayHolding headway;
+    for (Controller* ctl : std::vector<Controller*>{&none, &headway}) {
+      Simulation sim(sch);
+      sim.reset(tr);
+      std::vector<int> queue(static_cast<size_t>(sch.scenario().buses * sch.visits_per_bus()), -1);
+      while (const DecisionContext* c = sim.next()) {
+        const VisitRecord& r = sim.record(c->bus, c->visit);
+        queue[at(sch, c->bus, c->visit)] = c->queue;
+        EXPECT_EQ(c->boardings, r.boardings);
+        EXPECT_EQ(c->alightings, r.alightings);
+        EXPECT_EQ(c->load, r.load);
+        sim.act(ctl->decide(*c));
+      }
+      const std::vector<VisitRecord>& rec = sim.records();
+      const testing::RiderCount want = testing::count_riders(sch, k.seed, rec);
+      long long left = 0, boarded = 0;
+      for (size_t q = 0; q < rec.size(); ++q) {
+        const testing::RiderVisit& v = want.visits[q];
+        const std::string where = sch.scenario().name + " " + ctl->name() + " record " + std::to_string(q);
+        ASSERT_EQ(rec[q].boardings, v.boardings) << where;
+        ASSERT_EQ(rec[q].alightings, v.alightings) << where;
+        ASSERT_EQ(rec[q].load, v.load) << where;
+        ASSERT_EQ(rec[q].left_behind, v.left_behind) << where;
+        ASSERT_EQ(rec[q].first_denied, v.first_denied) << where;
+        ASSERT_NEAR(rec[q].wait, v.wait, 1e-6 * (1.0 + v.wait)) << where;
+        if (rec[q].has_move) {
+          ASSERT_EQ(queue[q], v.queue) << where;
+        }
+        left += v.left_behind;
+        boarded += v.boardings;
+      }
+      EXPECT_GT(boarded, 0);
+      if (ctl == &none) {
+        EXPECT_GT(left, 0) << "the capacity should bind under none";
+      }
+      for (int j = 0; j < sch.stations(); ++j) {
+        int got = 0;
+        for (int i = 0; i < sch.scenario().buses; ++i)
+          for (int p = j; p < sch.visits_per_bus(); p += sch.stations()) {
+            const VisitRecord& r = rec[at(sch, i, p)];
+            got += r.unserved;
+            if (r.unserved > 0) {
+          EXPECT_EQ(r.departure, want.last_departure[static_cast<size_t>(j)]);
+        }
+          }
+        EXPECT_EQ(got, want.unserved[static_cast<size_t>(j)]) << "station " << j;
+      }
     }
   }
 }

@@ -158,24 +158,6 @@ class Simulation final : public Corridor {
   };
   void push(Event e);
   Event pop();
-  // SPEC 9: alighting and boarding of bus i at visit p (time a) into r; returns the queue.
-  int serve_riders(int bus, int visit, double a, VisitRecord& r);
-  void count_unserved();
-
-  // Riders of one station (SPEC 9). Riders board first come first served, so the boarded
-  // ones are always riders 0 ... boarded-1: the queue is riders boarded ... arrived-1, whose
-  // arrival times are waiting[head ...]. `next_tau` is rider `arrived`'s arrival time
-  // (drawn, not yet reached).
-  struct StationRiders {
-    std::vector<double> waiting;  // reused across runs: no allocation once warm
-    size_t head = 0;
-    uint32_t arrived = 0;         // riders generated with tau <= the last bus's arrival
-    uint32_t boarded = 0;
-    uint32_t denied_upto = 0;     // riders < this that were left behind are counted
-    double next_tau = 0.0;
-    double last_departure = -1.0;  // the last departure from here so far, and its record
-    size_t last_record = 0;
-  };
   const Schedule* schedule_;
   SimulationOptions options_;
   const Trace* trace_ = nullptr;
@@ -186,10 +168,7 @@ class Simulation final : public Corridor {
   std::vector<std::vector<double>> arrivals_;  // by group: N + 1 lists
   std::vector<Event> heap_;
   std::vector<LandedMove> landed_;
-  std::vector<StationRiders> stations_;  // passenger mode only
-  std::vector<int> aboard_;              // [bus * N + destination]: riders aboard
-  std::vector<int> load_;                // per bus
-  RiderModel::Keys keys_;                // the rider draws' keys for the trace's seed
+  RiderQueues riders_;  // passenger mode (SPEC 9); disabled in the paper's mode
   DecisionContext ctx_;
   bool pending_ = false;
   bool finished_ = false;

@@ -714,8 +714,8 @@ struct SumoWorld {
       throw Error("backend='sumo': another SUMO Env is open in this process, and libsumo runs one simulation "
                   "per process; close() it (or delete it) first, or run each SUMO Env in its own process");
     try {
-      // What SUMO cannot run (passenger mode, segments too short for their signals) is
-      // refused before the network is generated and calibrated.
+      // What SUMO cannot run (segments too short for their signals) is refused before the
+      // network is generated and calibrated.
       const sumo::Network plan = sumo::plan_network(schedule.scenario());
       const sumo::SumoCorridor probe(schedule, plan, sumo::network_files("."), options, {});
       if (a.dir) {

@@ -144,8 +144,18 @@ if debunch.HAVE_SUMO:
         again = debunch.Env(TINY, backend="sumo", sumo_dir=net)
         assert not again.sumo["generated"] and not again.sumo["calibrated"]
         del again
-        # Passenger mode is refused before any network is made, and frees the slot.
-        with pytest.raises(debunch.Error, match="passenger mode"):
-            debunch.Env("beijing-line-16-passengers", backend="sumo", sumo_dir=tmp_path / "riders")
-        assert not (tmp_path / "riders").exists()
+        # A scenario SUMO cannot run (a 110 m segment cut in two by its signal: edges under
+        # 60 m; its speed bounds follow its length) is refused before any network is made,
+        # and frees the slot.
+        short = tmp_path / "short.toml"
+        text = TINY.read_text()
+        for old, new in [("length      = [300.0, 300.0, 300.0]", "length      = [110.0, 300.0, 300.0]"),
+                         ("speed_min   = 4.5", "speed_min   = [1.5, 4.5, 4.5]"),
+                         ("speed_max   = 5.5", "speed_max   = [2.5, 5.5, 5.5]")]:
+            assert old in text
+            text = text.replace(old, new)
+        short.write_text(text)
+        with pytest.raises(debunch.Error, match="SUMO needs at least"):
+            debunch.Env(short, backend="sumo", sumo_dir=tmp_path / "short")
+        assert not (tmp_path / "short").exists()
         debunch.Env(TINY, backend="sumo", sumo_dir=net).close()

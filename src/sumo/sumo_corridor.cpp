@@ -58,11 +58,9 @@ SumoCorridor::SumoCorridor(const Schedule& schedule, const Network& network, Net
     : schedule_(&schedule), net_(&network), files_(std::move(files)), options_(options), run_(std::move(run)) {
   if (options_.downstream < 1) throw Error("downstream buses k must be at least 1");
   const Scenario& s = schedule.scenario();
-  if (s.passengers)
-    throw Error((s.source.empty() ? s.name : s.source) +
-                ": passenger mode ([passengers], SPEC 9) does not run in SUMO yet; use the paper's demand rule");
   n_ = schedule.stations();
   visits_ = schedule.visits_per_bus();
+  riders_ = RiderQueues(schedule.riders(), s.buses, visits_);  // SPEC 9 (disabled without)
   records_.resize(static_cast<size_t>(s.buses) * static_cast<size_t>(visits_));
   next_visit_.resize(static_cast<size_t>(s.buses));
   last_visit_.resize(static_cast<size_t>(s.buses));
@@ -117,6 +115,7 @@ void SumoCorridor::reset(const Trace& trace) {
   queue_.clear();
   landed_.clear();
   actions_.clear();
+  riders_.reset(trace.rider_seed);  // SPEC 9: the riders of the seed, as in Simulation::reset
   done_ = 0;
   teleports_ = 0;
   decision_ = false;
@@ -184,6 +183,9 @@ void SumoCorridor::step() {
     if (!past.empty() && past.back().depart != libsumo::INVALID_DOUBLE_VALUE && past.back().depart >= 0)
       dep = past.back().depart;
     r.departure = dep - run_.step;  // the corridor's clock
+    // Passenger mode: the last departure from the station so far, as SUMO reports it (SPEC 9).
+    if (riders_.enabled())
+      riders_.departed(p % n_, r.departure, static_cast<size_t>(i) * static_cast<size_t>(visits_) + static_cast<size_t>(p));
     moves_[static_cast<size_t>(i)].moving = true;
   }
   // Arrivals: a bus's stop started (the stop's own arrival time).
@@ -335,21 +337,32 @@ const DecisionContext* SumoCorridor::next() {
         from.reward = std::exp(-c);
         landed_.push_back({i, p - 1, from.reward, c, p == visits_ - 1});
       }
+      // Passenger mode: alighting, boarding, left behind at the SUMO arrival (SPEC 9 steps 1-3).
+      const bool riders = riders_.enabled();
+      const int queue = riders ? riders_.serve(i, p, a, r) : 0;
       if (p == visits_ - 1) {
         ++done_;
         continue;
       }
       const Station& st = s.stations[static_cast<size_t>(j)];
-      const double noise = trace_->demand_noise[trace_->index(i, p)];
-      const double dwell = std::max(0.0, (st.demand_rate + noise) * m.headway);  // beta~ h
+      // Passenger mode: the dwell of SPEC 9 step 4, and no demand noise.
+      const double noise = riders ? 0.0 : trace_->demand_noise[trace_->index(i, p)];
+      const double dwell = riders ? schedule_->riders().dwell(r.boardings, r.alightings)
+                                  : std::max(0.0, (st.demand_rate + noise) * m.headway);  // beta~ h
       r.dwell = dwell;
       r.demand_noise = noise;
       r.has_move = true;
       ctx_ = decision_context(*schedule_, *this, i, p, a, m, dwell);
+      ctx_.queue = queue;
+      ctx_.boardings = r.boardings;
+      ctx_.alightings = r.alightings;
+      ctx_.load = r.load;
       decision_ = true;
       return &ctx_;
     }
     if (done_ == s.buses) {
+      // Every stop but the last ended, so every departure is SUMO's (SPEC 9 passengers_unserved).
+      if (!finished_ && riders_.enabled()) riders_.count_unserved(records_);
       finished_ = true;
       return nullptr;
     }

@@ -6,9 +6,11 @@
 #include <cmath>
 #include <map>
 #include <set>
+#include <nlohmann/json.hpp>
 #include <sstream>
 
 #include "../cli_support.hpp"
+#include "../rider_count.hpp"
 #include "debunch/controller.hpp"
 #include "debunch/error.hpp"
 #include "debunch/io.hpp"
@@ -257,6 +259,219 @@ TEST(SumoCorridor, BusesEnterAtTheirScheduledDispatch) {
   for (int i = 0; i < t.schedule.scenario().buses; ++i) {
     EXPECT_NEAR(corridor.record(i, 0).arrival, i * H, 1.0) << "bus " << i;
     EXPECT_DOUBLE_EQ(corridor.record(i, 0).scheduled_arrival, i * H);
+  }
+}
+
+// --- passenger mode (SPEC 9) ------------------------------------------------------------
+
+// The tiny ring with riders instead of its demand rule: b = 2 s, b_a = 1.5 s, 2 s of dead
+// time; lambda_j H = 4, 4.8, 2.4 riders per headway, so a capacity of 5 binds now and then.
+std::string tiny_riders_toml(const std::string& doors, int capacity) {
+  std::string text = read_file(kTiny);
+  const size_t at = text.find("demand_rate");
+  text.erase(at, text.find('\n', at) - at + 1);  // [passengers] gives beta_j = lambda_j b
+  return text +
+         "\n[passengers]\narrival_rate = [0.05, 0.06, 0.03]\nalight_share = [1.0, 0.5, 0.5]\n"
+         "board_time = 2.0\nalight_time = 1.5\ndead_time = 2.0\ndoors = \"" +
+         doors + "\"\ncapacity = " + std::to_string(capacity) + "\n";
+}
+
+struct TinyRiders {
+  Schedule schedule;
+  Network network = plan_network(schedule.scenario());
+  fs::path dir = debunch::testing::process_temp_root() / "tiny-riders";
+  NetworkFiles files = write_network(schedule, network, dir);
+  Trace trace = DisturbanceModel(schedule).sample(3);  // rider_seed 3
+
+  explicit TinyRiders(const std::string& doors = "parallel", int capacity = 5)
+      : schedule(parse_scenario(tiny_riders_toml(doors, capacity), kTiny, {})) {}
+  SumoRunOptions run() const {
+    SumoRunOptions r;
+    r.seed = 3;
+    r.work = dir / "run";
+    return r;
+  }
+  size_t at(int bus, int visit) const {
+    return static_cast<size_t>(bus) * static_cast<size_t>(schedule.visits_per_bus()) + static_cast<size_t>(visit);
+  }
+};
+
+// Every record's dwell is SPEC 9's from its own B and A (by hand: 2 + max(2 B, 1.5 A), or
+// 2 + 2 B + 1.5 A), no demand noise, and the bus leaves a + D + u_b later within one step.
+TEST(SumoPassengers, DwellFollowsTheDoorRuleAndDepartureIsArrivalPlusDwellPlusHold) {
+  for (const std::string doors : {"parallel", "serial"}) {
+    TinyRiders t(doors);
+    ASSERT_TRUE(t.schedule.riders().enabled());
+    SumoCorridor corridor(t.schedule, t.network, t.files, {}, t.run());
+    corridor.reset(t.trace);
+    Fixed ctl({4.0, 0.0, 0.0});
+    drive(corridor, ctl);
+    corridor.finish();
+    int checked = 0, both = 0;
+    for (int i = 0; i < t.schedule.scenario().buses; ++i)
+      for (int p = 0; p < t.schedule.visits_per_bus() - 1; ++p) {
+        const VisitRecord& r = corridor.record(i, p);
+        const double b = 2.0 * r.boardings, a = 1.5 * r.alightings;
+        const double dwell = (r.boardings + r.alightings > 0 ? 2.0 : 0.0) + (doors == "serial" ? b + a : std::max(b, a));
+        EXPECT_DOUBLE_EQ(r.dwell, dwell) << doors << " bus " << i << " visit " << p;
+        EXPECT_EQ(r.demand_noise, 0.0);
+        double planned = r.arrival + r.dwell + 4.0;
+        if (p % 3 == 0) planned = std::max(planned, t.schedule.departure(i, p));  // terminal rule
+        EXPECT_NEAR(r.departure, planned, 1.0) << doors << " bus " << i << " visit " << p;
+        both += r.boardings > 0 && r.alightings > 0;
+        ++checked;
+      }
+    EXPECT_EQ(checked, 18);
+    EXPECT_GT(both, 0) << "some visits should board and alight at once";
+  }
+}
+
+// Riders are conserved: per bus, boardings - alightings so far is the load at every visit,
+// 0 <= load <= C, riders are left behind only by a full bus, and everyone who boarded has
+// alighted by the last visit.
+TEST(SumoPassengers, RidersAreConservedPerBus) {
+  TinyRiders t;
+  SumoCorridor corridor(t.schedule, t.network, t.files, {}, t.run());
+  corridor.reset(t.trace);
+  Fixed ctl({});
+  drive(corridor, ctl);
+  corridor.finish();
+  long long left = 0;
+  for (int i = 0; i < t.schedule.scenario().buses; ++i) {
+    int load = 0, boarded = 0, alighted = 0;
+    for (int p = 0; p < t.schedule.visits_per_bus(); ++p) {
+      const VisitRecord& r = corridor.record(i, p);
+      boarded += r.boardings;
+      alighted += r.alightings;
+      load += r.boardings - r.alightings;
+      EXPECT_EQ(r.load, load) << "bus " << i << " visit " << p;
+      EXPECT_GE(r.load, 0);
+      EXPECT_LE(r.load, 5);
+      if (r.left_behind > 0) {
+        EXPECT_EQ(r.load, 5) << "left behind by a bus that was not full";
+      }
+      left += r.left_behind;
+    }
+    EXPECT_EQ(load, 0) << "bus " << i;
+    EXPECT_EQ(boarded, alighted) << "bus " << i;
+    EXPECT_GT(boarded, 0) << "bus " << i;
+  }
+  EXPECT_GT(left, 0) << "the capacity of 5 should bind on this seed";
+}
+
+// With SUMO's arrival times, the riders are those of an independent count of the draws
+// (rider_count.hpp: RiderModel's gaps summed up to each arrival, minus those already
+// boarded, capped by the room aboard; destinations drawn per rider): every visit's queue
+// (as the controller saw it), boardings, alightings, load, left behind, first denials and
+// waits, and the unserved riders on the station's last departure as SUMO reports it.
+TEST(SumoPassengers, RidersAreThoseOfAnIndependentCountAtTheSumoArrivalTimes) {
+  TinyRiders t("serial", 5);
+  SumoCorridor corridor(t.schedule, t.network, t.files, {}, t.run());
+  corridor.reset(t.trace);
+  HeadwayHolding headway;
+  std::map<size_t, DecisionContext> seen;
+  while (const DecisionContext* c = corridor.next()) {
+    seen[t.at(c->bus, c->visit)] = *c;
+    corridor.act(headway.decide(*c));
+  }
+  corridor.finish();
+  const std::vector<VisitRecord>& rec = corridor.records();
+  const debunch::testing::RiderCount want = debunch::testing::count_riders(t.schedule, t.trace.rider_seed, rec);
+  ASSERT_EQ(seen.size(), 18u);
+  int boarded = 0, denied = 0;
+  for (size_t q = 0; q < rec.size(); ++q) {
+    const debunch::testing::RiderVisit& v = want.visits[q];
+    EXPECT_EQ(rec[q].boardings, v.boardings) << "record " << q;
+    EXPECT_EQ(rec[q].alightings, v.alightings) << "record " << q;
+    EXPECT_EQ(rec[q].load, v.load) << "record " << q;
+    EXPECT_EQ(rec[q].left_behind, v.left_behind) << "record " << q;
+    EXPECT_EQ(rec[q].first_denied, v.first_denied) << "record " << q;
+    EXPECT_NEAR(rec[q].wait, v.wait, 1e-9 * (1.0 + v.wait)) << "record " << q;
+    if (rec[q].has_move) {
+      const DecisionContext& c = seen.at(q);
+      EXPECT_EQ(c.queue, v.queue) << "record " << q;
+      EXPECT_EQ(c.boardings, v.boardings);
+      EXPECT_EQ(c.alightings, v.alightings);
+      EXPECT_EQ(c.load, v.load);
+      EXPECT_DOUBLE_EQ(c.dwell, rec[q].dwell);
+    }
+    boarded += v.boardings;
+    denied += v.first_denied;
+  }
+  EXPECT_GT(boarded, 30);
+  EXPECT_GT(denied, 0);
+  // passengers_unserved, per station, on the record of its last departure.
+  int unserved = 0;
+  for (int j = 0; j < 3; ++j) {
+    int got = 0;
+    for (int i = 0; i < 3; ++i)
+      for (int p = j; p < t.schedule.visits_per_bus(); p += 3) {
+        const VisitRecord& r = rec[t.at(i, p)];
+        got += r.unserved;
+        if (r.unserved > 0) {
+          EXPECT_EQ(r.departure, want.last_departure[static_cast<size_t>(j)]);
+        }
+      }
+    EXPECT_EQ(got, want.unserved[static_cast<size_t>(j)]) << "station " << j;
+    unserved += got;
+  }
+  // The measures (SPEC 9) from these records.
+  const Measures m = measure(t.schedule, rec);
+  EXPECT_EQ(m[kMeasureNames.size() + 0], boarded);   // passengers_boarded
+  EXPECT_EQ(m[kMeasureNames.size() + 10], unserved);  // passengers_unserved
+}
+
+// debunch sumo and evaluate --backend sumo report the passenger measures as the abstract
+// world does: the rider columns in visits.csv, SPEC 9's measures in summary.json, and
+// in evaluation.csv the mean of the runs' own figures.
+TEST(SumoCli, PassengerModeReportsTheRiderColumnsAndMeasures) {
+  const fs::path root = debunch::testing::process_temp_root();
+  const fs::path scenario = root / "tiny-riders.toml";
+  write_file_atomic(scenario, tiny_riders_toml("parallel", 5));
+  const std::string common = " --scenario " + scenario.string() + " --net " + (root / "net").string() +
+                             " --calibration-rounds 2 --calibration-seeds 2";
+  const auto one = run_cli("sumo -c headway --seed 2 --out " + (root / "one").string() + common);
+  ASSERT_EQ(one.status, 0) << one.output;
+  const std::string csv = read_file(root / "one" / "visits.csv");
+  EXPECT_EQ(csv.substr(0, csv.find('\n')), std::string(kVisitsHeader) + kVisitsRiderColumns);
+  // passengers_boarded = the sum of the boardings column (the 19th).
+  long long boarded = 0;
+  std::istringstream in(csv);
+  std::string line;
+  std::getline(in, line);
+  while (std::getline(in, line)) {
+    std::vector<std::string> f;
+    std::string cell;
+    std::istringstream row(line);
+    while (std::getline(row, cell, ',')) f.push_back(cell);
+    ASSERT_EQ(f.size(), 22u) << line;
+    boarded += std::stoll(f[18]);
+  }
+  EXPECT_GT(boarded, 0);
+  const auto summary = nlohmann::json::parse(read_file(root / "one" / "summary.json"));
+  for (const auto name : kRiderMeasureNames) EXPECT_TRUE(summary.contains(std::string(name))) << name;
+  EXPECT_EQ(summary.at("passengers_boarded").get<double>(), static_cast<double>(boarded));
+  EXPECT_EQ(summary.at("backend"), "sumo");
+
+  const auto ev = run_cli("evaluate --backend sumo -c none,headway -S 2 --seed 0 --threads 2 --out " +
+                          (root / "eval").string() + common);
+  ASSERT_EQ(ev.status, 0) << ev.output;
+  const std::string table = read_file(root / "eval" / "evaluation.csv");
+  for (const std::string controller : {"none", "headway"}) {
+    // The mean over seeds 0 and 1 of each run's summary.json.
+    for (const std::string measure : {"passengers_boarded", "mean_wait", "passengers_unserved"}) {
+      double sum = 0.0;
+      for (int seed : {0, 1})
+        sum += nlohmann::json::parse(read_file(root / "eval" / "runs" / controller / ("seed-" + std::to_string(seed)) /
+                                               "summary.json"))
+                   .at(measure)
+                   .get<double>();
+      const std::string key = controller + "," + measure + ",";
+      const size_t at = table.find("\n" + key);
+      ASSERT_NE(at, std::string::npos) << key << " missing from evaluation.csv";
+      const double mean = std::stod(table.substr(at + 1 + key.size()));
+      EXPECT_NEAR(mean, sum / 2, 1e-9 * (1.0 + std::fabs(sum))) << key;
+    }
   }
 }
 

@@ -3,7 +3,9 @@
 //
 // - Arrivals: the buses' stop starts, one visit each, handled in time order (ties by bus).
 // - Dwell: the scenario's demand rule D = max(0, (beta_j + delta-beta) h) with the demand
-//   noise of the run's trace (the same draws as the abstract world for the seed).
+//   noise of the run's trace (the same draws as the abstract world for the seed). In
+//   passenger mode (SPEC 9) the riders of the trace's rider_seed, served at the bus's SUMO
+//   arrival by the abstract world's own rules (RiderQueues), and D = RiderModel::dwell(B, A).
 // - Holding: the stop's duration is set at the arrival (departure = a + D + u_b, and the
 //   terminal rule of SPEC 2.4).
 // - Signal priority: u_k <= 0 spread evenly over the segment's signals; about 30 s before a
@@ -135,6 +137,7 @@ class SumoCorridor final : public Corridor {
   std::vector<double> busy_until_;             // per signal: no new request before this
   std::vector<double> speed_;                  // free speed per segment
   std::vector<PriorityAction> actions_;
+  RiderQueues riders_;                         // passenger mode (SPEC 9); disabled otherwise
   DecisionContext ctx_;
   int done_ = 0;
   int teleports_ = 0;
