@@ -119,6 +119,29 @@ if debunch.HAVE_SUMO:
         with pytest.raises(RuntimeError, match="closed"):
             env.reset()
 
+    def test_sumo_env_in_passenger_mode_gives_the_visits_of_debunch_sumo(run_cli, tmp_path):
+        # The tiny ring with riders (SPEC 9) instead of its demand rule; the CLI prepares the
+        # network (one calibration round of one run, enough here), the Env reuses it.
+        text = TINY.read_text()
+        line = next(l for l in text.splitlines() if l.startswith("demand_rate"))
+        riders = tmp_path / "tiny-riders.toml"
+        riders.write_text(text.replace(line + "\n", "") + "\n[passengers]\narrival_rate = [0.05, 0.06, 0.03]\n"
+                          "alight_share = [1.0, 0.5, 0.5]\nboard_time = 2.0\nalight_time = 1.5\n"
+                          "dead_time = 2.0\ncapacity = 5\n")
+        net, out = tmp_path / "net", tmp_path / "cli"
+        run_cli("sumo", "--scenario", riders, "--controller", "headway", "--seed", 3, "--out", out, "--net", net,
+                "--calibration-rounds", 1, "--calibration-seeds", 1)
+        cli_visits = read_visits_csv(out / "visits.csv")
+        summary = json.loads((out / "summary.json").read_text())
+        with debunch.Env(riders, seed=3, strategies=("hold",), backend="sumo", sumo_dir=net) as env:
+            assert not env.sumo["calibrated"]
+            info = drive(env, headway_holding(env.scenario))
+            visits = env.visits()
+        assert_tables_identical(visits, cli_visits)
+        assert visits["boardings"].sum() > 0 and visits["left_behind"].sum() > 0
+        for name in debunch.MEASURES + debunch.RIDER_MEASURES:
+            assert info["measures"][name] == summary[name], name
+
     def test_sumo_env_episodes_follow_the_seed_and_the_slot_is_one_per_process(run_cli, tmp_path, tiny_net):
         net = tiny_net
         env = debunch.Env(TINY, seed=5, backend="sumo", sumo_dir=net)
