@@ -6,7 +6,7 @@
 #   MODEL=FILE a drl model (default: trained here, M5, 2000 episodes, about 15 s); drl-robust
 #   is the model shipped in the binary.
 # beijing-line-16: 25-30 CPU-s per SUMO run, 8 controllers x SEEDS runs plus its calibration;
-# with SEEDS=10 about 25 minutes on 2 free cores, far longer on a loaded machine.
+# with SEEDS=10 it took 55 minutes on 2 cores (partly shared), longer on a loaded machine.
 set -euo pipefail
 out=${1:-out/sumo-validation}
 exe=${2:-build/debunch}
