@@ -628,13 +628,13 @@ Calibration calibrate(const Schedule& schedule, const Network& network, const Ne
   if (rounds < 1 || seeds < 1) throw Error("calibration needs at least one round of one seed");
   // The target: the abstract corridor's mean uncontrolled run time r_j + E[w_j] (Eq. 3).
   const DisturbanceModel delays(schedule);
-  std::vector<double> target;
-  for (int j = 0; j < n; ++j) target.push_back(s.stations[static_cast<size_t>(j)].run_time + delays.delay_mean(j));
+  std::vector<double> target(static_cast<size_t>(n));
+  for (int j = 0; j < n; ++j)
+    target[static_cast<size_t>(j)] = s.stations[static_cast<size_t>(j)].run_time + delays.delay_mean(j);
   std::vector<double> speed = start;
   if (speed.size() != static_cast<size_t>(n)) {
-    speed.clear();
-    for (int j = 0; j < n; ++j)
-      speed.push_back(std::min(kLaneSpeed, 1.15 * s.stations[static_cast<size_t>(j)].length / target[static_cast<size_t>(j)]));
+    speed.assign(static_cast<size_t>(n), 0.0);
+    for (size_t j = 0; j < speed.size(); ++j) speed[j] = std::min(kLaneSpeed, 1.15 * s.stations[j].length / target[j]);
   }
   for (double& v : speed) v = std::clamp(v, 0.5, kBusMaxSpeed);
   std::vector<std::vector<CalibrationPoint>> history(static_cast<size_t>(n));
