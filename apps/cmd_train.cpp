@@ -52,7 +52,8 @@ struct TrainArgs {
   int64_t clone = 0;
   int clone_epochs = 20, validate_every = 0, validate_seeds = 4, mpc_horizon = 5;
   bool residual = false;
-  double residual_scale = 0.25;
+  double residual_scale = 0.25, residual_gate_threshold = 0.05;
+  std::string residual_gate = "none";
   // Evolution strategies (--algorithm es, src/es.cpp).
   std::string algorithm = "ppo", es_forces = "hold,signal,cruise", es_validate = "max", es_objective = "mean";
   int64_t es_updates = 60;
@@ -275,6 +276,12 @@ void run_train(const TrainArgs& a, const CLI::App& cmd) {
     if (given("--residual")) o.learning.residual = a.residual;
     if (given("--residual-scale")) o.learning.residual_scale = a.residual_scale;
     if (given("--mpc-horizon")) o.learning.mpc_horizon = a.mpc_horizon;
+    if (given("--residual-gate")) o.learning.residual_gate = debunch::parse_residual_gate(a.residual_gate);
+    if (given("--residual-gate-threshold")) {
+      if (o.learning.residual_gate == debunch::ResidualGate::None)
+        throw debunch::Error("--residual-gate-threshold needs --residual-gate volume");
+      o.learning.residual_gate_threshold = a.residual_gate_threshold;
+    }
     if (given("--reward")) o.reward = debunch::parse_reward(a.reward);
     if (given("--clone")) o.clone_episodes = a.clone;
     if (given("--clone-epochs")) o.clone_epochs = a.clone_epochs;
@@ -387,6 +394,16 @@ void register_train(CLI::App& app) {
   cmd->add_option("--residual-scale", a.residual_scale, "Largest residual correction, share of each force's range")
       ->group(kRunSettings)
       ->check(CLI::Range(1e-6, 1.0));
+  cmd->add_option("--residual-gate", a.residual_gate,
+                  "Gate of the residual correction: none, or volume (scaled by clamp((rho - rho0) / (1 - rho0), 0, 1), "
+                  "rho = min(1, q/q_sat): exactly mpc where the volume cost is small)")
+      ->group(kRunSettings)
+      ->capture_default_str()
+      ->check(CLI::IsMember({"none", "volume"}));
+  cmd->add_option("--residual-gate-threshold", a.residual_gate_threshold,
+                  "rho0 of --residual-gate volume, in [0, 1): no correction where rho <= rho0")
+      ->group(kRunSettings)
+      ->capture_default_str();
   cmd->add_option("--mpc-horizon", a.mpc_horizon, "Horizon n of the residual's mpc")
       ->group(kRunSettings)
       ->check(CLI::Range(1, 100));

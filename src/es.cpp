@@ -56,6 +56,9 @@ void check(const TrainOptions& o, const EsSettings& es) {
   if (o.validate_seeds < 1 || o.validate_seeds > 1000) throw Error("--validate-seeds must be in 1 ... 1000");
   if (!(o.learning.residual_scale > 0 && o.learning.residual_scale <= 1))
     throw Error("--residual-scale must be in (0, 1]");
+  if (o.learning.residual_gate != ResidualGate::None && !o.learning.residual)
+    throw Error("--residual-gate gates the residual correction: add --residual (or use --preset robust)");
+  check_residual_gate_threshold(o.learning.residual_gate_threshold);
   if (es.updates < 1) throw Error("--es-updates must be at least 1");
   if (es.directions < 1 || es.directions > 10000) throw Error("--es-directions must be in 1 ... 10000");
   if (!(es.sigma > 0 && es.sigma <= 10)) throw Error("--es-sigma must be in (0, 10]");
@@ -85,6 +88,10 @@ Json learning_json(const TrainOptions& o) {
   j["residual"] = o.learning.residual;
   j["residual_scale"] = o.learning.residual_scale;
   j["mpc_horizon"] = o.learning.mpc_horizon;
+  if (o.learning.residual_gate != ResidualGate::None) {  // absent: no gate (older runs)
+    j["residual_gate"] = residual_gate_name(o.learning.residual_gate);
+    j["residual_gate_threshold"] = o.learning.residual_gate_threshold;
+  }
   j["validate_every"] = o.validate_every;
   j["validate_seeds"] = o.validate_seeds;
   return j;
@@ -147,6 +154,11 @@ std::pair<TrainOptions, EsSettings> read_options(const Json& j, const std::strin
   t.learning.residual = rd.get<bool>(l, "residual");
   t.learning.residual_scale = rd.get<double>(l, "residual_scale");
   t.learning.mpc_horizon = rd.get<int>(l, "mpc_horizon");
+  if (l.contains("residual_gate")) {
+    t.learning.residual_gate = parse_residual_gate(rd.get<std::string>(l, "residual_gate"), source + ": residual_gate");
+    t.learning.residual_gate_threshold = rd.get<double>(l, "residual_gate_threshold");
+    check_residual_gate_threshold(t.learning.residual_gate_threshold, source + ": residual_gate_threshold");
+  }
   t.validate_every = rd.get<int>(l, "validate_every");
   t.validate_seeds = rd.get<int>(l, "validate_seeds");
   const Json& e = rd.at(j, "es");

@@ -3,6 +3,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 
 #include "debunch/corridor.hpp"
 #include "debunch/error.hpp"
@@ -19,6 +20,28 @@ RewardKind parse_reward(std::string_view text, const std::string& source) {
   if (text == "exp") return RewardKind::Exp;
   if (text == "cost") return RewardKind::Cost;
   throw Error(source + ": expected exp or cost, got '" + std::string(text) + "'");
+}
+
+ResidualGate parse_residual_gate(std::string_view text, const std::string& source) {
+  if (text == "none") return ResidualGate::None;
+  if (text == "volume") return ResidualGate::Volume;
+  throw Error(source + ": expected none or volume, got '" + std::string(text) + "'");
+}
+
+const char* residual_gate_name(ResidualGate g) { return g == ResidualGate::None ? "none" : "volume"; }
+
+void check_residual_gate_threshold(double rho0, const std::string& source) {
+  if (!(rho0 >= 0.0 && rho0 < 1.0)) {
+    char text[32];
+    std::snprintf(text, sizeof text, "%g", rho0);
+    throw Error(source + ": the volume gate's threshold rho0 must be in [0, 1), got " + text);
+  }
+}
+
+double residual_gate(const LearnSettings& s, double rho) {
+  if (s.residual_gate == ResidualGate::None) return 1.0;
+  const double rho0 = s.residual_gate_threshold;
+  return std::clamp((rho - rho0) / (1.0 - rho0), 0.0, 1.0);
 }
 
 const char* observation_name(Observation o) { return o == Observation::Paper ? "paper" : "extended"; }
@@ -68,15 +91,17 @@ void observe_extended(const DecisionContext& c, const Forces* mpc, double* out) 
 }
 
 Forces residual_forces(const double* x, const Forces& mpc, const SegmentRanges& ranges, const StrategyMask& mask,
-                       double scale) {
+                       double scale, double gate) {
   const Range* r[3] = {&ranges.hold, &ranges.signal, &ranges.cruise};
   const bool on[3] = {mask.hold, mask.signal, mask.cruise};
   const double base[3] = {mpc.hold, mpc.signal, mpc.cruise};
+  const double s = gate * scale;  // gate 1: scale exactly
   double u[3];
   for (int d = 0; d < 3; ++d) {
     if (!on[d]) u[d] = 0.0;
     else if (!(r[d]->lo < r[d]->hi)) u[d] = r[d]->lo;
-    else u[d] = r[d]->clip(base[d] + scale * (r[d]->hi - r[d]->lo) * std::tanh(x[d]));
+    else if (!(gate > 0.0)) u[d] = r[d]->clip(base[d]);  // gate closed: no correction
+    else u[d] = r[d]->clip(base[d] + s * (r[d]->hi - r[d]->lo) * std::tanh(x[d]));
   }
   return {u[0], u[1], u[2]};
 }

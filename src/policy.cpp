@@ -176,9 +176,10 @@ void observe(const GaussianPolicy& policy, const LearnSettings& learning, const 
 }
 
 Forces policy_forces(const GaussianPolicy& policy, const LearnSettings& learning, const Action& x,
-                     const Forces& mpc, const SegmentRanges& ranges) {
+                     const Forces& mpc, const SegmentRanges& ranges, double rho) {
   if (!learning.residual) return policy.to_forces(x, ranges);
-  return residual_forces(x.data(), mpc, ranges, policy.strategies(), learning.residual_scale);
+  return residual_forces(x.data(), mpc, ranges, policy.strategies(), learning.residual_scale,
+                         residual_gate(learning, rho));
 }
 
 // ---------------------------------------------------------------------------------------
@@ -318,8 +319,13 @@ std::string format_model(const PolicyModel& m) {
                         {"dwell", sc.dwell}};
   j["squash"] = "tanh";
   if (m.learning.observation != Observation::Paper) j["observation"] = observation_name(m.learning.observation);
-  if (m.learning.residual)
+  if (m.learning.residual) {
     j["residual"] = {{"base", "mpc"}, {"scale", m.learning.residual_scale}, {"horizon", m.learning.mpc_horizon}};
+    if (m.learning.residual_gate != ResidualGate::None) {  // absent: no gate (older models)
+      j["residual"]["gate"] = residual_gate_name(m.learning.residual_gate);
+      j["residual"]["gate_threshold"] = m.learning.residual_gate_threshold;
+    }
+  }
   j["actor"] = network_json(m.policy.actor());
   const auto& ls = m.policy.log_std();
   j["log_std"] = std::vector<double>(ls.data(), ls.data() + ls.size());
@@ -392,6 +398,14 @@ PolicyModel parse_model(std::string_view text, const std::string& source) {
     const int64_t n = rd.integer(rd.at(r, "horizon", "residual"), "residual.horizon");
     if (n < 1 || n > 100) rd.fail("'residual.horizon' must be in 1 ... 100");
     m.learning.mpc_horizon = static_cast<int>(n);
+    if (auto g = r.find("gate"); g != r.end()) {
+      m.learning.residual_gate = parse_residual_gate(rd.string(*g, "residual.gate"), source + ": 'residual.gate'");
+      if (m.learning.residual_gate != ResidualGate::None) {
+        m.learning.residual_gate_threshold =
+            rd.number(rd.at(r, "gate_threshold", "residual"), "residual.gate_threshold");
+        check_residual_gate_threshold(m.learning.residual_gate_threshold, source + ": 'residual.gate_threshold'");
+      }
+    }
   }
   const int inputs = observation_size(m.learning);
   Mlp actor = rd.network(rd.at(j, "actor", ""), "actor", inputs, kActionSize);

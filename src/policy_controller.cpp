@@ -58,7 +58,7 @@ Forces PolicyController::decide(const DecisionContext& c) {
   if (l.is_paper()) return p.mean_forces(p.normalize(c), *c.ranges, workspace_);  // u = squash(mu(s))
   const Forces base = l.residual ? mpc_.decide(c) : Forces{};
   observe(p, l, c, &base, observation_.data());
-  return policy_forces(p, l, p.mean(observation_.data(), workspace_), base, *c.ranges);
+  return policy_forces(p, l, p.mean(observation_.data(), workspace_), base, *c.ranges, c.schedule->rho(c.station));
 }
 
 }  // namespace debunch

@@ -62,6 +62,9 @@ void check_options(const TrainOptions& o) {
   if (o.validate_seeds < 1 || o.validate_seeds > 1000) throw Error("--validate-seeds must be in 1 ... 1000");
   if (!(o.learning.residual_scale > 0 && o.learning.residual_scale <= 1))
     throw Error("--residual-scale must be in (0, 1]");
+  if (o.learning.residual_gate != ResidualGate::None && !o.learning.residual)
+    throw Error("--residual-gate gates the residual correction: add --residual (or use --preset robust)");
+  check_residual_gate_threshold(o.learning.residual_gate_threshold);
 }
 
 // Issue 13's settings, written only when not the paper's (checkpoint and model files of
@@ -72,6 +75,10 @@ Json learning_json(const TrainOptions& o) {
   j["residual"] = o.learning.residual;
   j["residual_scale"] = o.learning.residual_scale;
   j["mpc_horizon"] = o.learning.mpc_horizon;
+  if (o.learning.residual_gate != ResidualGate::None) {  // absent: no gate (older runs)
+    j["residual_gate"] = residual_gate_name(o.learning.residual_gate);
+    j["residual_gate_threshold"] = o.learning.residual_gate_threshold;
+  }
   j["reward"] = reward_name(o.reward);
   j["clone_episodes"] = o.clone_episodes;
   j["clone_epochs"] = o.clone_epochs;
@@ -137,6 +144,11 @@ TrainOptions read_options(const Json& j, const std::string& source) {
     t.learning.residual = rd.get<bool>(l, "residual");
     t.learning.residual_scale = rd.get<double>(l, "residual_scale");
     t.learning.mpc_horizon = rd.get<int>(l, "mpc_horizon");
+    if (l.contains("residual_gate")) {
+      t.learning.residual_gate = parse_residual_gate(rd.get<std::string>(l, "residual_gate"), source + ": residual_gate");
+      t.learning.residual_gate_threshold = rd.get<double>(l, "residual_gate_threshold");
+      check_residual_gate_threshold(t.learning.residual_gate_threshold, source + ": residual_gate_threshold");
+    }
     t.reward = parse_reward(rd.get<std::string>(l, "reward"), source + ": reward");
     t.clone_episodes = rd.get<int64_t>(l, "clone_episodes");
     t.clone_epochs = rd.get<int>(l, "clone_epochs");
@@ -370,7 +382,7 @@ void Trainer::run_episode(Worker& w, int64_t episode, EpisodeResult& out) const 
     const GaussianPolicy::Sample a = policy_.sample(s, *ctx->ranges, noise, w.ws);
     w.actions[i] = a.x;
     w.active[i] = a.active;
-    sim.act(learning.residual ? policy_forces(policy_, learning, a.x, base, *ctx->ranges) : a.forces);
+    sim.act(learning.residual ? policy_forces(policy_, learning, a.x, base, *ctx->ranges, ctx->schedule->rho(ctx->station)) : a.forces);
   }
   if (std::find(w.landed.begin(), w.landed.end(), 0) != w.landed.end()) {
     throw std::logic_error("trainer: a move's reward never landed");

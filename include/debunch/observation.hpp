@@ -19,6 +19,9 @@
 // Residual policy: forces u_d = clip(m_d + scale (hi_d - lo_d) tanh(x_d), lo_d, hi_d) for
 // each active force d, m = `mpc`'s decision; the actor's output layer starts at zero, so
 // the untrained policy's mean (x = 0) decides exactly as `mpc`.
+// With the volume gate the correction is scaled by g(rho_j) = clamp((rho_j - rho0) /
+// (1 - rho0), 0, 1), rho_j = min(1, q_j / q_sat) (SPEC 2.3): where the volume cost is small
+// (g = 0) the correction is skipped and the forces are mpc's exactly.
 //
 // Cost reward: r = -c / c_H with c_H = (alpha_1 + alpha_2) (0.1 H)^2, the cost of a move
 // a tenth of a headway off both schedule and headway; unlike exp(-c) it keeps its slope
@@ -35,6 +38,7 @@ namespace debunch {
 
 enum class Observation { Paper, Extended };
 enum class RewardKind { Exp, Cost };
+enum class ResidualGate { None, Volume };  // the residual correction's gate (above)
 
 inline constexpr int kExtendedSize = 14;
 inline constexpr int kResidualInputs = 3;
@@ -44,6 +48,8 @@ struct LearnSettings {  // stored in the model file when not the paper's
   bool residual = false;        // forces = mpc's + a learned correction
   double residual_scale = 0.25; // largest correction, share of each force's range width
   int mpc_horizon = 5;          // n of the underlying mpc
+  ResidualGate residual_gate = ResidualGate::None;
+  double residual_gate_threshold = 0.05;  // rho0 of the volume gate, in [0, 1)
   bool is_paper() const { return observation == Observation::Paper && !residual; }
 };
 
@@ -52,6 +58,14 @@ Observation parse_observation(std::string_view text, const std::string& source =
 RewardKind parse_reward(std::string_view text, const std::string& source = "--reward");
 const char* observation_name(Observation o);
 const char* reward_name(RewardKind r);
+// "none" | "volume"; throws debunch::Error naming `source` otherwise.
+ResidualGate parse_residual_gate(std::string_view text, const std::string& source = "--residual-gate");
+const char* residual_gate_name(ResidualGate g);
+// Throws debunch::Error naming `source` unless rho0 is in [0, 1).
+void check_residual_gate_threshold(double rho0, const std::string& source = "--residual-gate-threshold");
+// The gate g(rho) in [0, 1] of the settings' residual correction for a segment of volume
+// share rho = min(1, q_j / q_sat): 1 without a gate.
+double residual_gate(const LearnSettings& s, double rho);
 
 // Inputs of the actor: 3 (paper) or kExtendedSize, + kResidualInputs with a residual.
 // (The paper's three are the policy's StateScaling, computed by GaussianPolicy::normalize.)
@@ -64,9 +78,10 @@ void observe_extended(const DecisionContext& c, const Forces* mpc, double* out);
 void observe_mpc(const Forces& mpc, double headway, double* out);
 
 // The residual mapping above for pre-squash x (3 values), with inactive forces fixed as
-// the plain policy fixes them (0 when switched off, lo when lo == hi).
+// the plain policy fixes them (0 when switched off, lo when lo == hi). The correction is
+// multiplied by `gate` (in [0, 1]); at gate 0 it is skipped (x is not read): mpc's forces.
 Forces residual_forces(const double* x, const Forces& mpc, const SegmentRanges& ranges, const StrategyMask& mask,
-                       double scale);
+                       double scale, double gate = 1.0);
 
 // The reward of a move of cost c on a line of headway H with weights `alpha`.
 double move_reward(RewardKind kind, double cost, double exp_reward, double headway, const RewardWeights& alpha);

@@ -135,9 +135,10 @@ class GaussianPolicy {
 // (`mpc` must then be non-null). Writes observation_size(learning) values.
 void observe(const GaussianPolicy& policy, const LearnSettings& learning, const DecisionContext& c,
              const Forces* mpc, double* out);
-// Pre-squash x -> forces: the plain squash, or mpc's forces + the residual correction.
+// Pre-squash x -> forces: the plain squash, or mpc's forces + the residual correction,
+// gated by residual_gate(learning, rho) (rho = the segment's min(1, q_j / q_sat)).
 Forces policy_forces(const GaussianPolicy& policy, const LearnSettings& learning, const Action& x,
-                     const Forces& mpc, const SegmentRanges& ranges);
+                     const Forces& mpc, const SegmentRanges& ranges, double rho);
 
 inline double squash(double x, const Range& r) {
   return r.lo + (r.hi - r.lo) * 0.5 * (std::tanh(x) + 1.0);
