@@ -56,6 +56,7 @@ struct TrainArgs {
   std::string residual_gate = "none";
   // Evolution strategies (--algorithm es, src/es.cpp).
   std::string algorithm = "ppo", es_forces = "hold,signal,cruise", es_validate = "max", es_objective = "mean";
+  double es_hinge_weight = 10.0, es_hinge_margin = 0.0;
   int64_t es_updates = 60;
   int es_directions = 8, es_seeds = 2;
   double es_sigma = 0.05, es_lr = 0.01;
@@ -165,7 +166,7 @@ class EsReporter {
   void operator()(const debunch::EsProgress& p) {
     if (quiet_) return;
     const std::string stats =
-        fmt::format("es update {}/{}  cost/mpc {:.5f} (this update's draws)  validated {:.5f}  {} episodes  ETA {}",
+        fmt::format("es update {}/{}  score {:.5f} (this update's draws)  best validated {:.5f}  {} episodes  ETA {}",
                     p.update, p.updates, p.mean_score, p.best_validation, p.episodes, clock_text(p.eta_seconds));
     if (tty_) {
       std::fprintf(stderr, "\rtrain: %s\x1b[K", stats.c_str());
@@ -212,7 +213,7 @@ void run_train(const TrainArgs& a, const CLI::App& cmd) {
   fs::path out = a.out;
   const bool es_flags = given("--es-directions") || given("--es-sigma") || given("--es-seeds") || given("--es-lr") ||
                         given("--es-rank") || given("--es-forces") || given("--es-validate") ||
-                        given("--es-objective");
+                        given("--es-objective") || given("--es-hinge-weight") || given("--es-hinge-margin");
 
   if (!a.resume.empty()) {
     // The run's settings come from its checkpoint; only length, speed and place may change.
@@ -250,7 +251,9 @@ void run_train(const TrainArgs& a, const CLI::App& cmd) {
   } else {
     debunch::TrainOptions o;
     const bool robust = a.preset == "robust";
-    const bool use_es = debunch::parse_algorithm(a.algorithm) == debunch::TrainAlgorithm::Es;
+    // --preset robust trains with ES unless --algorithm says otherwise (docs/learning.md).
+    const bool use_es = given("--algorithm") ? debunch::parse_algorithm(a.algorithm) == debunch::TrainAlgorithm::Es
+                                             : robust;
     if (!use_es && (es_flags || given("--es-updates")))
       throw debunch::Error("the --es-... options need --algorithm es");
     if (use_es && given("--episodes")) throw debunch::Error("--episodes: with --algorithm es the run's length is --es-updates");
@@ -270,7 +273,8 @@ void run_train(const TrainArgs& a, const CLI::App& cmd) {
     o.episodes = robust && !given("--episodes") ? debunch::kRobustEpisodes : a.episodes;
     o.workers = a.workers;
     o.strategies = debunch::parse_strategies(a.strategies);
-    if (robust) debunch::apply_robust_preset(o);
+    if (robust && use_es) debunch::apply_robust_es_preset(o);
+    else if (robust) debunch::apply_robust_preset(o);
     else o.ppo = debunch::ppo_preset(a.preset);
     if (given("--observation")) o.learning.observation = debunch::parse_observation(a.observation);
     if (given("--residual")) o.learning.residual = a.residual;
@@ -308,16 +312,25 @@ void run_train(const TrainArgs& a, const CLI::App& cmd) {
     if (!robust || given("--hidden")) o.hidden = parse_sizes(a.hidden);
     o.seed = a.seed;
     if (use_es) {
-      debunch::EsSettings s;
-      s.updates = a.es_updates;
-      s.directions = a.es_directions;
-      s.sigma = a.es_sigma;
-      s.seeds = a.es_seeds;
-      s.learning_rate = a.es_lr;
-      s.rank = a.es_rank;
-      s.forces = debunch::parse_strategies(a.es_forces, "--es-forces");
-      s.validate_mean = a.es_validate == "mean";
-      s.objective_max = a.es_objective == "max";
+      // The preset's ES settings, or the flags' defaults; a flag given always wins.
+      debunch::EsSettings s = robust ? debunch::robust_es_settings() : debunch::EsSettings{};
+      auto pick = [&](const char* flag, auto& field, const auto& value) {
+        if (!robust || given(flag)) field = value;
+      };
+      pick("--es-updates", s.updates, a.es_updates);
+      pick("--es-directions", s.directions, a.es_directions);
+      pick("--es-sigma", s.sigma, a.es_sigma);
+      pick("--es-seeds", s.seeds, a.es_seeds);
+      pick("--es-lr", s.learning_rate, a.es_lr);
+      pick("--es-rank", s.rank, a.es_rank);
+      if (!robust || given("--es-forces")) s.forces = debunch::parse_strategies(a.es_forces, "--es-forces");
+      if (!robust || given("--es-validate")) s.validate = debunch::parse_es_score(a.es_validate, "--es-validate");
+      if (!robust || given("--es-objective")) s.objective = debunch::parse_es_score(a.es_objective, "--es-objective");
+      pick("--es-hinge-weight", s.hinge_weight, a.es_hinge_weight);
+      pick("--es-hinge-margin", s.hinge_margin, a.es_hinge_margin);
+      if ((given("--es-hinge-weight") || given("--es-hinge-margin")) && s.objective != debunch::EsScore::Hinge &&
+          s.validate != debunch::EsScore::Hinge)
+        throw debunch::Error("--es-hinge-weight/--es-hinge-margin: use --es-objective hinge or --es-validate hinge");
       es = std::make_unique<debunch::EsTrainer>(scenarios_of(o.scenario_source, debunch::ScenarioLimits{a.max_visits}),
                                                 o, s);
       run_es(*es, a, true, out);
@@ -370,9 +383,10 @@ void register_train(CLI::App& app) {
       ->group(kRunSettings)
       ->capture_default_str();
   cmd->add_option("--preset", a.preset,
-                  "PPO settings: default (tuned: GAE 0.95, normalized advantages, lr 3e-4), paper "
-                  "(Section 3.3: T = 256 returns, lr 1e-5) or robust (issue 13: a residual on mpc, extended "
-                  "observation, cost reward, many lines; README \"drl-robust\")")
+                  "Training recipe: default (PPO tuned: GAE 0.95, normalized advantages, lr 3e-4), paper "
+                  "(Section 3.3: T = 256 returns, lr 1e-5) or robust (issue 13, the recipe of drl-robust: ES on a "
+                  "volume-gated linear residual on mpc, extended observation, hinge score, many lines; with "
+                  "--algorithm ppo the PPO residual recipe; docs/learning.md)")
       ->group(kRunSettings)
       ->capture_default_str()
       ->check(CLI::IsMember({"default", "paper", "robust"}));
@@ -422,7 +436,7 @@ void register_train(CLI::App& app) {
       ->check(CLI::Range(1, 1000));
   cmd->add_option("--algorithm", a.algorithm,
                   "ppo (DPPO, SPEC 4) or es (antithetic evolution strategies with common random numbers on a "
-                  "residual policy; docs/learning.md)")
+                  "residual policy; docs/learning.md); default ppo, es with --preset robust")
       ->group(kRunSettings)
       ->capture_default_str()
       ->check(CLI::IsMember({"ppo", "es"}));
@@ -451,15 +465,26 @@ void register_train(CLI::App& app) {
       ->group(kRunSettings)
       ->capture_default_str();
   cmd->add_option("--es-objective", a.es_objective,
-                  "ES: the score J trained on, mean (over lines of cost / mpc's) or max (the worst line's)")
+                  "ES: the score J trained on, mean (over lines of cost / mpc's), max (the worst line's) or "
+                  "hinge (the mean plus a penalty on every line above mpc)")
       ->group(kRunSettings)
       ->capture_default_str()
-      ->check(CLI::IsMember({"mean", "max"}));
+      ->check(CLI::IsMember({"mean", "max", "hinge"}));
   cmd->add_option("--es-validate", a.es_validate,
-                  "ES: validation score over the lines, max (the worst line's cost / mpc's, as PPO) or mean")
+                  "ES: validation score over the lines, max (the worst line's cost / mpc's, as PPO), mean or hinge")
       ->group(kRunSettings)
       ->capture_default_str()
-      ->check(CLI::IsMember({"max", "mean"}));
+      ->check(CLI::IsMember({"max", "mean", "hinge"}));
+  cmd->add_option("--es-hinge-weight", a.es_hinge_weight,
+                  "ES hinge score: weight w of each line's excess max(0, r - (1 - m)) over mpc")
+      ->group(kRunSettings)
+      ->capture_default_str()
+      ->check(CLI::Range(0.0, 1e6));
+  cmd->add_option("--es-hinge-margin", a.es_hinge_margin,
+                  "ES hinge score: margin m, so a line is penalized from r = 1 - m on")
+      ->group(kRunSettings)
+      ->capture_default_str()
+      ->check(CLI::Range(0.0, 0.5));
   cmd->add_option("--seed", a.seed, "Run seed: initialization, episodes' draws and action noise")
       ->group(kRunSettings)
       ->capture_default_str()

@@ -1,6 +1,8 @@
 // Decision latency of issue 13's learned controllers, on the same mid-run context of
 // beijing-line-16 as BM_MpcDecision (300 mpc decisions in). Targets: a pure policy
-// <= 3 us; the residual drl-robust <= mpc's time + 1 us (BM_RobustMpcSameContext).
+// <= 3 us; the residual drl-robust <= mpc's time + 1 us (BM_RobustMpcSameContext). On
+// beijing-line-16 drl-robust's volume gate is closed (q_j = 1: mpc's forces, no correction),
+// so the ...HighVolume pair times the same on beijing-line-16-high-volume, where it is open.
 #include <benchmark/benchmark.h>
 
 #include <cmath>
@@ -16,11 +18,12 @@ namespace {
 using namespace debunch;
 
 struct MidRun {
-  Schedule schedule{load_scenario("beijing-line-16")};
+  explicit MidRun(const char* line = "beijing-line-16") : schedule(load_scenario(line)) { start(); }
+  Schedule schedule;
   Trace trace = DisturbanceModel(schedule).sample(1);
   Simulation sim{schedule};
   const DecisionContext* c = nullptr;
-  MidRun() {
+  void start() {
     ModelPredictive mpc;
     sim.reset(trace);
     c = sim.next();
@@ -32,8 +35,8 @@ struct MidRun {
 };
 
 template <class Make>
-void decide_loop(benchmark::State& state, Make make) {
-  const MidRun run;
+void decide_loop(benchmark::State& state, Make make, const char* line = "beijing-line-16") {
+  const MidRun run(line);
   auto controller = make();
   for (auto _ : state) {
     Forces u = controller->decide(*run.c);
@@ -54,7 +57,19 @@ void BM_DrlRobustDecide(benchmark::State& state) {
 }
 BENCHMARK(BM_DrlRobustDecide)->Unit(benchmark::kMicrosecond);
 
-// A pure policy (no mpc) on the extended observation, 32x32 like drl-robust.
+void BM_RobustMpcHighVolume(benchmark::State& state) {
+  decide_loop(state, [] { return std::make_unique<ModelPredictive>(); }, "beijing-line-16-high-volume");
+}
+BENCHMARK(BM_RobustMpcHighVolume)->Unit(benchmark::kMicrosecond);
+
+void BM_DrlRobustDecideHighVolume(benchmark::State& state) {
+  const NamedController named = make_controller("drl-robust", {});
+  decide_loop(state, [&] { return named.make(); }, "beijing-line-16-high-volume");
+}
+BENCHMARK(BM_DrlRobustDecideHighVolume)->Unit(benchmark::kMicrosecond);
+
+// A pure policy (no mpc) on the extended observation, 32x32 (a larger network than
+// drl-robust's linear residual).
 void BM_PurePolicyExtendedDecide(benchmark::State& state) {
   PolicyModel m;
   m.learning.observation = Observation::Extended;

@@ -13,7 +13,7 @@ mpc's, log scale, per variant and line). Variants:
   extended-cost  + --reward cost
   multi          + --scenarios (the robust preset's lines)
   multi-bc       + --clone 16 (behaviour cloning from mpc first)
-  residual       + --residual --validate-every 1 (the robust preset)
+  residual       + --residual --validate-every 1 (--preset robust --algorithm ppo)
 """
 import argparse
 import csv
@@ -36,7 +36,7 @@ def variants(episodes):
         ("extended-cost", single + ["--observation", "extended", "--reward", "cost"]),
         ("multi", multi + ["--observation", "extended", "--reward", "cost"]),
         ("multi-bc", multi + ["--observation", "extended", "--reward", "cost", "--clone", "16"]),
-        ("residual", base + ["--preset", "robust"]),
+        ("residual", base + ["--preset", "robust", "--algorithm", "ppo"]),  # the PPO residual recipe
     ]
 
 

@@ -66,7 +66,11 @@ void check(const TrainOptions& o, const EsSettings& es) {
   if (!(es.learning_rate > 0 && es.learning_rate <= 10)) throw Error("--es-lr must be in (0, 10]");
   if (!es.forces.hold && !es.forces.signal && !es.forces.cruise)
     throw Error("--es-forces: at least one of hold, signal, cruise");
+  if (!(es.hinge_weight >= 0 && es.hinge_weight <= 1e6)) throw Error("--es-hinge-weight must be in [0, 1e6]");
+  if (!(es.hinge_margin >= 0 && es.hinge_margin < 1)) throw Error("--es-hinge-margin must be in [0, 1)");
 }
+
+bool uses_hinge(const EsSettings& es) { return es.objective == EsScore::Hinge || es.validate == EsScore::Hinge; }
 
 Json es_json(const EsSettings& es) {
   Json j;
@@ -77,8 +81,12 @@ Json es_json(const EsSettings& es) {
   j["learning_rate"] = es.learning_rate;
   j["rank"] = es.rank;
   j["forces"] = format_strategies(es.forces);
-  if (es.validate_mean) j["validate"] = "mean";  // absent: "max"
-  if (es.objective_max) j["objective"] = "max";   // absent: "mean"
+  if (es.validate != EsScore::Max) j["validate"] = es_score_name(es.validate);      // absent: "max"
+  if (es.objective != EsScore::Mean) j["objective"] = es_score_name(es.objective);  // absent: "mean"
+  if (uses_hinge(es)) {  // absent: no hinge score (older runs)
+    j["hinge_weight"] = es.hinge_weight;
+    j["hinge_margin"] = es.hinge_margin;
+  }
   return j;
 }
 
@@ -170,14 +178,14 @@ std::pair<TrainOptions, EsSettings> read_options(const Json& j, const std::strin
   es.learning_rate = rd.get<double>(e, "learning_rate");
   es.rank = rd.get<bool>(e, "rank");
   es.forces = parse_strategies(rd.get<std::string>(e, "forces"), source + ": es.forces");
-  if (e.contains("validate")) {
-    const auto v = rd.get<std::string>(e, "validate");
-    if (v != "mean" && v != "max") rd.fail("checkpoint entry 'validate' must be \"mean\" or \"max\"");
-    es.validate_mean = v == "mean";
-  }
-  if (e.contains("objective")) {
-    if (rd.get<std::string>(e, "objective") != "max") rd.fail("checkpoint entry 'objective' must be \"max\"");
-    es.objective_max = true;
+  if (e.contains("validate")) es.validate = parse_es_score(rd.get<std::string>(e, "validate"), source + ": es.validate");
+  if (e.contains("objective"))
+    es.objective = parse_es_score(rd.get<std::string>(e, "objective"), source + ": es.objective");
+  if (uses_hinge(es)) {
+    es.hinge_weight = rd.get<double>(e, "hinge_weight");
+    es.hinge_margin = rd.get<double>(e, "hinge_margin");
+    if (!(es.hinge_weight >= 0 && es.hinge_weight <= 1e6) || !(es.hinge_margin >= 0 && es.hinge_margin < 1))
+      rd.fail("checkpoint entries 'hinge_weight' must be in [0, 1e6] and 'hinge_margin' in [0, 1)");
   }
   return {t, es};
 }
@@ -203,6 +211,60 @@ std::pair<std::string, std::string> scenarios_identity(const std::vector<Scenari
 uint32_t low(int64_t v) { return static_cast<uint32_t>(static_cast<uint64_t>(v)); }
 
 }  // namespace
+
+EsScore parse_es_score(std::string_view text, const std::string& source) {
+  if (text == "mean") return EsScore::Mean;
+  if (text == "max") return EsScore::Max;
+  if (text == "hinge") return EsScore::Hinge;
+  throw Error(source + ": must be mean, max or hinge, got \"" + std::string(text) + "\"");
+}
+
+std::string_view es_score_name(EsScore score) {
+  switch (score) {
+    case EsScore::Mean: return "mean";
+    case EsScore::Max: return "max";
+    case EsScore::Hinge: return "hinge";
+  }
+  return "mean";
+}
+
+// es.hpp: the mean, the largest, or the mean plus w times the mean excess over 1 - m.
+double es_combine(EsScore score, const std::vector<double>& ratios, double hinge_weight, double hinge_margin) {
+  double sum = 0.0, worst = 0.0, excess = 0.0;
+  for (double r : ratios) {  // in line order: the same sum on any machine
+    sum += r;
+    worst = std::max(worst, r);
+    excess += std::max(0.0, r - (1.0 - hinge_margin));
+  }
+  const auto k = static_cast<double>(std::max<size_t>(1, ratios.size()));
+  switch (score) {
+    case EsScore::Max: return worst;
+    case EsScore::Hinge: return (sum + hinge_weight * excess) / k;
+    case EsScore::Mean: break;
+  }
+  return sum / k;
+}
+
+void apply_robust_es_preset(TrainOptions& options) {
+  apply_robust_preset(options);
+  options.hidden = {};
+  options.learning.residual_gate = ResidualGate::Volume;
+  options.learning.residual_gate_threshold = 0.05;
+}
+
+EsSettings robust_es_settings() {
+  EsSettings es;
+  es.updates = 129;
+  es.directions = 16;
+  es.sigma = 0.01;
+  es.seeds = 2;
+  es.learning_rate = 0.001;
+  es.objective = EsScore::Hinge;
+  es.validate = EsScore::Hinge;
+  es.hinge_weight = 10.0;
+  es.hinge_margin = 0.002;
+  return es;
+}
 
 TrainAlgorithm parse_algorithm(std::string_view text, const std::string& source) {
   if (text == "ppo") return TrainAlgorithm::Ppo;
@@ -426,17 +488,16 @@ std::vector<double> EsTrainer::run_tasks(const std::vector<Eigen::VectorXd>& the
 double EsTrainer::score(const Eigen::VectorXd& theta, int64_t update) const {
   const std::vector<double> cost = run_tasks({theta}, false, update, es_.seeds, true);
   const size_t k_lines = scenarios_.size(), s_count = static_cast<size_t>(es_.seeds);
-  double j = 0.0, worst = 0.0;
+  std::vector<double> ratios(k_lines);
   for (size_t k = 0; k < k_lines; ++k) {
     double mine = 0.0, mpc = 0.0;
     for (size_t s = 0; s < s_count; ++s) {
       mine += cost[(k * s_count + s) * 2];
       mpc += cost[(k * s_count + s) * 2 + 1];
     }
-    j += mine / std::max(1e-12, mpc);
-    worst = std::max(worst, mine / std::max(1e-12, mpc));
+    ratios[k] = mine / std::max(1e-12, mpc);
   }
-  return es_.objective_max ? worst : j / static_cast<double>(k_lines);
+  return es_combine(es_.objective, ratios, es_.hinge_weight, es_.hinge_margin);
 }
 
 double EsTrainer::validation_score(const Eigen::VectorXd& theta) const {
@@ -449,15 +510,13 @@ double EsTrainer::validation_score(const Eigen::VectorXd& theta) const {
     for (size_t k = 0; k < k_lines; ++k)
       for (size_t v = 0; v < v_count; ++v) mpc_validation_cost_[k] += cost[(k * v_count + v) * policies + 1];
   }
-  double worst = 0.0, sum = 0.0;
+  std::vector<double> ratios(k_lines);
   for (size_t k = 0; k < k_lines; ++k) {
     double mine = 0.0;
     for (size_t v = 0; v < v_count; ++v) mine += cost[(k * v_count + v) * policies];
-    const double ratio = mine / std::max(1e-12, mpc_validation_cost_[k]);
-    worst = std::max(worst, ratio);
-    sum += ratio;
+    ratios[k] = mine / std::max(1e-12, mpc_validation_cost_[k]);
   }
-  return es_.validate_mean ? sum / static_cast<double>(k_lines) : worst;
+  return es_combine(es_.validate, ratios, es_.hinge_weight, es_.hinge_margin);
 }
 
 void EsTrainer::validate_and_keep() {
@@ -488,19 +547,19 @@ void EsTrainer::train(const EsProgressCallback& progress, int64_t until) {
     for (size_t p = 0; p < p_count; ++p) thetas.emplace_back(theta_ + es_.sigma * eps.col(static_cast<Eigen::Index>(p)));
     for (size_t p = 0; p < p_count; ++p) thetas.emplace_back(theta_ - es_.sigma * eps.col(static_cast<Eigen::Index>(p)));
     const std::vector<double> cost = run_tasks(thetas, false, u, es_.seeds, true);
-    Eigen::VectorXd j = Eigen::VectorXd::Zero(static_cast<Eigen::Index>(2 * p_count));
+    std::vector<std::vector<double>> ratios(2 * p_count, std::vector<double>(k_lines));  // [policy][line]
     for (size_t k = 0; k < k_lines; ++k) {
       double mpc = 0.0;
       for (size_t s = 0; s < s_count; ++s) mpc += cost[(k * s_count + s) * policies + 2 * p_count];
       for (size_t i = 0; i < 2 * p_count; ++i) {
         double mine = 0.0;
         for (size_t s = 0; s < s_count; ++s) mine += cost[(k * s_count + s) * policies + i];
-        const double ratio = mine / std::max(1e-12, mpc);
-        double& ji = j(static_cast<Eigen::Index>(i));
-        ji = es_.objective_max ? std::max(ji, ratio) : ji + ratio;
+        ratios[i][k] = mine / std::max(1e-12, mpc);
       }
     }
-    if (!es_.objective_max) j /= static_cast<double>(k_lines);
+    Eigen::VectorXd j(static_cast<Eigen::Index>(2 * p_count));
+    for (size_t i = 0; i < 2 * p_count; ++i)
+      j(static_cast<Eigen::Index>(i)) = es_combine(es_.objective, ratios[i], es_.hinge_weight, es_.hinge_margin);
     const auto pc = static_cast<Eigen::Index>(p_count);
     const Eigen::VectorXd g = es_gradient(eps, j.head(pc), j.tail(pc), es_.sigma, es_.rank);
     adam_.step(theta_, g);

@@ -147,6 +147,28 @@ TEST(EsGradient, CenteredRanksByHand) {
   EXPECT_EQ(g1, g2);
 }
 
+// The three ways lines' ratios combine (es.hpp), on ratios worked by hand.
+TEST(EsScore, MeanMaxAndHingeByHand) {
+  const std::vector<double> r = {0.9, 1.01, 1.0};
+  EXPECT_NEAR(es_combine(EsScore::Mean, r, 10.0, 0.0), 2.91 / 3.0, 1e-15);
+  EXPECT_EQ(es_combine(EsScore::Max, r, 10.0, 0.0), 1.01);
+  // Only the line above 1 pays: (0.9 + 1.01 + 1.0 + 10 x 0.01) / 3 = 3.01 / 3.
+  EXPECT_NEAR(es_combine(EsScore::Hinge, r, 10.0, 0.0), 3.01 / 3.0, 1e-15);
+  // Margin 0.005: the hinge starts at 0.995, so 1.01 pays 0.015 and 1.0 pays 0.005.
+  EXPECT_NEAR(es_combine(EsScore::Hinge, r, 10.0, 0.005), (2.91 + 10.0 * 0.02) / 3.0, 1e-15);
+  // Weight 0 is the mean; lines all below 1 - m pay nothing.
+  EXPECT_EQ(es_combine(EsScore::Hinge, r, 0.0, 0.0), es_combine(EsScore::Mean, r, 10.0, 0.0));
+  EXPECT_NEAR(es_combine(EsScore::Hinge, {0.95, 0.97}, 100.0, 0.02), 0.96, 1e-15);
+  // The gradient the hinge gives where the mean trades lines: moving line 2 from 1.01 to
+  // 1.00 at the cost of line 1 from 0.9 to 0.915 lowers the hinge score, not the mean.
+  const std::vector<double> traded = {0.915, 1.0, 1.0};
+  EXPECT_GT(es_combine(EsScore::Mean, traded, 10.0, 0.0), es_combine(EsScore::Mean, r, 10.0, 0.0));
+  EXPECT_LT(es_combine(EsScore::Hinge, traded, 10.0, 0.0), es_combine(EsScore::Hinge, r, 10.0, 0.0));
+  EXPECT_EQ(parse_es_score("hinge", "x"), EsScore::Hinge);
+  EXPECT_EQ(es_score_name(EsScore::Max), "max");
+  EXPECT_THROW(parse_es_score("median", "--es-objective"), Error);
+}
+
 TEST(EsCommonRandomNumbers, PerturbationsThatChangeNoDecisionScoreAsMpc) {
   EsTrainer t({small_line(), other_line()}, residual_options(), small_es(2));
   const Eigen::VectorXd theta0 = t.theta();
@@ -166,10 +188,18 @@ TEST(EsCommonRandomNumbers, PerturbationsThatChangeNoDecisionScoreAsMpc) {
   // Trained on the worst line (--es-objective max): mpc still scores 1, and the largest of
   // the two lines' ratios is at least their mean on the same draws.
   EsSettings worst = small_es(2);
-  worst.objective_max = true;
+  worst.objective = EsScore::Max;
   EsTrainer tm({small_line(), other_line()}, residual_options(), worst);
   EXPECT_EQ(tm.score(theta0, 1), 1.0);
   EXPECT_GE(tm.score(theta, 1), once);
+  // The hinge score (--es-objective hinge, w = 10, m = 0.01): mpc scores 1 + w m, and a
+  // policy never scores below its mean on the same draws.
+  EsSettings hinge = small_es(2);
+  hinge.objective = EsScore::Hinge;
+  hinge.hinge_margin = 0.01;
+  EsTrainer th({small_line(), other_line()}, residual_options(), hinge);
+  EXPECT_NEAR(th.score(theta0, 1), 1.1, 1e-12);
+  EXPECT_GE(th.score(theta, 1), once);
   // With the output layer at 0, moving only the hidden layer changes no decision: both
   // signs score exactly as mpc on the shared draws, so J+ - J- = 0, no noise left.
   Eigen::VectorXd hidden_only = 0.5 * e.col(0);
@@ -199,6 +229,26 @@ TEST(EsTrainer, SameModelForAnyWorkersAndAfterResume) {
   EXPECT_EQ(resumed.model_json(), one.model_json());
   EXPECT_EQ(resumed.log_csv(), one.log_csv());
   EXPECT_EQ(resumed.validation_csv(), one.validation_csv());
+  // A hinge run resumes exactly too, and records its hinge settings.
+  EsSettings hinge = small_es(3);
+  hinge.objective = EsScore::Hinge;
+  hinge.validate = EsScore::Hinge;
+  hinge.hinge_weight = 4.0;
+  hinge.hinge_margin = 0.002;
+  EsTrainer whole(lines, residual_options(), hinge);
+  whole.train();
+  EsTrainer part(lines, residual_options(), hinge);
+  part.train({}, 1);
+  EsTrainer rest(lines, part.checkpoint_json(), "cp.json");
+  EXPECT_EQ(rest.settings().objective, EsScore::Hinge);
+  EXPECT_EQ(rest.settings().hinge_weight, 4.0);
+  rest.train();
+  EXPECT_EQ(rest.model_json(), whole.model_json());
+  EXPECT_NE(whole.model_json().find("\"hinge_weight\":4.0"), std::string::npos);
+  EXPECT_EQ(one.model_json().find("hinge"), std::string::npos);  // recorded only when used
+  EsSettings bad = hinge;
+  bad.hinge_margin = 1.0;
+  EXPECT_THROW(EsTrainer(lines, residual_options(), bad), Error);
   // The checkpoint refuses other lines.
   EXPECT_THROW(EsTrainer({small_line()}, first.checkpoint_json(), "cp.json"), Error);
   // A non-residual run is refused.
@@ -272,11 +322,34 @@ TEST(EsCli, TrainResumeAndBadInput) {
                     (dir / "e").string())
                 .status,
             0);
+  // --preset robust trains with ES on its recipe (es.hpp robust_es_settings), any flag
+  // given beside it wins; with --algorithm ppo it is the PPO residual recipe.
+  const std::string small = " --scenarios random:1@100 --validate-seeds 1 --workers 1 -q";
+  ASSERT_EQ(run_cli("train --preset robust --es-updates 1 --es-directions 1 --es-seeds 1" + small + " --out " +
+                    (dir / "robust").string())
+                .status,
+            0);
+  const PolicyModel robust = load_model(dir / "robust" / "model.json");
+  EXPECT_EQ(robust.policy.actor().sizes(), (std::vector<int>{kExtendedSize + kResidualInputs, 3}));
+  EXPECT_EQ(robust.learning.residual_gate, ResidualGate::Volume);
+  EXPECT_EQ(robust.learning.residual_gate_threshold, 0.05);
+  for (const char* key : {"\"algorithm\":\"es\"", "\"objective\":\"hinge\"", "\"validate\":\"hinge\"",
+                          "\"hinge_weight\":10.0", "\"hinge_margin\":0.002", "\"sigma\":0.01", "\"directions\":1,"})
+    EXPECT_NE(robust.hyperparameters.find(key), std::string::npos) << key << " in " << robust.hyperparameters;
+  ASSERT_EQ(run_cli("train --preset robust --algorithm ppo --episodes 2" + small + " --out " + (dir / "ppo").string())
+                .status,
+            0);
+  const PolicyModel ppo = load_model(dir / "ppo" / "model.json");
+  EXPECT_EQ(ppo.policy.actor().sizes(), (std::vector<int>{kExtendedSize + kResidualInputs, 32, 32, 3}));
+  EXPECT_EQ(ppo.learning.residual_gate, ResidualGate::None);
+  EXPECT_EQ(ppo.hyperparameters.find("\"algorithm\":\"es\""), std::string::npos);
   for (const std::string& bad :
-       {std::string("--algorithm es --es-updates 1"), std::string("--es-sigma 0.1 --episodes 2"),
+       {std::string("--algorithm es --es-updates 1"), std::string("--preset robust --episodes 3"), std::string("--es-sigma 0.1 --episodes 2"),
         std::string("--algorithm es --residual --episodes 3"), std::string("--algorithm ga"),
         std::string("--algorithm es --residual --es-forces wheel"), std::string("--resume ") + (dir / "b").string() +
-        " --es-sigma 0.2", std::string("--resume ") + (dir / "b").string() + " --episodes 9"}) {
+        " --es-sigma 0.2", std::string("--resume ") + (dir / "b").string() + " --episodes 9",
+        std::string("--algorithm es --residual --es-hinge-weight 3"),
+        std::string("--algorithm es --residual --es-objective hinge --es-hinge-margin 0.7")}) {
     const auto b = run_cli("train " + bad + " -q --out " + (dir / "bad").string());
     EXPECT_EQ(b.status, 2) << bad << ": " << b.output;
     EXPECT_NE(b.output.find("debunch:"), std::string::npos) << b.output;

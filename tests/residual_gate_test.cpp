@@ -144,10 +144,11 @@ TEST(ResidualGate, ModelFileRoundTripAndOlderModelsLoadWithout) {
   const std::string p = format_model(plain);
   EXPECT_EQ(p.find("gate"), std::string::npos);
   EXPECT_EQ(parse_model(p, "p.json").learning.residual_gate, ResidualGate::None);
-  // The shipped model has no gate key and loads as none.
+  // The shipped model (--preset robust) is gated at rho_0 = 0.05.
   const PolicyModel shipped = load_model(std::filesystem::path(DEBUNCH_SOURCE_DIR) / "models" / "drl-robust.json");
   EXPECT_TRUE(shipped.learning.residual);
-  EXPECT_EQ(shipped.learning.residual_gate, ResidualGate::None);
+  EXPECT_EQ(shipped.learning.residual_gate, ResidualGate::Volume);
+  EXPECT_EQ(shipped.learning.residual_gate_threshold, 0.05);
 }
 
 TEST(ResidualGate, BadValuesAreRefused) {

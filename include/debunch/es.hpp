@@ -46,6 +46,17 @@ namespace debunch {
 enum class TrainAlgorithm { Ppo, Es };
 TrainAlgorithm parse_algorithm(std::string_view text, const std::string& source = "--algorithm");
 
+// How the lines' ratios r_k = (sum_s cost_k,s) / (sum_s mpc_cost_k,s) combine into one score
+// (docs/learning.md "Evolution strategies"): their mean, the largest, or the mean plus a hinge
+// on every line above mpc,
+//     hinge:  (1/K) sum_k [ r_k + w max(0, r_k - (1 - m)) ],
+// with weight w (--es-hinge-weight) and margin m (--es-hinge-margin): a line may not pay for
+// another's gain unless the gain is w times larger. mpc (every r_k = 1) scores 1 + w m.
+enum class EsScore { Mean, Max, Hinge };
+EsScore parse_es_score(std::string_view text, const std::string& source);
+std::string_view es_score_name(EsScore score);
+double es_combine(EsScore score, const std::vector<double>& ratios, double hinge_weight, double hinge_margin);
+
 struct EsSettings {
   int64_t updates = 60;        // --es-updates: the run's length
   int directions = 8;          // P: antithetic pairs per update
@@ -54,9 +65,18 @@ struct EsSettings {
   double learning_rate = 0.01; // Adam step (descent on J)
   bool rank = false;           // centered ranks instead of J
   StrategyMask forces;         // the forces the correction may change (others stay mpc's)
-  bool validate_mean = false;  // validation score: the mean over lines of cost / mpc's (not the largest)
-  bool objective_max = false;  // J: the largest over lines of cost / mpc's (not the mean)
+  EsScore validate = EsScore::Max;   // --es-validate: the validation score over lines
+  EsScore objective = EsScore::Mean; // --es-objective: the score J trained on
+  double hinge_weight = 10.0;        // w of the hinge score (--es-hinge-weight)
+  double hinge_margin = 0.0;         // m of the hinge score (--es-hinge-margin)
 };
+
+// --preset robust (the recipe of the shipped drl-robust; docs/learning.md "--preset robust"):
+// ES on a linear residual (no hidden layer) gated by the volume cost (rho_0 = 0.05), trained
+// and validated on the hinge score (w = 10, m = 0.002), sigma 0.01, Adam step 0.001, 16
+// direction pairs, 2 draws per line, 129 updates; the other settings are apply_robust_preset's.
+void apply_robust_es_preset(TrainOptions& options);
+EsSettings robust_es_settings();
 
 // The directions of one update: theta's size x P, standard normal entries keyed by
 // (seed, update, p), with the entries at `frozen` (true: keep at 0) zeroed.
@@ -99,8 +119,8 @@ class EsTrainer {
   // The score J of actor parameters `theta` on update `update`'s draws (common random
   // numbers: the same draws for every theta of that update).
   double score(const Eigen::VectorXd& theta, int64_t update) const;
-  // The validation score of `theta`: the largest (or with validate_mean the mean) over
-  // lines of its cost over mpc's on the validation draws.
+  // The validation score of `theta`: its lines' costs over mpc's on the validation draws,
+  // combined as `validate` says (the largest by default).
   double validation_score(const Eigen::VectorXd& theta) const;
 
   int64_t update() const { return update_; }
