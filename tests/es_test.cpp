@@ -246,6 +246,25 @@ TEST(EsTrainer, SameModelForAnyWorkersAndAfterResume) {
   EXPECT_EQ(rest.model_json(), whole.model_json());
   EXPECT_NE(whole.model_json().find("\"hinge_weight\":4.0"), std::string::npos);
   EXPECT_EQ(one.model_json().find("hinge"), std::string::npos);  // recorded only when used
+  // A damaged checkpoint: an unknown score, or a hinge without its weight, names the entry.
+  const std::string cp = part.checkpoint_json();
+  const auto edited = [&](const std::string& from, const std::string& to) {
+    std::string t = cp;
+    const size_t at = t.find(from);
+    EXPECT_NE(at, std::string::npos) << from;
+    if (at != std::string::npos) t.replace(at, from.size(), to);
+    return t;
+  };
+  for (const auto& [text, key] : {std::pair{edited("\"objective\":\"hinge\"", "\"objective\":\"median\""), "es.objective"},
+                                  std::pair{edited("\"hinge_weight\":4.0,", ""), "hinge_weight"}}) {
+    try {
+      EsTrainer broken(lines, text, "cp.json");
+      ADD_FAILURE() << "accepted a checkpoint without a valid " << key;
+    } catch (const Error& e) {
+      EXPECT_NE(std::string(e.what()).find("cp.json"), std::string::npos) << e.what();
+      EXPECT_NE(std::string(e.what()).find(key), std::string::npos) << e.what();
+    }
+  }
   EsSettings bad = hinge;
   bad.hinge_margin = 1.0;
   EXPECT_THROW(EsTrainer(lines, residual_options(), bad), Error);
