@@ -385,8 +385,10 @@ void register_train(CLI::App& app) {
   cmd->add_option("--preset", a.preset,
                   "Training recipe: default (PPO tuned: GAE 0.95, normalized advantages, lr 3e-4), paper "
                   "(Section 3.3: T = 256 returns, lr 1e-5) or robust (issue 13, the recipe of drl-robust: ES on a "
-                  "volume-gated linear residual on mpc, extended observation, hinge score, many lines; with "
-                  "--algorithm ppo the PPO residual recipe; docs/learning.md)")
+                  "volume-gated linear residual on mpc, extended observation, hinge score, many lines; it "
+                  "replaces the --es-... defaults shown with 129 updates, 16 pairs, sigma 0.01, lr 0.001, objective "
+                  "and validation hinge, margin 0.002; with --algorithm ppo the PPO residual recipe; "
+                  "docs/learning.md)")
       ->group(kRunSettings)
       ->capture_default_str()
       ->check(CLI::IsMember({"default", "paper", "robust"}));
