@@ -1,10 +1,12 @@
-// Running the debunch executable from tests.
+// Running the debunch executable from tests, and editing the files it reads.
 #pragma once
 
 #include <sys/wait.h>
 #include <unistd.h>
 
 #include <stdlib.h>
+
+#include <gtest/gtest.h>
 
 #include <array>
 #include <cstdio>
@@ -63,6 +65,15 @@ inline std::filesystem::path temp_dir(const std::string& name) {
   std::filesystem::remove_all(dir);
   std::filesystem::create_directories(dir);
   return dir;
+}
+
+// `text` with its first `from` replaced by `to`: a file damaged in one place. A `from`
+// not in `text` fails the test (the damage would not be tested) and returns `text`.
+inline std::string replaced_once(std::string text, const std::string& from, const std::string& to) {
+  const size_t at = text.find(from);
+  EXPECT_NE(at, std::string::npos) << from;
+  if (at != std::string::npos) text.replace(at, from.size(), to);
+  return text;
 }
 
 }  // namespace debunch::testing

@@ -249,11 +249,7 @@ TEST(EsTrainer, SameModelForAnyWorkersAndAfterResume) {
   // A damaged checkpoint: an unknown score, or a hinge without its weight, names the entry.
   const std::string cp = part.checkpoint_json();
   const auto edited = [&](const std::string& from, const std::string& to) {
-    std::string t = cp;
-    const size_t at = t.find(from);
-    EXPECT_NE(at, std::string::npos) << from;
-    if (at != std::string::npos) t.replace(at, from.size(), to);
-    return t;
+    return testing::replaced_once(cp, from, to);
   };
   for (const auto& [text, key] : {std::pair{edited("\"objective\":\"hinge\"", "\"objective\":\"median\""), "es.objective"},
                                   std::pair{edited("\"hinge_weight\":4.0,", ""), "hinge_weight"}}) {

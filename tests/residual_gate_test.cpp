@@ -155,11 +155,7 @@ TEST(ResidualGate, BadValuesAreRefused) {
   const Scenario line = load_scenario("beijing-line-16");
   const std::string text = format_model(random_gated_model(line, ResidualGate::Volume));
   const auto replaced = [&](const std::string& from, const std::string& to) {
-    std::string t = text;
-    const size_t at = t.find(from);
-    EXPECT_NE(at, std::string::npos) << from;
-    if (at != std::string::npos) t.replace(at, from.size(), to);
-    return t;
+    return testing::replaced_once(text, from, to);
   };
   const auto refused = [](const std::string& t, const std::string& says) {
     try {

@@ -7,6 +7,7 @@
 #include <filesystem>
 #include <string>
 
+#include "cli_support.hpp"
 #include "debunch/error.hpp"
 #include "debunch/io.hpp"
 #include "debunch/scenario_io.hpp"
@@ -14,6 +15,7 @@
 namespace fs = std::filesystem;
 using debunch::Error;
 using debunch::Scenario;
+using debunch::testing::replaced_once;
 using testing::HasSubstr;
 
 namespace {
@@ -40,13 +42,6 @@ std::string error_of(const std::string& text) {
 
 std::string builtin_text(const std::string& name) {
   return debunch::read_file(fs::path(DEBUNCH_SOURCE_DIR) / "scenarios" / (name + ".toml"));
-}
-
-std::string replace(std::string text, const std::string& from, const std::string& to) {
-  const size_t at = text.find(from);
-  EXPECT_NE(at, std::string::npos) << from;
-  if (at != std::string::npos) text.replace(at, from.size(), to);
-  return text;
 }
 
 double cycle(const Scenario& s) {
@@ -250,7 +245,7 @@ buses = 3.0
 TEST(ScenarioHash, IgnoresNameAndTracksModelFields) {
   const std::string base = debunch::scenario_hash(parse(tiny()));
   EXPECT_EQ(base, debunch::scenario_hash(parse("name = \"x\"\ndescription = \"y\"\n" + tiny())));
-  EXPECT_NE(base, debunch::scenario_hash(parse(replace(tiny(), "[50, 60, 70]", "[50, 60, 71]"))));
+  EXPECT_NE(base, debunch::scenario_hash(parse(replaced_once(tiny(), "[50, 60, 70]", "[50, 60, 71]"))));
   EXPECT_NE(base, debunch::scenario_hash(parse(tiny("terminal = \"layover\""))));
   EXPECT_NE(base, debunch::scenario_hash(parse(tiny("", "", "[reward]\ncruise = 0.02"))));
   EXPECT_NE(base, debunch::scenario_hash(parse(tiny("", "", "[disturbance.delay]\nstd = 9.5"))));
@@ -269,17 +264,17 @@ TEST(ScenarioErrors, UnknownKeysAndTables) {
 
 TEST(ScenarioErrors, MissingRequired) {
   EXPECT_THAT(error_of("[stations]\nrun_time = [1, 2]\ndemand_rate = 0\n"), HasSubstr("[service]: missing"));
-  EXPECT_THAT(error_of(replace(tiny(), "headway = 100\n", "")), HasSubstr("[service].headway: missing"));
-  EXPECT_THAT(error_of(replace(tiny(), "demand_rate = [0.1, 0.2, 0.0]\n", "")),
+  EXPECT_THAT(error_of(replaced_once(tiny(), "headway = 100\n", "")), HasSubstr("[service].headway: missing"));
+  EXPECT_THAT(error_of(replaced_once(tiny(), "demand_rate = [0.1, 0.2, 0.0]\n", "")),
               HasSubstr("[stations].demand_rate: missing"));
   EXPECT_THAT(error_of("[service]\nbuses = 3\nheadway = 100\n[stations]\nrun_time = 50\ndemand_rate = 0\n"),
               HasSubstr("[stations]: give at least one field"));
 }
 
 TEST(ScenarioErrors, WrongTypes) {
-  EXPECT_THAT(error_of(replace(tiny(), "headway = 100", "headway = \"100\"")),
+  EXPECT_THAT(error_of(replaced_once(tiny(), "headway = 100", "headway = \"100\"")),
               HasSubstr("[service].headway: expected a number, got string"));
-  EXPECT_THAT(error_of(replace(tiny(), "[50, 60, 70]", "[50, \"x\", 70]")),
+  EXPECT_THAT(error_of(replaced_once(tiny(), "[50, 60, 70]", "[50, \"x\", 70]")),
               HasSubstr("[stations].run_time[1]: expected a number, got string"));
   EXPECT_THAT(error_of(tiny("", "slack = true")), HasSubstr("[stations].slack: expected a number"));
   EXPECT_THAT(error_of(tiny("terminal = 1")), HasSubstr("[service].terminal: expected a string, got integer"));
@@ -292,19 +287,19 @@ TEST(ScenarioErrors, WrongTypes) {
 }
 
 TEST(ScenarioErrors, UnequalArrays) {
-  EXPECT_THAT(error_of(replace(tiny(), "[0.1, 0.2, 0.0]", "[0.1, 0.2]")),
+  EXPECT_THAT(error_of(replaced_once(tiny(), "[0.1, 0.2, 0.0]", "[0.1, 0.2]")),
               HasSubstr("[stations].demand_rate: has 2 entries but run_time has 3"));
   EXPECT_THAT(error_of(tiny("", "slack = [1, 2, 3, 4]")), HasSubstr("[stations].slack: has 4 entries"));
 }
 
 TEST(ScenarioErrors, NegativeTimesAndNaN) {
-  EXPECT_EQ(error_of(replace(tiny(), "[50, 60, 70]", "[50, -60, 70]")),
+  EXPECT_EQ(error_of(replaced_once(tiny(), "[50, 60, 70]", "[50, -60, 70]")),
             "scenario.toml: [stations].run_time[1]: must be > 0, got -60");
   EXPECT_THAT(error_of(tiny("", "slack = -1")), HasSubstr("[stations].slack[0]: must be >= 0, got -1"));
-  EXPECT_THAT(error_of(replace(tiny(), "headway = 100", "headway = -100")),
+  EXPECT_THAT(error_of(replaced_once(tiny(), "headway = 100", "headway = -100")),
               HasSubstr("[service].headway: must be > 0, got -100"));
   EXPECT_THAT(error_of(tiny("", "", "[control]\nhold_max = -1")), HasSubstr("[control].hold_max: must be >= 0"));
-  EXPECT_THAT(error_of(replace(tiny(), "headway = 100", "headway = nan")),
+  EXPECT_THAT(error_of(replaced_once(tiny(), "headway = 100", "headway = nan")),
               HasSubstr("[service].headway: must be a finite number, got nan"));
   EXPECT_THAT(error_of(tiny("", "slack = [1, nan, 2]")), HasSubstr("[stations].slack[1]: must be a finite number"));
   EXPECT_THAT(error_of(tiny("", "", "[disturbance.delay]\nmean = nan")),
@@ -338,7 +333,7 @@ TEST(ScenarioErrors, ContradictoryBounds) {
 
 TEST(ScenarioErrors, TooFewBusesForTwoLoops) {
   // Beijing line 16 with the training fleet of 6 buses on two loops: C = 5659 s.
-  const std::string text = replace(builtin_text("beijing-line-16-train"), "loops = 1", "loops = 2");
+  const std::string text = replaced_once(builtin_text("beijing-line-16-train"), "loops = 1", "loops = 2");
   try {
     debunch::parse_scenario(text, "scenario.toml");
     FAIL();
@@ -348,9 +343,9 @@ TEST(ScenarioErrors, TooFewBusesForTwoLoops) {
                  "(cycle 5659 s), got 6");
   }
   // Tiny line: C = 240 s, H = 100 s -> 3 buses; one loop runs as a line.
-  EXPECT_THAT(error_of(replace(tiny(), "buses = 3", "buses = 2")), HasSubstr("needs at least 3 buses"));
-  EXPECT_EQ(error_of(replace(tiny("loops = 1"), "buses = 3", "buses = 2")), "");
-  EXPECT_THAT(error_of(replace(tiny(), "buses = 3", "buses = 0")), HasSubstr("[service].buses: must be >= 1"));
+  EXPECT_THAT(error_of(replaced_once(tiny(), "buses = 3", "buses = 2")), HasSubstr("needs at least 3 buses"));
+  EXPECT_EQ(error_of(replaced_once(tiny("loops = 1"), "buses = 3", "buses = 2")), "");
+  EXPECT_THAT(error_of(replaced_once(tiny(), "buses = 3", "buses = 0")), HasSubstr("[service].buses: must be >= 1"));
   EXPECT_THAT(error_of(tiny("loops = 0")), HasSubstr("[service].loops: must be >= 1"));
 }
 
@@ -382,14 +377,14 @@ TEST(ScenarioErrors, VisitLimitAndItsRange) {
 }
 
 TEST(ScenarioErrors, CountsMustBeWhole) {
-  EXPECT_THAT(error_of(replace(tiny(), "buses = 3", "buses = 2.5")),
+  EXPECT_THAT(error_of(replaced_once(tiny(), "buses = 3", "buses = 2.5")),
               HasSubstr("[service].buses: must be a whole number, got 2.5"));
   EXPECT_THAT(error_of(tiny("loops = 1.5")), HasSubstr("[service].loops: must be a whole number"));
   EXPECT_THAT(error_of(tiny("", "signals = [1, 1.5, 1]")),
               HasSubstr("[stations].signals[1]: must be a whole number, got 1.5"));
-  EXPECT_THAT(error_of(replace(tiny(), "buses = 3", "buses = \"3\"")),
+  EXPECT_THAT(error_of(replaced_once(tiny(), "buses = 3", "buses = \"3\"")),
               HasSubstr("[service].buses: expected a whole number, got string"));
-  EXPECT_EQ(error_of(replace(tiny(), "buses = 3", "buses = 3.0")), "");
+  EXPECT_EQ(error_of(replaced_once(tiny(), "buses = 3", "buses = 3.0")), "");
 }
 
 TEST(ScenarioErrors, TomlSyntaxNamesLineAndColumn) {
