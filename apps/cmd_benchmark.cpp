@@ -1,5 +1,5 @@
 // `debunch benchmark` (issue 13, deliverable 4): every controller on many lines, one table
-// (include/debunch/benchmark.hpp).
+// (include/debunch/eval/benchmark.hpp).
 #include <fmt/format.h>
 
 #include <algorithm>
@@ -8,11 +8,11 @@
 #include <memory>
 
 #include "commands.hpp"
-#include "debunch/benchmark.hpp"
-#include "debunch/error.hpp"
-#include "debunch/io.hpp"
-#include "debunch/parallel.hpp"
-#include "debunch/scenario_io.hpp"
+#include "debunch/eval/benchmark.hpp"
+#include "debunch/common/error.hpp"
+#include "debunch/common/io.hpp"
+#include "debunch/common/parallel.hpp"
+#include "debunch/scenario/scenario_io.hpp"
 
 namespace fs = std::filesystem;
 

@@ -8,11 +8,11 @@
 #include <memory>
 
 #include "commands.hpp"
-#include "debunch/error.hpp"
+#include "debunch/common/error.hpp"
 #include "debunch/gtfs/avl.hpp"
 #include "debunch/gtfs/import.hpp"
-#include "debunch/io.hpp"
-#include "debunch/scenario_io.hpp"
+#include "debunch/common/io.hpp"
+#include "debunch/scenario/scenario_io.hpp"
 
 namespace debunch::cli {
 

@@ -11,9 +11,9 @@
 #include <system_error>
 
 #include "commands.hpp"
-#include "debunch/error.hpp"
-#include "debunch/experiments.hpp"
-#include "debunch/io.hpp"
+#include "debunch/common/error.hpp"
+#include "debunch/experiments/experiments.hpp"
+#include "debunch/common/io.hpp"
 
 namespace fs = std::filesystem;
 

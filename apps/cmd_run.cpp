@@ -6,13 +6,13 @@
 #include <utility>
 
 #include "commands.hpp"
-#include "debunch/bounds.hpp"
-#include "debunch/controllers.hpp"
-#include "debunch/error.hpp"
-#include "debunch/io.hpp"
-#include "debunch/output.hpp"
-#include "debunch/parallel.hpp"
-#include "debunch/scenario_io.hpp"
+#include "debunch/eval/bounds.hpp"
+#include "debunch/control/controllers.hpp"
+#include "debunch/common/error.hpp"
+#include "debunch/common/io.hpp"
+#include "debunch/eval/output.hpp"
+#include "debunch/common/parallel.hpp"
+#include "debunch/scenario/scenario_io.hpp"
 
 namespace fs = std::filesystem;
 

@@ -6,10 +6,10 @@
 #include <string>
 
 #include "commands.hpp"
-#include "debunch/error.hpp"
-#include "debunch/io.hpp"
-#include "debunch/scenario_io.hpp"
-#include "debunch/scenario_random.hpp"
+#include "debunch/common/error.hpp"
+#include "debunch/common/io.hpp"
+#include "debunch/scenario/scenario_io.hpp"
+#include "debunch/scenario/scenario_random.hpp"
 
 namespace debunch::cli {
 

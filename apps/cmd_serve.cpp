@@ -7,7 +7,7 @@
 #include <vector>
 
 #include "commands.hpp"
-#include "debunch/error.hpp"
+#include "debunch/common/error.hpp"
 #include "debunch/serve/http.hpp"
 #include "debunch/serve/replay.hpp"
 #include "debunch/serve/service.hpp"

@@ -11,10 +11,10 @@
 #include <thread>
 
 #include "commands.hpp"
-#include "debunch/error.hpp"
-#include "debunch/evaluation.hpp"
-#include "debunch/io.hpp"
-#include "debunch/output.hpp"
+#include "debunch/common/error.hpp"
+#include "debunch/eval/evaluation.hpp"
+#include "debunch/common/io.hpp"
+#include "debunch/eval/output.hpp"
 #ifdef DEBUNCH_HAVE_SUMO
 #include "debunch/sumo/sumo_corridor.hpp"
 #endif

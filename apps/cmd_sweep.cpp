@@ -1,4 +1,4 @@
-// `debunch sweep`: a sensitivity sweep over dotted scenario keys (include/debunch/sweep.hpp).
+// `debunch sweep`: a sensitivity sweep over dotted scenario keys (include/debunch/eval/sweep.hpp).
 #include <fmt/format.h>
 #include <unistd.h>
 
@@ -9,10 +9,10 @@
 #include <system_error>
 
 #include "commands.hpp"
-#include "debunch/error.hpp"
-#include "debunch/io.hpp"
-#include "debunch/parallel.hpp"
-#include "debunch/sweep.hpp"
+#include "debunch/common/error.hpp"
+#include "debunch/common/io.hpp"
+#include "debunch/common/parallel.hpp"
+#include "debunch/eval/sweep.hpp"
 
 namespace fs = std::filesystem;
 

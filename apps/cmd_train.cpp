@@ -15,14 +15,14 @@
 #include <vector>
 
 #include "commands.hpp"
-#include "debunch/error.hpp"
-#include "debunch/es.hpp"
-#include "debunch/io.hpp"
-#include "debunch/policy.hpp"
-#include "debunch/ppo.hpp"
-#include "debunch/scenario_io.hpp"
-#include "debunch/scenario_random.hpp"
-#include "debunch/trainer.hpp"
+#include "debunch/common/error.hpp"
+#include "debunch/learn/es.hpp"
+#include "debunch/common/io.hpp"
+#include "debunch/learn/policy.hpp"
+#include "debunch/learn/ppo.hpp"
+#include "debunch/scenario/scenario_io.hpp"
+#include "debunch/scenario/scenario_random.hpp"
+#include "debunch/learn/trainer.hpp"
 
 namespace fs = std::filesystem;
 
@@ -54,7 +54,7 @@ struct TrainArgs {
   bool residual = false;
   double residual_scale = 0.25, residual_gate_threshold = 0.05;
   std::string residual_gate = "none";
-  // Evolution strategies (--algorithm es, src/es.cpp).
+  // Evolution strategies (--algorithm es, src/learn/es.cpp).
   std::string algorithm = "ppo", es_forces = "hold,signal,cruise", es_validate = "max", es_objective = "mean";
   double es_hinge_weight = 10.0, es_hinge_margin = 0.0;
   int64_t es_updates = 60;
@@ -189,7 +189,7 @@ class EsReporter {
 constexpr const char* kRunSettings = "Run settings (stored in the checkpoint; not with --resume)";
 constexpr const char* kPpoSettings = "PPO (override the preset; not with --resume)";
 
-// Trains an ES run to its end and writes its outputs (src/es.cpp).
+// Trains an ES run to its end and writes its outputs (src/learn/es.cpp).
 void run_es(debunch::EsTrainer& es, const TrainArgs& a, bool set_every, const fs::path& out) {
   if (set_every) es.set_checkpoint_every(a.checkpoint_every);
   es.set_checkpoint_file(out / "checkpoint.json");

@@ -9,9 +9,9 @@
 #include <string>
 #include <vector>
 
-#include "debunch/controllers.hpp"
-#include "debunch/evaluation.hpp"
-#include "debunch/scenario.hpp"
+#include "debunch/control/controllers.hpp"
+#include "debunch/eval/evaluation.hpp"
+#include "debunch/scenario/scenario.hpp"
 #include "debunch/sumo/network.hpp"
 
 namespace debunch::cli {

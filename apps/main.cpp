@@ -6,8 +6,8 @@
 #include <vector>
 
 #include "commands.hpp"
-#include "debunch/error.hpp"
-#include "debunch/parallel.hpp"
+#include "debunch/common/error.hpp"
+#include "debunch/common/parallel.hpp"
 
 namespace {
 

@@ -9,13 +9,13 @@
 #include <vector>
 
 #include "commands.hpp"
-#include "debunch/controller.hpp"
-#include "debunch/disturbance.hpp"
-#include "debunch/error.hpp"
-#include "debunch/evaluation.hpp"
-#include "debunch/io.hpp"
-#include "debunch/output.hpp"
-#include "debunch/schedule.hpp"
+#include "debunch/control/controller.hpp"
+#include "debunch/model/disturbance.hpp"
+#include "debunch/common/error.hpp"
+#include "debunch/eval/evaluation.hpp"
+#include "debunch/common/io.hpp"
+#include "debunch/eval/output.hpp"
+#include "debunch/model/schedule.hpp"
 
 namespace fs = std::filesystem;
 

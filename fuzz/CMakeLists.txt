@@ -23,7 +23,7 @@ set_property(TARGET tomlplusplus::tomlplusplus PROPERTY INTERFACE_COMPILE_DEFINI
 # behaviour inside the library (upstream bug, reported to the scenario_io owner); the release
 # library happens to report a parse error. UBSan's unreachable check is off for the one file
 # that includes toml++, so the fuzzer can get past it; every other check stays on.
-set_source_files_properties(${CMAKE_SOURCE_DIR}/src/scenario_io.cpp TARGET_DIRECTORY debunch_core
+set_source_files_properties(${CMAKE_SOURCE_DIR}/src/scenario/scenario_io.cpp TARGET_DIRECTORY debunch_core
                             PROPERTIES COMPILE_OPTIONS -fno-sanitize=unreachable)
 
 set(DEBUNCH_FUZZ_TARGETS scenario trace empirical model checkpoint gtfs_csv)
@@ -36,9 +36,9 @@ foreach(name IN LISTS DEBUNCH_FUZZ_TARGETS)
   if(name STREQUAL "request" OR name STREQUAL "gtfs_rt")
     target_link_libraries(fuzz_${name} PRIVATE debunch_serve)
   endif()
-  target_compile_options(fuzz_${name} PRIVATE -fsanitize=fuzzer,${_debunch_sanitize}
+  target_compile_options(fuzz_${name} PRIVATE -fsanitize=fuzzer,${DEBUNCH_SANITIZE_FLAGS}
                          -fno-sanitize-recover=all -fno-omit-frame-pointer)
-  target_link_options(fuzz_${name} PRIVATE -fsanitize=fuzzer,${_debunch_sanitize})
+  target_link_options(fuzz_${name} PRIVATE -fsanitize=fuzzer,${DEBUNCH_SANITIZE_FLAGS})
 endforeach()
 add_custom_target(fuzz_all)
 foreach(name IN LISTS DEBUNCH_FUZZ_TARGETS)

@@ -1,5 +1,5 @@
 // One-input checks shared by the libFuzzer targets (fuzz/fuzz_*.cpp) and the regression
-// test over the seed corpus and tests/bad_inputs (tests/bad_input_test.cpp).
+// test over the seed corpus and tests/bad_inputs (tests/apps/bad_input_test.cpp).
 //
 // Each check_*() feeds one input to a parser. A debunch::Error is the expected way to
 // refuse a file. Anything else is a finding and raises Violation:
@@ -36,19 +36,19 @@
 
 #include <nlohmann/json.hpp>
 
-#include "debunch/controller.hpp"
-#include "debunch/disturbance.hpp"
-#include "debunch/error.hpp"
+#include "debunch/control/controller.hpp"
+#include "debunch/model/disturbance.hpp"
+#include "debunch/common/error.hpp"
 #include "debunch/gtfs/csv.hpp"
-#include "debunch/output.hpp"
-#include "debunch/measures.hpp"
-#include "debunch/policy.hpp"
-#include "debunch/policy_controller.hpp"
-#include "debunch/scenario.hpp"
-#include "debunch/scenario_io.hpp"
-#include "debunch/schedule.hpp"
-#include "debunch/simulation.hpp"
-#include "debunch/trainer.hpp"
+#include "debunch/eval/output.hpp"
+#include "debunch/eval/measures.hpp"
+#include "debunch/learn/policy.hpp"
+#include "debunch/learn/policy_controller.hpp"
+#include "debunch/scenario/scenario.hpp"
+#include "debunch/scenario/scenario_io.hpp"
+#include "debunch/model/schedule.hpp"
+#include "debunch/sim/simulation.hpp"
+#include "debunch/learn/trainer.hpp"
 
 namespace debunch::fuzz {
 

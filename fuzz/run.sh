@@ -8,7 +8,7 @@
 # The seed corpus fuzz/corpus/<target>/ is read-only; the working corpus grows in
 # build-fuzz/corpus/<target>/ and survives between runs. A crash, leak, timeout or
 # out-of-memory input is written to build-fuzz/findings/<target>/ and the script exits 1;
-# turn each into a file in tests/bad_inputs/ (and a case in tests/bad_input_test.cpp).
+# turn each into a file in tests/bad_inputs/ (and a case in tests/apps/bad_input_test.cpp).
 #
 # Examples: fuzz/run.sh all 30 (CI); fuzz/run.sh scenario 1800 (30 minutes);
 #           fuzz/run.sh model 600 -- -jobs=2 -workers=2

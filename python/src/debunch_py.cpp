@@ -26,14 +26,14 @@
 #include <thread>
 #include <vector>
 
-#include "debunch/controllers.hpp"
-#include "debunch/error.hpp"
-#include "debunch/evaluation.hpp"
-#include "debunch/measures.hpp"
-#include "debunch/output.hpp"
-#include "debunch/policy.hpp"
-#include "debunch/scenario_io.hpp"
-#include "debunch/simulation.hpp"
+#include "debunch/control/controllers.hpp"
+#include "debunch/common/error.hpp"
+#include "debunch/eval/evaluation.hpp"
+#include "debunch/eval/measures.hpp"
+#include "debunch/eval/output.hpp"
+#include "debunch/learn/policy.hpp"
+#include "debunch/scenario/scenario_io.hpp"
+#include "debunch/sim/simulation.hpp"
 #include "debunch/sumo/network.hpp"
 #ifdef DEBUNCH_HAVE_SUMO
 #include <unistd.h>

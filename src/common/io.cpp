@@ -1,5 +1,5 @@
 // File helpers shared by every writer (SPEC 6: times printed so they read back exactly).
-#include "debunch/io.hpp"
+#include "debunch/common/io.hpp"
 
 #include <sys/wait.h>
 #include <unistd.h>
@@ -14,7 +14,7 @@
 #include <sstream>
 #include <system_error>
 
-#include "debunch/error.hpp"
+#include "debunch/common/error.hpp"
 
 namespace debunch {
 

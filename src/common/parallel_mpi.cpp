@@ -6,7 +6,7 @@
 #include <cstdlib>
 #include <thread>
 
-#include "debunch/parallel.hpp"
+#include "debunch/common/parallel.hpp"
 
 namespace debunch::parallel {
 

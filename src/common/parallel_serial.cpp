@@ -2,7 +2,7 @@
 #include <cstdio>
 #include <thread>
 
-#include "debunch/parallel.hpp"
+#include "debunch/common/parallel.hpp"
 
 namespace debunch::parallel {
 

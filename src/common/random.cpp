@@ -1,5 +1,5 @@
 // Portable samplers (SPEC 2.3): only IEEE arithmetic, sqrt, log and erfc.
-#include "debunch/random.hpp"
+#include "debunch/common/random.hpp"
 
 #include <cmath>
 

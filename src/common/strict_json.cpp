@@ -1,9 +1,9 @@
-#include "strict_json.hpp"
+#include "common/strict_json.hpp"
 
 #include <set>
 #include <vector>
 
-#include "debunch/error.hpp"
+#include "debunch/common/error.hpp"
 
 namespace debunch {
 

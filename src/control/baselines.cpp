@@ -1,4 +1,4 @@
-#include "debunch/baselines.hpp"
+#include "debunch/control/baselines.hpp"
 
 #include <algorithm>
 #include <span>

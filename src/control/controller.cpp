@@ -1,4 +1,4 @@
-#include "debunch/controller.hpp"
+#include "debunch/control/controller.hpp"
 
 namespace debunch {
 

@@ -1,10 +1,10 @@
-#include "debunch/controllers.hpp"
+#include "debunch/control/controllers.hpp"
 
 #include <algorithm>
 
-#include "debunch/baselines.hpp"
-#include "debunch/error.hpp"
-#include "debunch/mpc.hpp"
+#include "debunch/control/baselines.hpp"
+#include "debunch/common/error.hpp"
+#include "debunch/control/mpc.hpp"
 
 namespace debunch {
 

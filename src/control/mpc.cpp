@@ -18,14 +18,14 @@
 // 97% of beijing-line-16's decisions): ~3 us per decision (bench/mpc_bench.cpp). The terminal max(.) makes u_b non-convex at
 // the first stop (any hold below the gap to the scheduled departure is free of effect),
 // so there we solve both branches exactly and keep the better one.
-#include "debunch/mpc.hpp"
+#include "debunch/control/mpc.hpp"
 
 #include <algorithm>
 #include <cmath>
 #include <span>
 
-#include "debunch/baselines.hpp"
-#include "debunch/disturbance.hpp"
+#include "debunch/control/baselines.hpp"
+#include "debunch/model/disturbance.hpp"
 
 namespace debunch {
 

@@ -1,5 +1,5 @@
 // The benchmark of controllers (benchmark.hpp).
-#include "debunch/benchmark.hpp"
+#include "debunch/eval/benchmark.hpp"
 
 #include <fmt/format.h>
 
@@ -15,13 +15,13 @@
 #include <system_error>
 #include <thread>
 
-#include "debunch/bounds.hpp"
-#include "debunch/controller.hpp"
-#include "debunch/error.hpp"
-#include "debunch/io.hpp"
-#include "debunch/parallel.hpp"
-#include "debunch/scenario_random.hpp"
-#include "debunch/schedule.hpp"
+#include "debunch/eval/bounds.hpp"
+#include "debunch/control/controller.hpp"
+#include "debunch/common/error.hpp"
+#include "debunch/common/io.hpp"
+#include "debunch/common/parallel.hpp"
+#include "debunch/scenario/scenario_random.hpp"
+#include "debunch/model/schedule.hpp"
 
 namespace debunch {
 

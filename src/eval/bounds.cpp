@@ -28,17 +28,17 @@
 // Size. Per iteration one sparse SPD factorization over the M L N arrivals, O(k^2) entries
 // per row (AMD ordering, the fill of a bus x visit grid): ~60 ms for beijing-line-16
 // (760 moves, 2280 forces); near-linear growth, so 10^4-10^5 moves are practical.
-#include "debunch/bounds.hpp"
+#include "debunch/eval/bounds.hpp"
 
 #include <Eigen/SparseCholesky>
 #include <algorithm>
 #include <cmath>
 #include <numeric>
 
-#include "debunch/error.hpp"
-#include "debunch/io.hpp"
-#include "debunch/measures.hpp"
-#include "debunch/mpc.hpp"
+#include "debunch/common/error.hpp"
+#include "debunch/common/io.hpp"
+#include "debunch/eval/measures.hpp"
+#include "debunch/control/mpc.hpp"
 
 namespace debunch {
 

@@ -1,4 +1,4 @@
-#include "debunch/evaluation.hpp"
+#include "debunch/eval/evaluation.hpp"
 
 #include <fmt/format.h>
 
@@ -9,8 +9,8 @@
 #include <mutex>
 #include <thread>
 
-#include "debunch/io.hpp"
-#include "debunch/parallel.hpp"
+#include "debunch/common/io.hpp"
+#include "debunch/common/parallel.hpp"
 
 namespace debunch {
 

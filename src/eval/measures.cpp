@@ -1,9 +1,9 @@
-#include "debunch/measures.hpp"
+#include "debunch/eval/measures.hpp"
 
 #include <algorithm>
 #include <cmath>
 
-#include "debunch/random.hpp"
+#include "debunch/common/random.hpp"
 
 namespace debunch {
 

@@ -1,8 +1,8 @@
-#include "debunch/output.hpp"
+#include "debunch/eval/output.hpp"
 
 #include <nlohmann/json.hpp>
 
-#include "debunch/io.hpp"
+#include "debunch/common/io.hpp"
 
 namespace debunch {
 

@@ -1,7 +1,7 @@
 // Sensitivity sweeps (sweep.hpp): the grid, its validation, the evaluation of every point
 // over seeds (spread over threads and MPI ranks), durable per-point results and the
 // sweep's CSV files.
-#include "debunch/sweep.hpp"
+#include "debunch/eval/sweep.hpp"
 
 #include <fmt/format.h>
 
@@ -12,10 +12,10 @@
 #include <cstdlib>
 #include <system_error>
 
-#include "debunch/error.hpp"
-#include "debunch/io.hpp"
-#include "debunch/parallel.hpp"
-#include "debunch/schedule.hpp"
+#include "debunch/common/error.hpp"
+#include "debunch/common/io.hpp"
+#include "debunch/common/parallel.hpp"
+#include "debunch/model/schedule.hpp"
 
 namespace debunch {
 

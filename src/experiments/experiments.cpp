@@ -1,7 +1,7 @@
 // The paper's experiments (SPEC 8): what is run, the models it needs, the runs over seeds.
 // Output files, figures and the orchestration are in experiments_output.cpp; report.md in
 // experiments_report.cpp.
-#include "debunch/experiments.hpp"
+#include "debunch/experiments/experiments.hpp"
 
 #include <fmt/format.h>
 
@@ -14,13 +14,13 @@
 #include <thread>
 #include <tuple>
 
-#include "debunch/controllers.hpp"
-#include "debunch/disturbance.hpp"
-#include "debunch/error.hpp"
-#include "debunch/evaluation.hpp"
-#include "debunch/policy_controller.hpp"
-#include "debunch/scenario_io.hpp"
-#include "experiments_internal.hpp"
+#include "debunch/control/controllers.hpp"
+#include "debunch/model/disturbance.hpp"
+#include "debunch/common/error.hpp"
+#include "debunch/eval/evaluation.hpp"
+#include "debunch/learn/policy_controller.hpp"
+#include "debunch/scenario/scenario_io.hpp"
+#include "experiments/experiments_internal.hpp"
 
 namespace debunch {
 

@@ -8,10 +8,10 @@
 #include <string>
 #include <vector>
 
-#include "debunch/experiments.hpp"
-#include "debunch/simulation.hpp"
-#include "debunch/sweep.hpp"
-#include "debunch/trainer.hpp"
+#include "debunch/experiments/experiments.hpp"
+#include "debunch/sim/simulation.hpp"
+#include "debunch/eval/sweep.hpp"
+#include "debunch/learn/trainer.hpp"
 
 namespace debunch::detail {
 

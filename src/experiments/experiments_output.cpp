@@ -17,15 +17,15 @@
 #include <sstream>
 #include <thread>
 
-#include "debunch/error.hpp"
-#include "debunch/experiments.hpp"
-#include "debunch/evaluation.hpp"
-#include "debunch/io.hpp"
-#include "debunch/parallel.hpp"
-#include "debunch/output.hpp"
-#include "debunch/scenario_io.hpp"
-#include "debunch/trainer.hpp"
-#include "experiments_internal.hpp"
+#include "debunch/common/error.hpp"
+#include "debunch/experiments/experiments.hpp"
+#include "debunch/eval/evaluation.hpp"
+#include "debunch/common/io.hpp"
+#include "debunch/common/parallel.hpp"
+#include "debunch/eval/output.hpp"
+#include "debunch/scenario/scenario_io.hpp"
+#include "debunch/learn/trainer.hpp"
+#include "experiments/experiments_internal.hpp"
 
 namespace fs = std::filesystem;
 

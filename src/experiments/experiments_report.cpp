@@ -7,11 +7,11 @@
 #include <map>
 #include <thread>
 
-#include "debunch/experiments.hpp"
-#include "debunch/disturbance.hpp"
-#include "debunch/evaluation.hpp"
-#include "debunch/scenario_io.hpp"
-#include "experiments_internal.hpp"
+#include "debunch/experiments/experiments.hpp"
+#include "debunch/model/disturbance.hpp"
+#include "debunch/eval/evaluation.hpp"
+#include "debunch/scenario/scenario_io.hpp"
+#include "experiments/experiments_internal.hpp"
 
 namespace debunch::detail {
 

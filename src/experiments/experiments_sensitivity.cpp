@@ -7,11 +7,11 @@
 #include <algorithm>
 #include <chrono>
 
-#include "debunch/controllers.hpp"
-#include "debunch/error.hpp"
-#include "debunch/io.hpp"
-#include "debunch/policy_controller.hpp"
-#include "experiments_internal.hpp"
+#include "debunch/control/controllers.hpp"
+#include "debunch/common/error.hpp"
+#include "debunch/common/io.hpp"
+#include "debunch/learn/policy_controller.hpp"
+#include "experiments/experiments_internal.hpp"
 
 namespace debunch::detail {
 

@@ -7,8 +7,8 @@
 #include <map>
 #include <unordered_map>
 
-#include "debunch/error.hpp"
-#include "debunch/io.hpp"
+#include "debunch/common/error.hpp"
+#include "debunch/common/io.hpp"
 
 namespace debunch::gtfs {
 

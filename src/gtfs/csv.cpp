@@ -4,7 +4,7 @@
 #include <algorithm>
 #include <cstring>
 
-#include "debunch/error.hpp"
+#include "debunch/common/error.hpp"
 
 namespace debunch::gtfs {
 

@@ -8,7 +8,7 @@
 #include <cstdio>
 #include <vector>
 
-#include "debunch/error.hpp"
+#include "debunch/common/error.hpp"
 
 namespace debunch::gtfs {
 

@@ -15,11 +15,11 @@
 #include <tuple>
 #include <unordered_map>
 
-#include "debunch/error.hpp"
-#include "debunch/io.hpp"
-#include "debunch/scenario.hpp"
-#include "debunch/scenario_io.hpp"
-#include "../toml_write.hpp"
+#include "debunch/common/error.hpp"
+#include "debunch/common/io.hpp"
+#include "debunch/scenario/scenario.hpp"
+#include "debunch/scenario/scenario_io.hpp"
+#include "common/toml_write.hpp"
 
 namespace debunch::gtfs {
 

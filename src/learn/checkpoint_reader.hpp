@@ -8,7 +8,7 @@
 #include <type_traits>
 #include <vector>
 
-#include "debunch/error.hpp"
+#include "debunch/common/error.hpp"
 
 namespace debunch::detail {
 

@@ -1,10 +1,10 @@
 // Antithetic evolution strategies with common random numbers (issue 13), see es.hpp.
-#include "debunch/es.hpp"
+#include "debunch/learn/es.hpp"
 
 #include <nlohmann/json.hpp>
 
-#include "checkpoint_reader.hpp"
-#include "strict_json.hpp"
+#include "learn/checkpoint_reader.hpp"
+#include "common/strict_json.hpp"
 
 #include <algorithm>
 #include <atomic>
@@ -19,15 +19,15 @@
 #include <type_traits>
 #include <utility>
 
-#include "debunch/disturbance.hpp"
-#include "debunch/error.hpp"
-#include "debunch/io.hpp"
-#include "debunch/measures.hpp"
-#include "debunch/mpc.hpp"
-#include "debunch/parallel.hpp"
-#include "debunch/policy_controller.hpp"
-#include "debunch/random.hpp"
-#include "debunch/simulation.hpp"
+#include "debunch/model/disturbance.hpp"
+#include "debunch/common/error.hpp"
+#include "debunch/common/io.hpp"
+#include "debunch/eval/measures.hpp"
+#include "debunch/control/mpc.hpp"
+#include "debunch/common/parallel.hpp"
+#include "debunch/learn/policy_controller.hpp"
+#include "debunch/common/random.hpp"
+#include "debunch/sim/simulation.hpp"
 
 namespace debunch {
 

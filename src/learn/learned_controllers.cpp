@@ -2,10 +2,10 @@
 // `drl-robust`, the model shipped in the binary (issue 13, models/drl-robust.json).
 #include <memory>
 
-#include "debunch/builtin_models.hpp"
-#include "debunch/controllers.hpp"
-#include "debunch/error.hpp"
-#include "debunch/policy_controller.hpp"
+#include "learn/builtin_models.hpp"
+#include "debunch/control/controllers.hpp"
+#include "debunch/common/error.hpp"
+#include "debunch/learn/policy_controller.hpp"
 
 namespace debunch {
 

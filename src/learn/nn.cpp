@@ -1,5 +1,5 @@
 // Dense networks, orthogonal initialization and Adam (see nn.hpp).
-#include "debunch/nn.hpp"
+#include "debunch/learn/nn.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -9,7 +9,7 @@
 
 #include <Eigen/QR>
 
-#include "debunch/error.hpp"
+#include "debunch/common/error.hpp"
 
 #if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
 #include <immintrin.h>
@@ -30,7 +30,7 @@ namespace {
 //   acc = 0;  acc = acc + A(i,k) * B(k,j) for k = 0 ... K-1 (a multiply, then an add);
 //   C(i,j) = 0 + 1 * acc.
 // The kernel below makes exactly those operations in that order, four rows at a time, so
-// the result is the same bit for bit (tests/nn_test.cpp checks it against Eigen and a
+// the result is the same bit for bit (tests/learn/nn_test.cpp checks it against Eigen and a
 // plain loop); only the width of the registers differs. Other shapes go to Eigen.
 bool gemm_fits(Eigen::Index m, Eigen::Index n, Eigen::Index k) {
   return m % 8 == 0 && n % 4 == 0 && k >= 1 && k <= 256 && m > 0 && n > 0;

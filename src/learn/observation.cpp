@@ -1,12 +1,12 @@
 // The extended observation, the residual mapping and the cost reward (observation.hpp).
-#include "debunch/observation.hpp"
+#include "debunch/learn/observation.hpp"
 
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
 
-#include "debunch/corridor.hpp"
-#include "debunch/error.hpp"
+#include "debunch/sim/corridor.hpp"
+#include "debunch/common/error.hpp"
 
 namespace debunch {
 

@@ -1,15 +1,15 @@
 // The squashed Gaussian policy and the model file (see policy.hpp).
-#include "debunch/policy.hpp"
+#include "debunch/learn/policy.hpp"
 
 #include <nlohmann/json.hpp>
 
-#include "strict_json.hpp"
+#include "common/strict_json.hpp"
 
 #include <cmath>
 #include <numbers>
 
-#include "debunch/error.hpp"
-#include "debunch/io.hpp"
+#include "debunch/common/error.hpp"
+#include "debunch/common/io.hpp"
 
 namespace debunch {
 

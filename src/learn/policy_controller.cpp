@@ -1,7 +1,7 @@
 // The learned controller (see policy_controller.hpp).
-#include "debunch/policy_controller.hpp"
+#include "debunch/learn/policy_controller.hpp"
 
-#include "debunch/error.hpp"
+#include "debunch/common/error.hpp"
 
 namespace debunch {
 

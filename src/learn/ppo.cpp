@@ -1,16 +1,16 @@
 // PPO (paper Section 3.3, Eq. 23-26), see ppo.hpp.
-#include "debunch/ppo.hpp"
+#include "debunch/learn/ppo.hpp"
 
 #include <nlohmann/json.hpp>
 
-#include "strict_json.hpp"
+#include "common/strict_json.hpp"
 
 #include <algorithm>
 #include <cmath>
 #include <exception>
 #include <thread>
 
-#include "debunch/error.hpp"
+#include "debunch/common/error.hpp"
 
 namespace debunch {
 

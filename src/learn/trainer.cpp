@@ -1,12 +1,12 @@
 // Synchronous DPPO (paper Section 3.3; SPEC 4), see trainer.hpp.
-#include "debunch/trainer.hpp"
+#include "debunch/learn/trainer.hpp"
 
 #include <type_traits>
 
 #include <nlohmann/json.hpp>
 
-#include "checkpoint_reader.hpp"
-#include "strict_json.hpp"
+#include "learn/checkpoint_reader.hpp"
+#include "common/strict_json.hpp"
 
 #include <algorithm>
 #include <atomic>
@@ -20,14 +20,14 @@
 #include <tuple>
 #include <utility>
 
-#include "debunch/error.hpp"
-#include "debunch/io.hpp"
-#include "debunch/measures.hpp"
-#include "debunch/mpc.hpp"
-#include "debunch/parallel.hpp"
-#include "debunch/policy_controller.hpp"
-#include "debunch/random.hpp"
-#include "debunch/simulation.hpp"
+#include "debunch/common/error.hpp"
+#include "debunch/common/io.hpp"
+#include "debunch/eval/measures.hpp"
+#include "debunch/control/mpc.hpp"
+#include "debunch/common/parallel.hpp"
+#include "debunch/learn/policy_controller.hpp"
+#include "debunch/common/random.hpp"
+#include "debunch/sim/simulation.hpp"
 
 namespace debunch {
 

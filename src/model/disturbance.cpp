@@ -1,8 +1,8 @@
-#include "debunch/disturbance.hpp"
+#include "debunch/model/disturbance.hpp"
 
 #include <cmath>
 
-#include "debunch/random.hpp"
+#include "debunch/common/random.hpp"
 
 namespace debunch {
 

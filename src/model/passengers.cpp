@@ -1,11 +1,11 @@
-#include "debunch/passengers.hpp"
+#include "debunch/model/passengers.hpp"
 
 #include <algorithm>
 #include <climits>
 #include <cmath>
 #include <limits>
 
-#include "debunch/simulation.hpp"
+#include "debunch/sim/simulation.hpp"
 
 namespace debunch {
 

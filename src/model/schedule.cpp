@@ -1,4 +1,4 @@
-#include "debunch/schedule.hpp"
+#include "debunch/model/schedule.hpp"
 
 #include <algorithm>
 

@@ -1,5 +1,5 @@
 // Scenario fingerprint and the cross-field validation rules of SPEC 2 and 5.
-#include "debunch/scenario.hpp"
+#include "debunch/scenario/scenario.hpp"
 
 #include <algorithm>
 #include <climits>
@@ -7,8 +7,8 @@
 #include <cstdio>
 #include <string>
 
-#include "debunch/error.hpp"
-#include "debunch/io.hpp"
+#include "debunch/common/error.hpp"
+#include "debunch/common/io.hpp"
 
 namespace debunch {
 

@@ -1,13 +1,13 @@
 // Dotted-key edits of a scenario's TOML (scenarios/README.md "Sweeps"): the value replaces
 // the key's value in the file, then the file is read and validated as usual, so an edited
 // scenario obeys every rule of SPEC 5.
-#include "scenario_edit.hpp"
+#include "scenario/scenario_edit.hpp"
 
 #include <charconv>
 #include <cstdint>
 #include <string_view>
 
-#include "debunch/error.hpp"
+#include "debunch/common/error.hpp"
 
 namespace debunch::detail {
 

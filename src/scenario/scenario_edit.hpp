@@ -6,7 +6,7 @@
 
 #include <vector>
 
-#include "debunch/scenario_io.hpp"
+#include "debunch/scenario/scenario_io.hpp"
 
 namespace debunch::detail {
 

@@ -5,9 +5,9 @@
 #include <string>
 #include <vector>
 
-#include "debunch/io.hpp"
-#include "debunch/scenario_io.hpp"
-#include "toml_write.hpp"
+#include "debunch/common/io.hpp"
+#include "debunch/scenario/scenario_io.hpp"
+#include "common/toml_write.hpp"
 
 namespace debunch {
 

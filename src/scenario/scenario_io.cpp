@@ -1,6 +1,6 @@
 // Scenario files (SPEC 5): TOML text -> Scenario, with errors that name the file, the key
 // and the reason. Cross-field rules live in validate() (scenario.cpp).
-#include "debunch/scenario_io.hpp"
+#include "debunch/scenario/scenario_io.hpp"
 
 #include <algorithm>
 #include <climits>
@@ -11,10 +11,10 @@
 
 #include <toml++/toml.h>
 
-#include "debunch/builtin_scenarios.hpp"
-#include "debunch/error.hpp"
-#include "debunch/io.hpp"
-#include "scenario_edit.hpp"
+#include "scenario/builtin_scenarios.hpp"
+#include "debunch/common/error.hpp"
+#include "debunch/common/io.hpp"
+#include "scenario/scenario_edit.hpp"
 
 namespace debunch {
 

@@ -1,14 +1,14 @@
 // Random scenarios (issue 13; ranges in docs/scenario-random.md). Every draw is a
 // debunch::Rng uniform in (0, 1) scaled and rounded to a grid with exact arithmetic
 // (no libm), in a fixed order, so a seed gives the same line on every machine.
-#include "debunch/scenario_random.hpp"
+#include "debunch/scenario/scenario_random.hpp"
 
 #include <algorithm>
 #include <cmath>
 #include <string>
 
-#include "debunch/error.hpp"
-#include "debunch/random.hpp"
+#include "debunch/common/error.hpp"
+#include "debunch/common/random.hpp"
 
 namespace debunch {
 

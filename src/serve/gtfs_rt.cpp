@@ -5,7 +5,7 @@
 #include <cctype>
 #include <climits>
 
-#include "debunch/serve/live_corridor.hpp"
+#include "debunch/sim/live_corridor.hpp"
 #include "gtfs-realtime.pb.h"
 
 namespace debunch {

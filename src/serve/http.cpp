@@ -11,7 +11,7 @@
 #include <memory>
 #include <thread>
 
-#include "debunch/error.hpp"
+#include "debunch/common/error.hpp"
 #include "debunch/serve/gtfs_rt.hpp"
 
 namespace debunch {

@@ -9,9 +9,9 @@
 #include <nlohmann/json.hpp>
 #include <thread>
 
-#include "debunch/disturbance.hpp"
-#include "debunch/error.hpp"
-#include "debunch/scenario_io.hpp"
+#include "debunch/model/disturbance.hpp"
+#include "debunch/common/error.hpp"
+#include "debunch/scenario/scenario_io.hpp"
 
 namespace debunch {
 

@@ -14,9 +14,9 @@
 #include <optional>
 #include <sstream>
 
-#include "../strict_json.hpp"
-#include "debunch/error.hpp"
-#include "debunch/scenario_io.hpp"
+#include "common/strict_json.hpp"
+#include "debunch/common/error.hpp"
+#include "debunch/scenario/scenario_io.hpp"
 #include "debunch/serve/gtfs_rt.hpp"
 
 namespace debunch {

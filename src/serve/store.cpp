@@ -2,7 +2,7 @@
 
 #include <sqlite3.h>
 
-#include "debunch/error.hpp"
+#include "debunch/common/error.hpp"
 
 namespace debunch {
 

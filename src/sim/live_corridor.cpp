@@ -1,4 +1,4 @@
-#include "debunch/serve/live_corridor.hpp"
+#include "debunch/sim/live_corridor.hpp"
 
 #include <cmath>
 #include <cstdio>

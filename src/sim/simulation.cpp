@@ -1,4 +1,4 @@
-#include "debunch/simulation.hpp"
+#include "debunch/sim/simulation.hpp"
 
 #include <fmt/format.h>
 
@@ -6,7 +6,7 @@
 #include <cmath>
 #include <stdexcept>
 
-#include "debunch/error.hpp"
+#include "debunch/common/error.hpp"
 
 namespace debunch {
 

@@ -8,8 +8,8 @@
 #include <cstdlib>
 #include <numbers>
 
-#include "debunch/error.hpp"
-#include "debunch/io.hpp"
+#include "debunch/common/error.hpp"
+#include "debunch/common/io.hpp"
 
 namespace debunch::sumo {
 

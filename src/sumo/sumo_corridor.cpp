@@ -21,8 +21,8 @@
 #include <sstream>
 #include <stdexcept>
 
-#include "debunch/error.hpp"
-#include "debunch/io.hpp"
+#include "debunch/common/error.hpp"
+#include "debunch/common/io.hpp"
 
 namespace debunch::sumo {
 

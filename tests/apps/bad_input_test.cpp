@@ -26,8 +26,8 @@
 #include <string>
 #include <vector>
 
-#include "../fuzz/fuzz_support.hpp"
-#include "cli_support.hpp"
+#include "fuzz/fuzz_support.hpp"
+#include "support/cli_support.hpp"
 
 namespace fs = std::filesystem;
 

@@ -9,10 +9,10 @@
 #include <array>
 #include <string>
 
-#include "cli_support.hpp"
-#include "debunch/io.hpp"
-#include "debunch/output.hpp"
-#include "debunch/scenario_io.hpp"
+#include "support/cli_support.hpp"
+#include "debunch/common/io.hpp"
+#include "debunch/eval/output.hpp"
+#include "debunch/scenario/scenario_io.hpp"
 
 namespace debunch {
 namespace {

@@ -6,8 +6,8 @@
 #include <algorithm>
 #include <filesystem>
 
-#include "cli_support.hpp"
-#include "debunch/io.hpp"
+#include "support/cli_support.hpp"
+#include "debunch/common/io.hpp"
 
 namespace fs = std::filesystem;
 using debunch::read_file;

@@ -1,13 +1,13 @@
 // Portable random numbers (SPEC 2.3) against values computed independently in Python
 // (the same SplitMix64 counter in integer arithmetic, statistics.NormalDist for Phi).
-#include "debunch/random.hpp"
+#include "debunch/common/random.hpp"
 
 #include <gtest/gtest.h>
 
 #include <cmath>
 
-#include "debunch/disturbance.hpp"
-#include "test_scenarios.hpp"
+#include "debunch/model/disturbance.hpp"
+#include "support/test_scenarios.hpp"
 
 namespace debunch {
 namespace {

@@ -1,14 +1,14 @@
 // The cooperative baselines (issue 5): backward-headway holding (Bartholdi & Eisenstein
 // 2012) and two-way cruise control (Daganzo & Pilachowski 2011) on hand-worked cases, and
 // the causal follower estimate they share.
-#include "debunch/baselines.hpp"
+#include "debunch/control/baselines.hpp"
 
 #include <gtest/gtest.h>
 
 #include <algorithm>
 
-#include "debunch/controllers.hpp"
-#include "test_scenarios.hpp"
+#include "debunch/control/controllers.hpp"
+#include "support/test_scenarios.hpp"
 
 namespace debunch {
 namespace {

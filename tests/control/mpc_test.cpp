@@ -1,13 +1,13 @@
 // Model-predictive control (issue 5): the solver on hand-solved problems, the one-step
 // deviation-cancelling rule it reduces to, the model against the simulator, and the
 // feasible ranges it must never leave.
-#include "debunch/mpc.hpp"
+#include "debunch/control/mpc.hpp"
 
 #include <gtest/gtest.h>
 
-#include "debunch/baselines.hpp"
-#include "debunch/disturbance.hpp"
-#include "test_scenarios.hpp"
+#include "debunch/control/baselines.hpp"
+#include "debunch/model/disturbance.hpp"
+#include "support/test_scenarios.hpp"
 
 namespace debunch {
 namespace {

@@ -9,14 +9,14 @@
 #include <set>
 #include <sstream>
 
-#include "cli_support.hpp"
-#include "debunch/benchmark.hpp"
-#include "debunch/bounds.hpp"
-#include "debunch/controllers.hpp"
-#include "debunch/error.hpp"
-#include "debunch/io.hpp"
-#include "debunch/scenario_io.hpp"
-#include "debunch/trainer.hpp"
+#include "support/cli_support.hpp"
+#include "debunch/eval/benchmark.hpp"
+#include "debunch/eval/bounds.hpp"
+#include "debunch/control/controllers.hpp"
+#include "debunch/common/error.hpp"
+#include "debunch/common/io.hpp"
+#include "debunch/scenario/scenario_io.hpp"
+#include "debunch/learn/trainer.hpp"
 
 namespace fs = std::filesystem;
 using namespace debunch;

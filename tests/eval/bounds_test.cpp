@@ -1,16 +1,16 @@
 // The limits of issue 5: the noise floor against a million draws, and the clairvoyant
 // bound against hand-solved cases and every causal controller on the same trace.
-#include "debunch/bounds.hpp"
+#include "debunch/eval/bounds.hpp"
 
 #include <gtest/gtest.h>
 
 #include <cmath>
 
-#include "debunch/baselines.hpp"
-#include "debunch/evaluation.hpp"
-#include "debunch/mpc.hpp"
-#include "debunch/random.hpp"
-#include "test_scenarios.hpp"
+#include "debunch/control/baselines.hpp"
+#include "debunch/eval/evaluation.hpp"
+#include "debunch/control/mpc.hpp"
+#include "debunch/common/random.hpp"
+#include "support/test_scenarios.hpp"
 
 namespace debunch {
 namespace {

@@ -1,14 +1,14 @@
 // Measures of SPEC 7 on the hand-worked run of simulation_test.cpp, and the confidence
 // interval against Student t tables.
-#include "debunch/measures.hpp"
+#include "debunch/eval/measures.hpp"
 
 #include <gtest/gtest.h>
 
 #include <cmath>
 #include <vector>
 
-#include "debunch/controller.hpp"
-#include "test_scenarios.hpp"
+#include "debunch/control/controller.hpp"
+#include "support/test_scenarios.hpp"
 
 namespace debunch {
 namespace {

@@ -1,6 +1,6 @@
 // Sweeps (sweep.hpp): the --set grammar, the grid and its validation, a point against a
 // plain evaluation of the hand-edited scenario, and resuming an interrupted sweep.
-#include "debunch/sweep.hpp"
+#include "debunch/eval/sweep.hpp"
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
@@ -9,10 +9,10 @@
 #include <filesystem>
 #include <regex>
 
-#include "debunch/controllers.hpp"
-#include "debunch/error.hpp"
-#include "debunch/io.hpp"
-#include "debunch/schedule.hpp"
+#include "debunch/control/controllers.hpp"
+#include "debunch/common/error.hpp"
+#include "debunch/common/io.hpp"
+#include "debunch/model/schedule.hpp"
 
 namespace fs = std::filesystem;
 using debunch::Error;

@@ -12,14 +12,14 @@
 #include <map>
 #include <sstream>
 
-#include "cli_support.hpp"
-#include "debunch/error.hpp"
-#include "debunch/experiments.hpp"
-#include "debunch/io.hpp"
-#include "debunch/measures.hpp"
-#include "debunch/output.hpp"
-#include "debunch/policy.hpp"
-#include "debunch/scenario_io.hpp"
+#include "support/cli_support.hpp"
+#include "debunch/common/error.hpp"
+#include "debunch/experiments/experiments.hpp"
+#include "debunch/common/io.hpp"
+#include "debunch/eval/measures.hpp"
+#include "debunch/eval/output.hpp"
+#include "debunch/learn/policy.hpp"
+#include "debunch/scenario/scenario_io.hpp"
 
 namespace fs = std::filesystem;
 

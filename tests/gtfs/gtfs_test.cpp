@@ -11,15 +11,15 @@
 #include <map>
 #include <numbers>
 
-#include "cli_support.hpp"
-#include "debunch/error.hpp"
+#include "support/cli_support.hpp"
+#include "debunch/common/error.hpp"
 #include "debunch/gtfs/avl.hpp"
 #include "debunch/gtfs/csv.hpp"
 #include "debunch/gtfs/import.hpp"
-#include "debunch/io.hpp"
-#include "debunch/output.hpp"
-#include "debunch/schedule.hpp"
-#include "debunch/scenario_io.hpp"
+#include "debunch/common/io.hpp"
+#include "debunch/eval/output.hpp"
+#include "debunch/model/schedule.hpp"
+#include "debunch/scenario/scenario_io.hpp"
 
 namespace fs = std::filesystem;
 using debunch::Error;

@@ -9,14 +9,14 @@
 #include <filesystem>
 #include <sstream>
 
-#include "cli_support.hpp"
-#include "debunch/builtin_models.hpp"
-#include "debunch/controllers.hpp"
-#include "debunch/disturbance.hpp"
-#include "debunch/io.hpp"
-#include "debunch/measures.hpp"
-#include "debunch/policy.hpp"
-#include "debunch/scenario_io.hpp"
+#include "support/cli_support.hpp"
+#include "learn/builtin_models.hpp"
+#include "debunch/control/controllers.hpp"
+#include "debunch/model/disturbance.hpp"
+#include "debunch/common/io.hpp"
+#include "debunch/eval/measures.hpp"
+#include "debunch/learn/policy.hpp"
+#include "debunch/scenario/scenario_io.hpp"
 
 namespace debunch {
 namespace {

@@ -1,4 +1,4 @@
-// Evolution strategies for the residual policy (src/es.cpp): the gradient estimate on a
+// Evolution strategies for the residual policy (src/learn/es.cpp): the gradient estimate on a
 // quadratic with a closed-form gradient, centered ranks by hand, common random numbers
 // (a perturbation that cannot change a decision scores exactly as mpc, for both signs),
 // determinism over workers, resume, a small learning run, and the CLI.
@@ -7,11 +7,11 @@
 #include <cmath>
 #include <filesystem>
 
-#include "cli_support.hpp"
-#include "debunch/error.hpp"
-#include "debunch/es.hpp"
-#include "debunch/io.hpp"
-#include "debunch/policy_controller.hpp"
+#include "support/cli_support.hpp"
+#include "debunch/common/error.hpp"
+#include "debunch/learn/es.hpp"
+#include "debunch/common/io.hpp"
+#include "debunch/learn/policy_controller.hpp"
 
 namespace debunch {
 namespace {

@@ -7,18 +7,18 @@
 #include <cmath>
 #include <set>
 
-#include "debunch/controller.hpp"
-#include "debunch/disturbance.hpp"
-#include "debunch/error.hpp"
-#include "debunch/mpc.hpp"
-#include "debunch/observation.hpp"
-#include "debunch/policy_controller.hpp"
-#include "debunch/scenario_io.hpp"
-#include "debunch/scenario_random.hpp"
-#include "debunch/trainer.hpp"
-#include "cli_support.hpp"
-#include "debunch/io.hpp"
-#include "test_scenarios.hpp"
+#include "debunch/control/controller.hpp"
+#include "debunch/model/disturbance.hpp"
+#include "debunch/common/error.hpp"
+#include "debunch/control/mpc.hpp"
+#include "debunch/learn/observation.hpp"
+#include "debunch/learn/policy_controller.hpp"
+#include "debunch/scenario/scenario_io.hpp"
+#include "debunch/scenario/scenario_random.hpp"
+#include "debunch/learn/trainer.hpp"
+#include "support/cli_support.hpp"
+#include "debunch/common/io.hpp"
+#include "support/test_scenarios.hpp"
 
 namespace debunch {
 namespace {

@@ -7,9 +7,9 @@
 #include <cstring>
 #include <vector>
 
-#include "debunch/error.hpp"
-#include "debunch/nn.hpp"
-#include "debunch/random.hpp"
+#include "debunch/common/error.hpp"
+#include "debunch/learn/nn.hpp"
+#include "debunch/common/random.hpp"
 
 namespace debunch {
 namespace {

@@ -6,11 +6,11 @@
 #include <numbers>
 #include <string>
 
-#include "debunch/error.hpp"
-#include "debunch/policy.hpp"
-#include "debunch/policy_controller.hpp"
-#include "debunch/schedule.hpp"
-#include "test_scenarios.hpp"
+#include "debunch/common/error.hpp"
+#include "debunch/learn/policy.hpp"
+#include "debunch/learn/policy_controller.hpp"
+#include "debunch/model/schedule.hpp"
+#include "support/test_scenarios.hpp"
 
 namespace debunch {
 namespace {

@@ -4,8 +4,8 @@
 
 #include <cmath>
 
-#include "debunch/error.hpp"
-#include "debunch/ppo.hpp"
+#include "debunch/common/error.hpp"
+#include "debunch/learn/ppo.hpp"
 
 namespace debunch {
 namespace {

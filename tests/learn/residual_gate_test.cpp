@@ -9,17 +9,17 @@
 #include <limits>
 #include <string>
 
-#include "debunch/controller.hpp"
-#include "debunch/disturbance.hpp"
-#include "debunch/error.hpp"
-#include "debunch/io.hpp"
-#include "debunch/mpc.hpp"
-#include "debunch/observation.hpp"
-#include "debunch/policy_controller.hpp"
-#include "debunch/random.hpp"
-#include "debunch/scenario_io.hpp"
-#include "debunch/trainer.hpp"
-#include "cli_support.hpp"
+#include "debunch/control/controller.hpp"
+#include "debunch/model/disturbance.hpp"
+#include "debunch/common/error.hpp"
+#include "debunch/common/io.hpp"
+#include "debunch/control/mpc.hpp"
+#include "debunch/learn/observation.hpp"
+#include "debunch/learn/policy_controller.hpp"
+#include "debunch/common/random.hpp"
+#include "debunch/scenario/scenario_io.hpp"
+#include "debunch/learn/trainer.hpp"
+#include "support/cli_support.hpp"
 
 namespace debunch {
 namespace {

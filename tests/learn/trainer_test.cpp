@@ -13,12 +13,12 @@
 #include <sstream>
 #include <vector>
 
-#include "debunch/controller.hpp"
-#include "debunch/disturbance.hpp"
-#include "debunch/error.hpp"
-#include "debunch/io.hpp"
-#include "debunch/policy_controller.hpp"
-#include "debunch/trainer.hpp"
+#include "debunch/control/controller.hpp"
+#include "debunch/model/disturbance.hpp"
+#include "debunch/common/error.hpp"
+#include "debunch/common/io.hpp"
+#include "debunch/learn/policy_controller.hpp"
+#include "debunch/learn/trainer.hpp"
 
 namespace debunch {
 namespace {

@@ -1,6 +1,6 @@
 // Passenger mode (SPEC 9): parsing, the rider streams, the invariants, dwell by hand, the
 // destination law, and the long-run limits (mean wait H/2, mean dwell beta_j H).
-#include "debunch/passengers.hpp"
+#include "debunch/model/passengers.hpp"
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
@@ -10,13 +10,13 @@
 #include <string>
 #include <vector>
 
-#include "debunch/bounds.hpp"
-#include "debunch/error.hpp"
-#include "debunch/controller.hpp"
-#include "debunch/measures.hpp"
-#include "debunch/output.hpp"
-#include "debunch/scenario_io.hpp"
-#include "rider_count.hpp"
+#include "debunch/eval/bounds.hpp"
+#include "debunch/common/error.hpp"
+#include "debunch/control/controller.hpp"
+#include "debunch/eval/measures.hpp"
+#include "debunch/eval/output.hpp"
+#include "debunch/scenario/scenario_io.hpp"
+#include "support/rider_count.hpp"
 
 namespace debunch {
 namespace {

@@ -12,9 +12,9 @@
 #include <string>
 #include <vector>
 
-#include "debunch/error.hpp"
-#include "debunch/io.hpp"
-#include "debunch/scenario_io.hpp"
+#include "debunch/common/error.hpp"
+#include "debunch/common/io.hpp"
+#include "debunch/scenario/scenario_io.hpp"
 
 namespace fs = std::filesystem;
 using debunch::Error;

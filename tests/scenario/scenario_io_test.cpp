@@ -7,10 +7,10 @@
 #include <filesystem>
 #include <string>
 
-#include "cli_support.hpp"
-#include "debunch/error.hpp"
-#include "debunch/io.hpp"
-#include "debunch/scenario_io.hpp"
+#include "support/cli_support.hpp"
+#include "debunch/common/error.hpp"
+#include "debunch/common/io.hpp"
+#include "debunch/scenario/scenario_io.hpp"
 
 namespace fs = std::filesystem;
 using debunch::Error;

@@ -1,7 +1,7 @@
 // The scenario generator (issue 13) and format_scenario: every generated line validates
 // and runs, its fields stay in the documented ranges, and a scenario written as TOML reads
 // back to an equal Scenario.
-#include "debunch/scenario_random.hpp"
+#include "debunch/scenario/scenario_random.hpp"
 
 #include <gtest/gtest.h>
 
@@ -9,14 +9,14 @@
 #include <cmath>
 #include <set>
 
-#include "cli_support.hpp"
-#include "debunch/controller.hpp"
-#include "debunch/disturbance.hpp"
-#include "debunch/error.hpp"
-#include "debunch/io.hpp"
-#include "debunch/measures.hpp"
-#include "debunch/mpc.hpp"
-#include "debunch/scenario_io.hpp"
+#include "support/cli_support.hpp"
+#include "debunch/control/controller.hpp"
+#include "debunch/model/disturbance.hpp"
+#include "debunch/common/error.hpp"
+#include "debunch/common/io.hpp"
+#include "debunch/eval/measures.hpp"
+#include "debunch/control/mpc.hpp"
+#include "debunch/scenario/scenario_io.hpp"
 
 namespace debunch {
 namespace {

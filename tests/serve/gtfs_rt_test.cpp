@@ -10,7 +10,7 @@
 #include <string>
 #include <vector>
 
-#include "debunch/scenario_io.hpp"
+#include "debunch/scenario/scenario_io.hpp"
 #include "debunch/serve/gtfs_rt.hpp"
 #include "debunch/serve/service.hpp"
 #include "gtfs-realtime.pb.h"

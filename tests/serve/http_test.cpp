@@ -4,7 +4,7 @@
 // an uninterrupted run). All traffic goes to 127.0.0.1, bounded in count and time.
 // Eigen (through policy.hpp) before httplib.h: <resolv.h>, which httplib pulls in,
 // defines a macro `_res` that breaks Eigen's headers.
-#include "debunch/policy.hpp"
+#include "debunch/learn/policy.hpp"
 // The generated GTFS-realtime classes before httplib.h too: <netdb.h> defines NO_DATA.
 #include "gtfs-realtime.pb.h"
 
@@ -15,8 +15,8 @@
 #include <nlohmann/json.hpp>
 #include <thread>
 
-#include "debunch/random.hpp"
-#include "debunch/scenario_io.hpp"
+#include "debunch/common/random.hpp"
+#include "debunch/scenario/scenario_io.hpp"
 #include "debunch/serve/gtfs_rt.hpp"
 #include "debunch/serve/replay.hpp"
 #include "serve_support.hpp"

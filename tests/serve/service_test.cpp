@@ -7,7 +7,7 @@
 #include <nlohmann/json.hpp>
 #include <string>
 
-#include "debunch/error.hpp"
+#include "debunch/common/error.hpp"
 #include "serve_support.hpp"
 
 namespace debunch {

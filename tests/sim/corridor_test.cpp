@@ -2,16 +2,16 @@
 // Corridor& -- reset(trace), next(), act(), landed(), records() -- as the trainer's
 // rollouts and the Python Env drive it, is the run of simulate() (the Simulation& path),
 // and a reset through the interface starts the next run from scratch.
-#include "debunch/corridor.hpp"
+#include "debunch/sim/corridor.hpp"
 
 #include <gtest/gtest.h>
 
 #include <memory>
 #include <vector>
 
-#include "debunch/controller.hpp"
-#include "debunch/scenario_io.hpp"
-#include "debunch/simulation.hpp"
+#include "debunch/control/controller.hpp"
+#include "debunch/scenario/scenario_io.hpp"
+#include "debunch/sim/simulation.hpp"
 
 namespace debunch {
 namespace {

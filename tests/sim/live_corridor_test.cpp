@@ -1,6 +1,6 @@
 // The live corridor of `debunch serve` decides as the simulator does (issue 15): fed the
 // arrivals of a simulated run in time order, it takes every decision of that run.
-#include "debunch/serve/live_corridor.hpp"
+#include "debunch/sim/live_corridor.hpp"
 
 #include <gtest/gtest.h>
 
@@ -10,11 +10,11 @@
 #include <string>
 #include <vector>
 
-#include "debunch/controllers.hpp"
-#include "debunch/disturbance.hpp"
-#include "debunch/policy_controller.hpp"
-#include "debunch/random.hpp"
-#include "test_scenarios.hpp"
+#include "debunch/control/controllers.hpp"
+#include "debunch/model/disturbance.hpp"
+#include "debunch/learn/policy_controller.hpp"
+#include "debunch/common/random.hpp"
+#include "support/test_scenarios.hpp"
 
 namespace debunch {
 namespace {

@@ -1,6 +1,6 @@
 // The corridor model of SPEC 2 against hand-worked examples and a second, brute-force
 // computation of the headway rules.
-#include "debunch/simulation.hpp"
+#include "debunch/sim/simulation.hpp"
 
 #include <gtest/gtest.h>
 
@@ -12,10 +12,10 @@
 #include <utility>
 #include <vector>
 
-#include "debunch/controller.hpp"
-#include "debunch/error.hpp"
-#include "debunch/scenario_io.hpp"
-#include "test_scenarios.hpp"
+#include "debunch/control/controller.hpp"
+#include "debunch/common/error.hpp"
+#include "debunch/scenario/scenario_io.hpp"
+#include "support/test_scenarios.hpp"
 
 namespace debunch {
 namespace {

@@ -3,9 +3,9 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
-#include "cli_support.hpp"
-#include "debunch/error.hpp"
-#include "debunch/scenario_io.hpp"
+#include "support/cli_support.hpp"
+#include "debunch/common/error.hpp"
+#include "debunch/scenario/scenario_io.hpp"
 #include "debunch/sumo/network.hpp"
 
 namespace {

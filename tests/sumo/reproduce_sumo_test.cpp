@@ -11,8 +11,8 @@
 #include <string>
 #include <vector>
 
-#include "../cli_support.hpp"
-#include "debunch/io.hpp"
+#include "support/cli_support.hpp"
+#include "debunch/common/io.hpp"
 
 namespace {
 

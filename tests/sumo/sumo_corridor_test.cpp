@@ -9,13 +9,13 @@
 #include <nlohmann/json.hpp>
 #include <sstream>
 
-#include "../cli_support.hpp"
-#include "../rider_count.hpp"
-#include "debunch/controller.hpp"
-#include "debunch/error.hpp"
-#include "debunch/io.hpp"
-#include "debunch/output.hpp"
-#include "debunch/scenario_io.hpp"
+#include "support/cli_support.hpp"
+#include "support/rider_count.hpp"
+#include "debunch/control/controller.hpp"
+#include "debunch/common/error.hpp"
+#include "debunch/common/io.hpp"
+#include "debunch/eval/output.hpp"
+#include "debunch/scenario/scenario_io.hpp"
 #include "debunch/sumo/sumo_corridor.hpp"
 
 namespace debunch::sumo {

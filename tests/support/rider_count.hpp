@@ -11,7 +11,7 @@
 #include <tuple>
 #include <vector>
 
-#include "debunch/simulation.hpp"
+#include "debunch/sim/simulation.hpp"
 
 namespace debunch::testing {
 

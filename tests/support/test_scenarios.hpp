@@ -1,12 +1,12 @@
 // Small scenarios built in code for tests, so they do not depend on the TOML loader.
 #pragma once
 
-#include "debunch/disturbance.hpp"
-#include "debunch/scenario.hpp"
+#include "debunch/model/disturbance.hpp"
+#include "debunch/scenario/scenario.hpp"
 
 namespace debunch::testing {
 
-// The hand-worked example of tests/simulation_test.cpp: 2 buses, 3 stations, H = 100 s,
+// The hand-worked example of tests/sim/simulation_test.cpp: 2 buses, 3 stations, H = 100 s,
 // one loop, r = (50, 60, 70) s, beta = (0.1, 0.2, 0), slack 5 s, q = (1, 2, 0).
 inline Scenario tiny_line() {
   Scenario s;

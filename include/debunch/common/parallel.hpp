@@ -1,7 +1,7 @@
 // Work spread over processes with MPI (mpirun, srun), behind one small interface so that
 // nothing else in the library knows about MPI. Built with Open MPI when CMake finds it
-// (src/parallel/mpi.cpp); otherwise, or when the process was not started by an MPI
-// launcher, there is one process of rank 0 (src/parallel/serial.cpp) and every call
+// (src/common/parallel_mpi.cpp); otherwise, or when the process was not started by an MPI
+// launcher, there is one process of rank 0 (src/common/parallel_serial.cpp) and every call
 // below is trivial.
 //
 // The pattern every user follows: every rank does the same deterministic set-up, works on

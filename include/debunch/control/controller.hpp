@@ -6,7 +6,7 @@
 #include <string>
 #include <vector>
 
-#include "debunch/simulation.hpp"
+#include "debunch/sim/simulation.hpp"
 
 namespace debunch {
 

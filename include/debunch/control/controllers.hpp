@@ -5,7 +5,7 @@
 #include <string>
 #include <vector>
 
-#include "debunch/evaluation.hpp"
+#include "debunch/eval/evaluation.hpp"
 
 namespace debunch {
 

@@ -7,7 +7,7 @@
 #include <string>
 #include <vector>
 
-#include "debunch/controller.hpp"
+#include "debunch/control/controller.hpp"
 
 namespace debunch {
 

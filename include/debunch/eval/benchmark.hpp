@@ -13,9 +13,9 @@
 #include <string>
 #include <vector>
 
-#include "debunch/evaluation.hpp"
-#include "debunch/measures.hpp"
-#include "debunch/scenario.hpp"
+#include "debunch/eval/evaluation.hpp"
+#include "debunch/eval/measures.hpp"
+#include "debunch/scenario/scenario.hpp"
 
 namespace debunch {
 

@@ -13,8 +13,8 @@
 #include <string>
 #include <vector>
 
-#include "debunch/controller.hpp"
-#include "debunch/evaluation.hpp"
+#include "debunch/control/controller.hpp"
+#include "debunch/eval/evaluation.hpp"
 
 namespace debunch {
 

@@ -9,8 +9,8 @@
 #include <string>
 #include <vector>
 
-#include "debunch/controller.hpp"
-#include "debunch/measures.hpp"
+#include "debunch/control/controller.hpp"
+#include "debunch/eval/measures.hpp"
 
 namespace debunch {
 

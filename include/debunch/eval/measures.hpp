@@ -9,7 +9,7 @@
 #include <string_view>
 #include <vector>
 
-#include "debunch/simulation.hpp"
+#include "debunch/sim/simulation.hpp"
 
 namespace debunch {
 

@@ -5,7 +5,7 @@
 #include <string>
 #include <vector>
 
-#include "debunch/measures.hpp"
+#include "debunch/eval/measures.hpp"
 
 namespace debunch {
 

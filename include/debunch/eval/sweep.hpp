@@ -12,9 +12,9 @@
 #include <string_view>
 #include <vector>
 
-#include "debunch/evaluation.hpp"
-#include "debunch/scenario.hpp"
-#include "debunch/scenario_io.hpp"
+#include "debunch/eval/evaluation.hpp"
+#include "debunch/scenario/scenario.hpp"
+#include "debunch/scenario/scenario_io.hpp"
 
 namespace debunch {
 

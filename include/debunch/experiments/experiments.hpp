@@ -23,9 +23,9 @@
 #include <string>
 #include <vector>
 
-#include "debunch/measures.hpp"
-#include "debunch/policy.hpp"
-#include "debunch/schedule.hpp"
+#include "debunch/eval/measures.hpp"
+#include "debunch/learn/policy.hpp"
+#include "debunch/model/schedule.hpp"
 
 namespace debunch {
 

@@ -7,7 +7,7 @@
 #include <string>
 
 #include "debunch/gtfs/feed.hpp"
-#include "debunch/scenario.hpp"
+#include "debunch/scenario/scenario.hpp"
 
 namespace debunch::gtfs {
 

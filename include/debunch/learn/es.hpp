@@ -36,10 +36,10 @@
 
 #include <Eigen/Core>
 
-#include "debunch/nn.hpp"
-#include "debunch/policy.hpp"
-#include "debunch/scenario.hpp"
-#include "debunch/trainer.hpp"
+#include "debunch/learn/nn.hpp"
+#include "debunch/learn/policy.hpp"
+#include "debunch/scenario/scenario.hpp"
+#include "debunch/learn/trainer.hpp"
 
 namespace debunch {
 

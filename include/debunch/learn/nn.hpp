@@ -13,7 +13,7 @@
 
 #include <Eigen/Core>
 
-#include "debunch/random.hpp"
+#include "debunch/common/random.hpp"
 
 namespace debunch {
 

@@ -31,8 +31,8 @@
 #include <string>
 #include <string_view>
 
-#include "debunch/schedule.hpp"
-#include "debunch/simulation.hpp"
+#include "debunch/model/schedule.hpp"
+#include "debunch/sim/simulation.hpp"
 
 namespace debunch {
 

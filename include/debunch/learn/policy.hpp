@@ -32,11 +32,11 @@
 
 #include <Eigen/Core>
 
-#include "debunch/nn.hpp"
-#include "debunch/observation.hpp"
-#include "debunch/random.hpp"
-#include "debunch/schedule.hpp"
-#include "debunch/simulation.hpp"
+#include "debunch/learn/nn.hpp"
+#include "debunch/learn/observation.hpp"
+#include "debunch/common/random.hpp"
+#include "debunch/model/schedule.hpp"
+#include "debunch/sim/simulation.hpp"
 
 namespace debunch {
 

@@ -9,10 +9,10 @@
 #include <filesystem>
 #include <string>
 
-#include "debunch/controller.hpp"
-#include "debunch/mpc.hpp"
-#include "debunch/nn.hpp"
-#include "debunch/policy.hpp"
+#include "debunch/control/controller.hpp"
+#include "debunch/control/mpc.hpp"
+#include "debunch/learn/nn.hpp"
+#include "debunch/learn/policy.hpp"
 
 namespace debunch {
 

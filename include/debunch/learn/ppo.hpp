@@ -24,9 +24,9 @@
 
 #include <Eigen/Core>
 
-#include "debunch/nn.hpp"
-#include "debunch/policy.hpp"
-#include "debunch/random.hpp"
+#include "debunch/learn/nn.hpp"
+#include "debunch/learn/policy.hpp"
+#include "debunch/common/random.hpp"
 
 namespace debunch {
 

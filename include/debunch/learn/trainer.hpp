@@ -31,12 +31,12 @@
 #include <string_view>
 #include <vector>
 
-#include "debunch/disturbance.hpp"
-#include "debunch/observation.hpp"
-#include "debunch/policy.hpp"
-#include "debunch/ppo.hpp"
-#include "debunch/scenario.hpp"
-#include "debunch/schedule.hpp"
+#include "debunch/model/disturbance.hpp"
+#include "debunch/learn/observation.hpp"
+#include "debunch/learn/policy.hpp"
+#include "debunch/learn/ppo.hpp"
+#include "debunch/scenario/scenario.hpp"
+#include "debunch/model/schedule.hpp"
 
 namespace debunch {
 

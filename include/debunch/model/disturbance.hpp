@@ -6,7 +6,7 @@
 #include <cstdint>
 #include <vector>
 
-#include "debunch/schedule.hpp"
+#include "debunch/model/schedule.hpp"
 
 namespace debunch {
 

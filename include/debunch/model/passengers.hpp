@@ -8,8 +8,8 @@
 #include <cstdint>
 #include <vector>
 
-#include "debunch/random.hpp"
-#include "debunch/scenario.hpp"
+#include "debunch/common/random.hpp"
+#include "debunch/scenario/scenario.hpp"
 
 namespace debunch {
 

@@ -4,8 +4,8 @@
 
 #include <vector>
 
-#include "debunch/passengers.hpp"
-#include "debunch/scenario.hpp"
+#include "debunch/model/passengers.hpp"
+#include "debunch/scenario/scenario.hpp"
 
 namespace debunch {
 

@@ -8,8 +8,8 @@
 #include <string_view>
 #include <vector>
 
-#include "debunch/disturbance.hpp"
-#include "debunch/scenario.hpp"
+#include "debunch/model/disturbance.hpp"
+#include "debunch/scenario/scenario.hpp"
 
 namespace debunch {
 

@@ -7,7 +7,7 @@
 #include <cstdint>
 #include <optional>
 
-#include "debunch/scenario.hpp"
+#include "debunch/scenario/scenario.hpp"
 
 namespace debunch {
 

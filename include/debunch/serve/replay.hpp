@@ -6,7 +6,7 @@
 #include <string>
 #include <vector>
 
-#include "debunch/controllers.hpp"
+#include "debunch/control/controllers.hpp"
 
 namespace debunch {
 

@@ -23,8 +23,8 @@
 #include <string_view>
 #include <vector>
 
-#include "debunch/controllers.hpp"
-#include "debunch/serve/live_corridor.hpp"
+#include "debunch/control/controllers.hpp"
+#include "debunch/sim/live_corridor.hpp"
 #include "debunch/serve/store.hpp"
 
 namespace debunch {

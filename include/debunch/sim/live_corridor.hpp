@@ -15,8 +15,8 @@
 #include <string>
 #include <vector>
 
-#include "debunch/controller.hpp"
-#include "debunch/error.hpp"
+#include "debunch/control/controller.hpp"
+#include "debunch/common/error.hpp"
 
 namespace debunch {
 

@@ -8,9 +8,9 @@
 #include <span>
 #include <vector>
 
-#include "debunch/corridor.hpp"
-#include "debunch/disturbance.hpp"
-#include "debunch/schedule.hpp"
+#include "debunch/sim/corridor.hpp"
+#include "debunch/model/disturbance.hpp"
+#include "debunch/model/schedule.hpp"
 
 namespace debunch {
 

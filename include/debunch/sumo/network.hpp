@@ -10,7 +10,7 @@
 #include <string>
 #include <vector>
 
-#include "debunch/schedule.hpp"
+#include "debunch/model/schedule.hpp"
 
 namespace debunch::sumo {
 

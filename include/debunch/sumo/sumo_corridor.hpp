@@ -28,7 +28,7 @@
 #include <string>
 #include <vector>
 
-#include "debunch/simulation.hpp"
+#include "debunch/sim/simulation.hpp"
 #include "debunch/sumo/network.hpp"
 
 namespace debunch::sumo {

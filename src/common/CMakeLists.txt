@@ -1,0 +1,17 @@
+# common: errors, atomic files and number formatting, strict JSON, TOML writing, counter-based
+# random numbers, and the work spread over processes (MPI when found, else one process).
+target_sources(debunch_core PRIVATE io.cpp random.cpp strict_json.cpp)
+if(DEBUNCH_MPI)
+  set(MPI_CXX_SKIP_MPICXX ON)  # the C API only, not the removed C++ bindings
+  find_package(MPI COMPONENTS CXX GLOBAL)
+endif()
+if(DEBUNCH_MPI AND MPI_CXX_FOUND)
+  target_sources(debunch_core PRIVATE parallel_mpi.cpp)
+  target_link_libraries(debunch_core PRIVATE MPI::MPI_CXX)
+  set(DEBUNCH_HAVE_MPI ON PARENT_SCOPE)
+  message(STATUS "debunch: MPI found (${MPI_CXX_LIBRARIES}): mpirun spreads work over ranks")
+else()
+  target_sources(debunch_core PRIVATE parallel_serial.cpp)
+  set(DEBUNCH_HAVE_MPI OFF PARENT_SCOPE)
+  message(STATUS "debunch: no MPI: every command runs in one process")
+endif()
