@@ -5,9 +5,9 @@
 
 #include <cmath>
 
-#include "debunch/policy_controller.hpp"
-#include "debunch/scenario_io.hpp"
-#include "debunch/trainer.hpp"
+#include "debunch/learn/policy_controller.hpp"
+#include "debunch/scenario/scenario_io.hpp"
+#include "debunch/learn/trainer.hpp"
 
 namespace {
 

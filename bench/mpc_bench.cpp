@@ -4,9 +4,9 @@
 // mid-run decision over and over; BM_Clairvoyant the bound of one trace.
 #include <benchmark/benchmark.h>
 
-#include "debunch/bounds.hpp"
-#include "debunch/mpc.hpp"
-#include "debunch/scenario_io.hpp"
+#include "debunch/eval/bounds.hpp"
+#include "debunch/control/mpc.hpp"
+#include "debunch/scenario/scenario_io.hpp"
 
 namespace {
 

@@ -8,10 +8,10 @@
 #include <cmath>
 #include <memory>
 
-#include "debunch/controllers.hpp"
-#include "debunch/mpc.hpp"
-#include "debunch/policy_controller.hpp"
-#include "debunch/scenario_io.hpp"
+#include "debunch/control/controllers.hpp"
+#include "debunch/control/mpc.hpp"
+#include "debunch/learn/policy_controller.hpp"
+#include "debunch/scenario/scenario_io.hpp"
 
 namespace {
 

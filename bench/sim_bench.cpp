@@ -1,9 +1,9 @@
 // Visits simulated per second on one core (issue target: >= 5 million/s for `none`).
 #include <benchmark/benchmark.h>
 
-#include "debunch/baselines.hpp"
-#include "debunch/controller.hpp"
-#include "debunch/scenario_io.hpp"
+#include "debunch/control/baselines.hpp"
+#include "debunch/control/controller.hpp"
+#include "debunch/scenario/scenario_io.hpp"
 
 namespace {
 
