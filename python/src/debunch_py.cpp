@@ -319,7 +319,7 @@ struct ContextView {
 };
 
 const char* const kContextFields[] = {
-    "bus", "visit", "station", "trip", "terminal", "time", "ready", "scheduled_arrival",
+    "bus", "visit", "station", "trip", "terminal", "timepoint", "time", "ready", "scheduled_arrival",
     "scheduled_departure", "schedule_deviation", "headway", "headway_deviation",
     "weighted_headway_deviation", "dwell", "hold_range", "signal_range", "cruise_range",
     "planned_headway", "slack", "queue", "boardings", "alightings", "load"};
@@ -1438,6 +1438,8 @@ PYBIND11_MODULE(_core, m) {
       .def_property_readonly("trip", [](const ContextView& c) { return c.c.trip; })
       .def_property_readonly("terminal", [](const ContextView& c) { return c.c.terminal; },
                              "A terminal visit followed by a move.")
+      .def_property_readonly("timepoint", [](const ContextView& c) { return c.c.timepoint; },
+                             "A timepoint (station j != 0): the bus does not leave before its scheduled departure.")
       .def_property_readonly("time", [](const ContextView& c) { return c.c.time; }, "Arrival time a_p (s).")
       .def_property_readonly("ready", [](const ContextView& c) { return c.c.ready; },
                              "Ready time y_p = a + D (+ R at a layover terminal).")

@@ -26,6 +26,7 @@
 
 #include "debunch/control/baselines.hpp"
 #include "debunch/model/disturbance.hpp"
+#include "debunch/sim/arrival_rules.hpp"
 
 namespace debunch {
 
@@ -55,13 +56,13 @@ double evaluate(const MpcProblem& P, const double* z, double* g, double* hs,
       y = a + std::max(0.0, dwell) + s.layover;
       dy = 1.0 + (dwell > 0.0 ? s.beta : 0.0);
     }
-    double dep = y + b;
-    const bool binding = s.terminal_rule && dep < s.scheduled_departure;
-    if (binding) dep = s.scheduled_departure;
+    const double dep = departure(y, b, s.terminal_rule, s.scheduled_departure);  // model.md §2.4
+    const bool binding = s.terminal_rule && y + b < s.scheduled_departure;
     a = dep + s.drive + k + c;
     if (arrivals) arrivals[m] = a;
     const double e = a - s.t_next, d = a - s.reference;
-    const double wb = al.hold, wk = al.signal * s.volume_cost, wc = al.cruise;
+    const MoveCostWeights w = move_cost_weights(al, s.volume_cost);  // Eq. 13, split for the gradient
+    const double wb = w.hold, wk = w.signal, wc = w.cruise;
     f += al.schedule * e * e + al.headway * d * d + wb * b * b + wk * k * k + wc * c * c;
     if (!g) continue;
     // d a_{m+1} / d z: through y (unless the terminal rule binds), then u_k and u_c.
@@ -263,8 +264,8 @@ MpcProblem mpc_problem(const DecisionContext& c, int horizon, const std::vector<
     g.ready = c.ready;
     g.beta = st.demand_rate;
     g.leader = leader;
-    g.layover = j == 0 && s.terminal == TerminalRule::Layover ? sch.recovery() : 0.0;
-    g.terminal_rule = j == 0 && s.terminal == TerminalRule::Schedule;
+    g.layover = layover(sch, j);                 // the arrival rules (arrival_rules.hpp)
+    g.terminal_rule = holds_to_schedule(s, j);
     g.scheduled_departure = sch.departure(c.bus, v);
     g.ranges = sch.ranges(j);
     if (!mask.hold) g.ranges.hold = {0.0, 0.0};

@@ -28,6 +28,7 @@
 // Size. Per iteration one sparse SPD factorization over the M L N arrivals, O(k^2) entries
 // per row (AMD ordering, the fill of a bus x visit grid): ~60 ms for beijing-line-16
 // (760 moves, 2280 forces); near-linear growth, so 10^4-10^5 moves are practical.
+#include "debunch/sim/arrival_rules.hpp"
 #include "debunch/eval/bounds.hpp"
 
 #include <Eigen/SparseCholesky>
@@ -125,15 +126,14 @@ struct Model {
       const double h = count[id] > 0 ? a[id] - a[pred[id * k]] : H + ev;
       const double dwell = beta * h;
       slope[id] = dwell > 0.0 ? beta : 0.0;
-      const bool terminal = j == 0;
-      double dep = a[id] + std::max(0.0, dwell) +
-                   (terminal && s.terminal == TerminalRule::Layover ? sch.recovery() : 0.0);
+      const double ready = a[id] + std::max(0.0, dwell) + layover(sch, j);  // the arrival rules
       const double* u = &z[3 * (i * moves + p)];
-      dep += u[0];
-      bind[id] = terminal && s.terminal == TerminalRule::Schedule && dep < sch.departure(i, p);
-      if (bind[id]) dep = sch.departure(i, p);
+      const bool holds = holds_to_schedule(s, j);
+      bind[id] = holds && ready + u[0] < sch.departure(i, p);
+      const double dep = departure(ready, u[0], holds, sch.departure(i, p));  // model.md §2.4
       a[id + 1] = dep + st.run_time + u[1] + u[2] + tr.delay[x];
-      f += al.hold * u[0] * u[0] + al.signal * st.volume_cost * u[1] * u[1] + al.cruise * u[2] * u[2];
+      const MoveCostWeights w = move_cost_weights(al, st.volume_cost);  // Eq. 13, split for the gradient
+      f += w.hold * u[0] * u[0] + w.signal * u[1] * u[1] + w.cruise * u[2] * u[2];
     }
     return f;
   }
@@ -151,7 +151,7 @@ struct Model {
         const double an = abar[id + 1];  // complete: every later node is done
         const int x = 3 * (i * moves + p);
         g[x] = (bind[id] ? 0.0 : an) + 2.0 * al.hold * u[x];
-        g[x + 1] = an + 2.0 * al.signal * s.stations[p % n].volume_cost * u[x + 1];
+        g[x + 1] = an + 2.0 * move_cost_weights(al, s.stations[p % n].volume_cost).signal * u[x + 1];
         g[x + 2] = an + 2.0 * al.cruise * u[x + 2];
         if (!bind[id]) {
           abar[id] += an * (1.0 + slope[id]);
@@ -215,14 +215,14 @@ std::vector<double> solve_piece(Model& m, const std::vector<double>& start, int 
     const size_t w = m.tr.index(i, p);
     double rhs = -m.sch.arrival(i, p + 1) + st.run_time + m.tr.delay[w] +
                  (m.bind[id] ? m.sch.departure(i, p) : 0.0);
-    double base = t + (j == 0 && s.terminal == TerminalRule::Layover ? m.sch.recovery() : 0.0);
+    double base = t + layover(m.sch, j);
     lt.emplace_back(v, v, 1.0);
     if (p >= 1) lt.emplace_back(v, x, -on * (1.0 + sl));
     const int P = m.count[id] > 0 ? m.pred[id * m.k] : -1;
     base += P < 0 ? sl * m.H : sl * (t - m.sch.arrival(P / m.visits, P % m.visits));  // dummy: H + e
     if (P >= 0 && P % m.visits >= 1) lt.emplace_back(v, var(P), on * sl);
     c[v] = rhs + on * base;
-    const double bv[3] = {on, 1.0, 1.0}, dv[3] = {2.0 * al.hold, 2.0 * al.signal * st.volume_cost, 2.0 * al.cruise};
+    const double bv[3] = {on, 1.0, 1.0}, dv[3] = {2.0 * al.hold, 2.0 * move_cost_weights(al, st.volume_cost).signal, 2.0 * al.cruise};
     for (int f = 0; f < 3; ++f) {
       bc[3 * v + f] = bv[f];
       dg[3 * v + f] = dv[f];

@@ -5,7 +5,7 @@
 #include <cmath>
 #include <limits>
 
-#include "debunch/sim/simulation.hpp"
+#include "debunch/sim/records.hpp"
 
 namespace debunch {
 

@@ -164,6 +164,11 @@ std::string scenario_hash(const Scenario& s) {
     c.num("speed_max", st.speed_max);
     c.num("signals", st.signals);
   }
+  // Timepoints (model.md §2.4) enter the hash only when there is one: a scenario without
+  // any keeps the hash it had before they existed.
+  if (std::any_of(s.stations.begin(), s.stations.end(), [](const Station& st) { return st.timepoint; })) {
+    for (const Station& st : s.stations) c.num("timepoint", st.timepoint ? 1 : 0);
+  }
   const DelayModel& d = s.delay;
   c.str("delay.distribution", delay_name(d.distribution));
   c.num("delay.mean", d.mean);
@@ -275,6 +280,9 @@ void validate(const Scenario& s, const std::string& source, const ScenarioLimits
       chk.fail(station_key("speed_max", j), "must be >= the mean speed length/run_time = " +
                                                 approx(mean_speed) + " m/s, got " + num(st.speed_max));
   }
+
+  if (n > 0 && s.stations[0].timepoint)  // model.md §2.4: the terminal keeps [service].terminal
+    chk.fail("[stations].timepoint[0]", "station 0 is the terminal, whose rule is [service].terminal; it cannot be a timepoint");
 
   // Stop labels (SPEC 10): absent, or one per station.
   const StationLabels& lb = s.labels;

@@ -1,5 +1,6 @@
 // Scenario -> TOML (SPEC 5), the inverse of parse_scenario: every key written out, numbers
 // in their shortest round-trip form, so that the file reads back to an equal Scenario.
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <string>
@@ -71,6 +72,8 @@ std::string format_scenario(const Scenario& s) {
   t += station_array(s, "slack", [&](const Station& st) { return num(st.slack); });
   t += station_array(s, "volume_cost", [&](const Station& st) { return num(st.volume_cost); });
   t += station_array(s, "signals", [](const Station& st) { return std::to_string(st.signals); });
+  if (std::any_of(s.stations.begin(), s.stations.end(), [](const Station& st) { return st.timepoint; }))
+    t += station_array(s, "timepoint", [](const Station& st) { return std::string(st.timepoint ? "true" : "false"); });
   t += station_array(s, "length", [&](const Station& st) { return num(st.length); });
   t += station_array(s, "speed_min", [&](const Station& st) { return num(st.speed_min); });
   t += station_array(s, "speed_max", [&](const Station& st) { return num(st.speed_max); });

@@ -179,6 +179,22 @@ class StationFields {
     std::string k;
     if (const toml::node* n = at(f, j, k)) out = rd_.count(*n, k);
   }
+  // timepoint (model.md §2.4, 5): an array of N booleans, or the scalar false; never at
+  // the terminal, whose rule is [service].terminal.
+  void timepoint(size_t j, bool& out) const {
+    std::string k;
+    const toml::node* n = at("timepoint", j, k);
+    if (!n) return;
+    const bool array = t_.get("timepoint")->is_array();
+    if (!n->is_boolean()) rd_.wrong_type(k, array ? "a boolean" : "false or an array of booleans", *n);
+    out = n->as_boolean()->get();
+    if (out && !array)
+      rd_.fail(k, "a scalar true would make the terminal a timepoint; give an array of booleans (one per "
+                  "station, the first false)", &n->source());
+    if (out && j == 0)
+      rd_.fail(k, "station 0 is the terminal, whose rule is [service].terminal; it cannot be a timepoint",
+               &n->source());
+  }
   static std::string key(std::string_view f) { return "[stations]." + std::string(f); }
 
  private:
@@ -266,7 +282,7 @@ void read_stations(const Reader& rd, const toml::table& root, Scenario& s) {
   if (!t) rd.fail("[stations]", "missing table (required: run_time, demand_rate)");
   rd.check_keys(*t, "[stations]", "stations.",
                 {"run_time", "demand_rate", "slack", "volume_cost", "volume_vc", "length", "speed_min",
-                 "speed_max", "signals", "id", "name", "lat", "lon"});
+                 "speed_max", "signals", "timepoint", "id", "name", "lat", "lon"});
   rd.required(*t, "run_time", "[stations]");
   // SPEC 9: in passenger mode beta_j = lambda_j b; demand_rate is then refused.
   const toml::node* riders = root.get("passengers");
@@ -283,7 +299,7 @@ void read_stations(const Reader& rd, const toml::table& root, Scenario& s) {
 
   const StationFields f(rd, *t);
   const size_t n = f.count({"run_time", "demand_rate", "slack", "volume_cost", "volume_vc", "length",
-                            "speed_min", "speed_max", "signals", "id", "name", "lat", "lon"});
+                            "speed_min", "speed_max", "signals", "timepoint", "id", "name", "lat", "lon"});
   s.stations.assign(n, Station{});
   for (size_t j = 0; j < n; ++j) {
     Station& st = s.stations[j];
@@ -297,6 +313,7 @@ void read_stations(const Reader& rd, const toml::table& root, Scenario& s) {
     f.real("speed_min", j, st.speed_min);
     f.real("speed_max", j, st.speed_max);
     f.whole("signals", j, st.signals);
+    f.timepoint(j, st.timepoint);
   }
   read_labels(rd, *t, s.labels);
 }

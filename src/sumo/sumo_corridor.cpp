@@ -56,17 +56,11 @@ std::string attribute(const std::string& line, const std::string& key) {
 
 SumoCorridor::SumoCorridor(const Schedule& schedule, const Network& network, NetworkFiles files,
                            SimulationOptions options, SumoRunOptions run)
-    : schedule_(&schedule), net_(&network), files_(std::move(files)), options_(options), run_(std::move(run)) {
-  if (options_.downstream < 1) throw Error("downstream buses k must be at least 1");
+    : schedule_(&schedule), net_(&network), files_(std::move(files)), state_(schedule, options), run_(std::move(run)) {
   const Scenario& s = schedule.scenario();
   n_ = schedule.stations();
   visits_ = schedule.visits_per_bus();
-  riders_ = RiderQueues(schedule.riders(), s.buses, visits_);  // SPEC 9 (disabled without)
-  records_.resize(static_cast<size_t>(s.buses) * static_cast<size_t>(visits_));
   next_visit_.resize(static_cast<size_t>(s.buses));
-  last_visit_.resize(static_cast<size_t>(s.buses));
-  last_arrival_.resize(static_cast<size_t>(s.buses));
-  arrivals_.resize(static_cast<size_t>(n_) + 1);
   moves_.resize(static_cast<size_t>(s.buses));
   for (int i = 0; i < s.buses; ++i) bus_ids_.push_back("bus" + std::to_string(i));
   pending_.resize(network.signals.size());
@@ -104,19 +98,14 @@ void SumoCorridor::reset(const Trace& trace) {
   if (g_running.exchange(true))
     throw Error("libsumo runs one simulation per process: another SUMO corridor is running here");
   trace_ = &trace;
-  std::fill(records_.begin(), records_.end(), VisitRecord{});
-  for (auto& list : arrivals_) list.clear();
+  state_.reset(trace.rider_seed);  // the riders of the seed, as in Simulation::reset
   std::fill(next_visit_.begin(), next_visit_.end(), 0);
-  std::fill(last_visit_.begin(), last_visit_.end(), -1);
-  std::fill(last_arrival_.begin(), last_arrival_.end(), 0.0);
   for (Move& m : moves_) m = Move{};
   for (auto& p : pending_) p.clear();
   std::fill(last_phase_.begin(), last_phase_.end(), -1);
   std::fill(busy_until_.begin(), busy_until_.end(), -1.0);
   queue_.clear();
-  landed_.clear();
   actions_.clear();
-  riders_.reset(trace.rider_seed);  // SPEC 9: the riders of the seed, as in Simulation::reset
   done_ = 0;
   teleports_ = 0;
   decision_ = false;
@@ -153,20 +142,6 @@ void SumoCorridor::reset(const Trace& trace) {
   if (!(depot_extra_ > 0 && depot_extra_ < 1000)) depot_extra_ = kDepotLength - kDepotStopEnd + kStopEnd;
 }
 
-double SumoCorridor::arrival(int bus, int visit) const {
-  const Scenario& s = schedule_->scenario();
-  if (bus < 0 || bus >= s.buses) throw Error("bus " + std::to_string(bus) + " is not in 0 ... " + std::to_string(s.buses - 1));
-  const int last = last_visit_[static_cast<size_t>(bus)];
-  if (visit < 0 || visit > last)
-    throw Error("bus " + std::to_string(bus) + " has not arrived at visit " + std::to_string(visit) +
-                " yet (its last visit so far is " + std::to_string(last) + "); controllers see only the past");
-  return record(bus, visit).arrival;
-}
-
-const std::vector<double>& SumoCorridor::arrivals_at(int visit) const {
-  return arrivals_[static_cast<size_t>(arrival_group(visit, n_))];
-}
-
 void SumoCorridor::step() {
   libsumo::Simulation::step();
   const double now = time();
@@ -176,17 +151,15 @@ void SumoCorridor::step() {
   for (const std::string& id : libsumo::Simulation::getStopEndingVehiclesIDList()) {
     const int i = bus_index(id, buses);
     if (i < 0) continue;
-    const int p = last_visit_[static_cast<size_t>(i)];
+    const int p = state_.last_visit(i);
     if (p < 0 || p + 1 >= visits_) continue;
-    VisitRecord& r = records_[static_cast<size_t>(i) * static_cast<size_t>(visits_) + static_cast<size_t>(p)];
+    VisitRecord& r = state_.record(i, p);
     double dep = now;
     const auto past = libsumo::Vehicle::getStops(id, -1);
     if (!past.empty() && past.back().depart != libsumo::INVALID_DOUBLE_VALUE && past.back().depart >= 0)
       dep = past.back().depart;
     r.departure = dep - run_.step;  // the corridor's clock
-    // Passenger mode: the last departure from the station so far, as SUMO reports it (SPEC 9).
-    if (riders_.enabled())
-      riders_.departed(p % n_, r.departure, static_cast<size_t>(i) * static_cast<size_t>(visits_) + static_cast<size_t>(p));
+    state_.departed(i, p, r.departure);  // passenger mode: the last departure, as SUMO reports it
     moves_[static_cast<size_t>(i)].moving = true;
   }
   // Arrivals: a bus's stop started (the stop's own arrival time).
@@ -348,70 +321,32 @@ void SumoCorridor::keep_plans() {
 const DecisionContext* SumoCorridor::next() {
   if (decision_) throw std::logic_error("SumoCorridor::next() called before act()");
   if (!started_) throw std::logic_error("SumoCorridor::next() before reset()");
-  landed_.clear();
+  state_.clear_landed();
   const Scenario& s = schedule_->scenario();
-  const double H = s.headway;
-  const RewardWeights& alpha = s.reward;
   while (true) {
     if (!queue_.empty()) {
       const Arrival ev = queue_.front();
       queue_.erase(queue_.begin());
       const int i = ev.bus;
       const int p = next_visit_[static_cast<size_t>(i)];
-      const int j = p % n_;
-      const double a = ev.time;
-      VisitRecord& r = records_[static_cast<size_t>(i) * static_cast<size_t>(visits_) + static_cast<size_t>(p)];
-      const double t = schedule_->arrival(i, p);
-      std::vector<double>& prev = arrivals_[static_cast<size_t>(arrival_group(p, n_))];
-      const Headways m = measure_headways(prev, a, t, H, options_.downstream);  // SPEC 2.4
-      prev.push_back(a);
-      last_visit_[static_cast<size_t>(i)] = p;
-      last_arrival_[static_cast<size_t>(i)] = a;
       next_visit_[static_cast<size_t>(i)] = p + 1;
-      r.scheduled_arrival = t;
-      r.arrival = a;
-      r.headway = m.headway;
-      r.schedule_deviation = m.schedule_deviation;
-      r.headway_deviation = m.headway - H;
-      r.weighted_headway_deviation = m.weighted_headway_deviation;
-      if (p > 0) {  // the move p-1 -> p: observed residual delay and reward (SPEC 2.6)
-        VisitRecord& from = records_[static_cast<size_t>(i) * static_cast<size_t>(visits_) + static_cast<size_t>(p - 1)];
-        const Station& prev_st = s.stations[static_cast<size_t>((p - 1) % n_)];
-        const Forces& u = from.u;
-        from.delay = a - from.departure - prev_st.run_time - u.signal - u.cruise;
-        const double e = m.schedule_deviation, d = m.weighted_headway_deviation;
-        const double c = alpha.schedule * e * e + alpha.headway * d * d + alpha.hold * u.hold * u.hold +
-                         alpha.signal * prev_st.volume_cost * u.signal * u.signal + alpha.cruise * u.cruise * u.cruise;
-        from.cost = c;
-        from.reward = std::exp(-c);
-        landed_.push_back({i, p - 1, from.reward, c, p == visits_ - 1});
+      const bool moves = state_.arrive(i, p, ev.time);  // the arrival rules (arrival_rules.hpp)
+      if (p > 0) {  // the move p-1 -> p: the observed residual delay
+        VisitRecord& from = state_.record(i, p - 1);
+        from.delay = ev.time - from.departure - s.stations[static_cast<size_t>((p - 1) % n_)].run_time -
+                     from.u.signal - from.u.cruise;
       }
-      // Passenger mode: alighting, boarding, left behind at the SUMO arrival (SPEC 9 steps 1-3).
-      const bool riders = riders_.enabled();
-      const int queue = riders ? riders_.serve(i, p, a, r) : 0;
-      if (p == visits_ - 1) {
+      if (!moves) {
         ++done_;
         continue;
       }
-      const Station& st = s.stations[static_cast<size_t>(j)];
-      // Passenger mode: the dwell of SPEC 9 step 4, and no demand noise.
-      const double noise = riders ? 0.0 : trace_->demand_noise[trace_->index(i, p)];
-      const double dwell = riders ? schedule_->riders().dwell(r.boardings, r.alightings)
-                                  : std::max(0.0, (st.demand_rate + noise) * m.headway);  // beta~ h
-      r.dwell = dwell;
-      r.demand_noise = noise;
-      r.has_move = true;
-      ctx_ = decision_context(*schedule_, *this, i, p, a, m, dwell);
-      ctx_.queue = queue;
-      ctx_.boardings = r.boardings;
-      ctx_.alightings = r.alightings;
-      ctx_.load = r.load;
+      const DecisionContext& c = state_.decide(trace_->demand_noise[trace_->index(i, p)]);
       decision_ = true;
-      return &ctx_;
+      return &c;
     }
     if (done_ == s.buses) {
-      // Every stop but the last ended, so every departure is SUMO's (SPEC 9 passengers_unserved).
-      if (!finished_ && riders_.enabled()) riders_.count_unserved(records_);
+      // Every stop but the last ended, so every departure is SUMO's (riders never served).
+      if (!finished_) state_.finish();
       finished_ = true;
       return nullptr;
     }
@@ -427,12 +362,10 @@ void SumoCorridor::act(const Forces& u) {
   if (!decision_) throw std::logic_error("SumoCorridor::act() without a pending decision");
   decision_ = false;
   const Scenario& s = schedule_->scenario();
-  const int i = ctx_.bus, p = ctx_.visit, j = ctx_.station;
-  VisitRecord& r = records_[static_cast<size_t>(i) * static_cast<size_t>(visits_) + static_cast<size_t>(p)];
-  const Forces c = clip_forces(u, *ctx_.ranges, options_.mask);  // SPEC 2.5
-  r.u = c;
-  const double dep = departure_time(ctx_, c);
-  r.departure = dep;  // the planned departure, replaced by SUMO's when the stop ends
+  const DecisionContext& ctx = state_.context();
+  const int i = ctx.bus, p = ctx.visit, j = ctx.station;
+  const double dep = state_.depart(u);  // the planned departure, replaced by SUMO's when the stop ends
+  const Forces& c = state_.record(i, p).u;
   const std::string& id = bus_ids_[static_cast<size_t>(i)];
   libsumo::Vehicle::setStop(id, p == 0 ? net_->depot_stop : net_->stops[static_cast<size_t>(j)], 1.0, 0,
                             std::max(0.0, dep - clock()), libsumo::STOP_BUS_STOP);

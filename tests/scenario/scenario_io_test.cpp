@@ -444,3 +444,46 @@ TEST(ScenarioIo, EmpiricalFileRelativeToScenario) {
   EXPECT_THAT(error_of(tiny("", "", "[disturbance.delay]\nfile = \"d.csv\"")),
               HasSubstr("[disturbance.delay].file: only used with distribution = \"empirical\""));
 }
+
+// [stations].timepoint (model.md §2.4, 5): an array of N booleans or the scalar false.
+TEST(ScenarioIo, TimepointsAreAnArrayOfBooleansOrTheScalarFalse) {
+  const Scenario none = parse(tiny());
+  const Scenario off = parse(tiny("", "timepoint = false"));
+  const Scenario all_false = parse(tiny("", "timepoint = [false, false, false]"));
+  const Scenario one = parse(tiny("", "timepoint = [false, true, false]"));
+  for (const Scenario* s : {&none, &off, &all_false})
+    for (const auto& st : s->stations) EXPECT_FALSE(st.timepoint);
+  EXPECT_TRUE(one.stations[1].timepoint);
+  EXPECT_FALSE(one.stations[2].timepoint);
+  // Without a timepoint nothing changes by a byte: the hash and the written file.
+  EXPECT_EQ(debunch::scenario_hash(off), debunch::scenario_hash(none));
+  EXPECT_EQ(debunch::scenario_hash(all_false), debunch::scenario_hash(none));
+  EXPECT_EQ(debunch::format_scenario(all_false), debunch::format_scenario(none));
+  EXPECT_NE(debunch::scenario_hash(one), debunch::scenario_hash(none));
+  // A timepoint is written out and read back.
+  const std::string text = debunch::format_scenario(one);
+  EXPECT_THAT(text, HasSubstr("timepoint = [false, true, false]"));
+  EXPECT_TRUE(parse(text).stations[1].timepoint);
+}
+
+TEST(ScenarioErrors, TimepointsNameTheKey) {
+  EXPECT_THAT(error_of(tiny("", "timepoint = true")),
+              HasSubstr("scenario.toml: [stations].timepoint: a scalar true would make the terminal a timepoint"));
+  EXPECT_THAT(error_of(tiny("", "timepoint = [true, false, false]")),
+              HasSubstr("[stations].timepoint[0]: station 0 is the terminal"));
+  EXPECT_THAT(error_of(tiny("", "timepoint = [false, 1, false]")),
+              HasSubstr("[stations].timepoint[1]: expected a boolean"));
+  EXPECT_THAT(error_of(tiny("", "timepoint = [false, true]")),
+              HasSubstr("[stations].timepoint: has 2 entries but run_time has 3"));
+  EXPECT_THAT(error_of(tiny("", "timepoint = \"yes\"")),
+              HasSubstr("[stations].timepoint: expected false or an array of booleans"));
+  // A scenario built in code is validated too.
+  Scenario s = parse(tiny());
+  s.stations[0].timepoint = true;
+  try {
+    debunch::validate(s, "in-code");
+    ADD_FAILURE() << "a timepoint at station 0 was accepted";
+  } catch (const Error& e) {
+    EXPECT_THAT(e.what(), HasSubstr("[stations].timepoint[0]"));
+  }
+}

@@ -335,9 +335,9 @@ static_assert(std::is_same_v<decltype(DecisionContext::history), const CorridorH
 class Peeker final : public Controller {
  public:
   Forces decide(const DecisionContext& c) override {
-    const auto* sim = dynamic_cast<const Simulation*>(c.history);
-    if (sim == nullptr) throw std::logic_error("the history is not a Simulation");
-    seen.push_back(sim->record(c.bus, c.visit).delay);
+    const auto* state = dynamic_cast<const CorridorState*>(c.history);  // the object behind it
+    if (state == nullptr) throw std::logic_error("the history is not the corridor's state");
+    seen.push_back(state->record(c.bus, c.visit).delay);
     // Arrivals so far are readable; the next one is not.
     EXPECT_DOUBLE_EQ(c.history->arrival(c.bus, c.visit), c.time);
     EXPECT_EQ(c.history->last_visits()[static_cast<size_t>(c.bus)], c.visit);

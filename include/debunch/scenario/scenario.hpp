@@ -19,6 +19,7 @@ struct Station {
   double speed_min = 3.88;   // v_min,j, m/s
   double speed_max = 4.14;   // v_max,j, m/s
   int signals = 1;           // n_j, signalized intersections on segment j
+  bool timepoint = false;    // model.md §2.4: the bus does not leave before its time (j != 0)
 };
 
 enum class TerminalRule { Schedule, Layover };  // SPEC 2.4

@@ -15,8 +15,9 @@
 #include <string>
 #include <vector>
 
-#include "debunch/control/controller.hpp"
 #include "debunch/common/error.hpp"
+#include "debunch/control/controller.hpp"
+#include "debunch/sim/arrival_rules.hpp"
 
 namespace debunch {
 
@@ -75,24 +76,19 @@ class LiveCorridor final : public CorridorHistory {
   long long arrivals() const { return arrivals_count_; }
 
   // CorridorHistory: only the arrivals received so far.
-  const Schedule& schedule() const override { return *schedule_; }
-  const SimulationOptions& options() const override { return options_; }
-  std::span<const int> last_visits() const override { return last_visit_; }
-  std::span<const double> last_arrivals() const override { return last_arrival_; }
-  double arrival(int bus, int visit) const override;
-  const std::vector<double>& arrivals_at(int visit) const override;
+  const Schedule& schedule() const override { return state_.schedule(); }
+  const SimulationOptions& options() const override { return state_.options(); }
+  std::span<const int> last_visits() const override { return state_.last_visits(); }
+  std::span<const double> last_arrivals() const override { return state_.last_arrivals(); }
+  double arrival(int bus, int visit) const override { return state_.arrival(bus, visit); }
+  const std::vector<double>& arrivals_at(int visit) const override { return state_.arrivals_at(visit); }
 
  private:
   int resolve_visit(const ArrivalEvent& event) const;
 
-  const Schedule* schedule_;
   Controller* controller_;
-  SimulationOptions options_;
+  CorridorState state_;  // the arrival rules' state (arrival_rules.hpp), without riders
   int n_ = 0, visits_ = 0;
-  std::vector<double> arrival_;  // bus-major, visits_ per bus
-  std::vector<int> last_visit_;
-  std::vector<double> last_arrival_;
-  std::vector<std::vector<double>> by_group_;  // N + 1 lists (arrival_group)
   long long arrivals_count_ = 0;
 };
 

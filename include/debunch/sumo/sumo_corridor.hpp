@@ -69,19 +69,17 @@ class SumoCorridor final : public Corridor {
 
   const DecisionContext* next() override;
   void act(const Forces& u) override;
-  const std::vector<LandedMove>& landed() const override { return landed_; }
+  const std::vector<LandedMove>& landed() const override { return state_.landed(); }
   bool finished() const override { return finished_; }
   const Schedule& schedule() const override { return *schedule_; }
-  const SimulationOptions& options() const override { return options_; }
-  std::span<const int> last_visits() const override { return last_visit_; }
-  std::span<const double> last_arrivals() const override { return last_arrival_; }
-  double arrival(int bus, int visit) const override;
-  const std::vector<double>& arrivals_at(int visit) const override;
+  const SimulationOptions& options() const override { return state_.options(); }
+  std::span<const int> last_visits() const override { return state_.last_visits(); }
+  std::span<const double> last_arrivals() const override { return state_.last_arrivals(); }
+  double arrival(int bus, int visit) const override { return state_.arrival(bus, visit); }
+  const std::vector<double>& arrivals_at(int visit) const override { return state_.arrivals_at(visit); }
 
-  const std::vector<VisitRecord>& records() const override { return records_; }
-  const VisitRecord& record(int bus, int visit) const {
-    return records_[static_cast<size_t>(bus) * static_cast<size_t>(visits_) + static_cast<size_t>(visit)];
-  }
+  const std::vector<VisitRecord>& records() const override { return state_.records(); }
+  const VisitRecord& record(int bus, int visit) const { return state_.record(bus, visit); }
   // After the run (finished()): closes SUMO and reads the trip info.
   SumoMeasures finish();
 
@@ -136,16 +134,12 @@ class SumoCorridor final : public Corridor {
   const Schedule* schedule_;
   const Network* net_;
   NetworkFiles files_;
-  SimulationOptions options_;
+  CorridorState state_;  // the arrival rules' state (arrival_rules.hpp), as in Simulation
   SumoRunOptions run_;
   const Trace* trace_ = nullptr;
   int n_ = 0, visits_ = 0;
-  std::vector<VisitRecord> records_;
-  std::vector<int> next_visit_, last_visit_;
-  std::vector<double> last_arrival_;
-  std::vector<std::vector<double>> arrivals_;  // by group, as in Simulation
+  std::vector<int> next_visit_;
   std::vector<Arrival> queue_;                 // arrivals of the last step not yet handled
-  std::vector<LandedMove> landed_;
   std::vector<Move> moves_;
   std::vector<std::string> bus_ids_;
   std::vector<std::vector<Pending>> pending_;  // per signal
@@ -153,8 +147,6 @@ class SumoCorridor final : public Corridor {
   std::vector<double> busy_until_;             // per signal: no new request before this
   std::vector<double> speed_;                  // free speed per segment
   std::vector<PriorityAction> actions_;
-  RiderQueues riders_;                         // passenger mode (SPEC 9); disabled otherwise
-  DecisionContext ctx_;
   int done_ = 0;
   int teleports_ = 0;
   double limit_ = 0.0;
