@@ -6,6 +6,8 @@
 #   BASE  a git commit (built once, cached in out/identity/base-<sha>/: a detached worktree
 #         and its build/ directory, Release, debunch target only) or a debunch executable
 #   NEW   a debunch executable (default build/debunch)
+#   Either may be a wrapper script, if it execs debunch: serve is stopped with SIGTERM to
+#   the process started.
 #
 # Each binary runs the list below from the same temporary working directory (so relative
 # and absolute paths printed by debunch agree), called through the same symlink (so
@@ -18,20 +20,22 @@
 # Exit status 0 only when every file matches: a command may fail, but then it must fail
 # in both the same way (same status, same stderr); the summary lists such commands.
 #
-# What it runs (about 7 minutes per binary on 2 cores; reproduce --quick is most of it):
-#   - debunch --help, --version and every subcommand's --help
+# What it runs: 98 commands, about 2 minutes per binary on 2 cores, 4 in all (reproduce
+# --quick is about 55 s of each, 45 s of it matplotlib drawing figures):
+#   - debunch --help, --version and every subcommand's --help (a new flag or a new version
+#     number is a change a user sees, and shows here)
 #   - simulate: every built-in scenario x none, schedule, headway, backward, two-way, mpc,
 #     drl-robust (drl, holding-only, cruise-only and signal-only need a model file: run
 #     once without one, an expected identical failure, and as drl with the model that the
 #     PPO and ES runs below train)
 #   - evaluate --seeds 3 on every built-in scenario, every controller that needs no model
 #   - bound (seed 0) on every built-in scenario, same controllers (passenger mode has no
-#     bound: beijing-line-16-passengers fails in both, by design)
-#   - train: PPO, 16 episodes of 4 per update; ES (--residual), 2 updates of 2 directions
+#     bound: beijing-line-16-crowded and -passengers fail in both, by design)
+#   - train: PPO, 16 episodes of 4 per update; ES (--residual), 2 updates of 2 direction
 #     pairs and 1 seed; both --workers 2 on beijing-line-16-train
 #   - sweep stations.volume_cost=1,10, 2 seeds, with its figures
 #   - benchmark: 2 built-in lines and 2 generated ones, 2 seeds, the bound on 1
-#   - reproduce --quick --workers 2 (about 2.5 minutes, 2 of them drawing figures)
+#   - reproduce --quick --workers 2 (with its figures)
 #   - import-gtfs --list of data/gtfs/usf-bullrunner, every route (A ... F, 20190520
 #     07:00-10:00; route F fails in both: a segment too short), and the command in
 #     scenarios/usf-bullrunner-d.toml's [source]
@@ -41,8 +45,10 @@
 #     beijing-line-16 under mpc; then the line's events, state and line list read back
 #     from the service; serve stopped with SIGTERM
 #
-# What it skips (wall time, clocks and ports only; found by running the list twice with
-# one binary and diffing the outputs). See the arrays below.
+# What it skips: wall time, clocks, the order of parallel workers and the port, nothing
+# else (found by running the list twice with one binary and diffing the two trees). The
+# arrays below list each field with the output it comes from. Not compared: serve's
+# SQLite database (page layout; its content is compared as the events read back).
 set -euo pipefail
 
 # JSON keys dropped at any depth: none of the outputs holds a wall-time key.
@@ -79,7 +85,7 @@ SORT_LINES=(reproduce/figures/plot.log)
 # masking them: SOURCE_DATE_EPOCH (the date) and svg.hashsalt (ids hashed from content).
 export SOURCE_DATE_EPOCH=0
 
-usage() { sed -n '2,9p' "$0" | sed 's/^# \{0,1\}//' >&2; exit 2; }
+usage() { sed -n '2,11p' "$0" | sed 's/^# \{0,1\}//' >&2; exit 2; }
 [ $# -ge 1 ] && [ $# -le 2 ] || usage
 
 ROOT=$(cd "$(dirname "$0")/.." && pwd)
