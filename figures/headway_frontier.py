@@ -243,7 +243,9 @@ def main():
     es = [1.0 + 0.002 * i for i in range(0, 751)]
     ax.plot(es, [frontier_d(e, math.inf) for e in es], color="black", lw=1.2, ls="--",
             label="stationary limit (old claim)")
-    for i, n in enumerate(sorted({r[5] for r in rows})[:4]):
+    ns = sorted({r[5] for r in rows})
+    drawn = sorted({ns[round(i * (len(ns) - 1) / 3)] for i in range(4)})  # at most four, shortest and longest
+    for i, n in enumerate(drawn):
         ax.plot(es, [frontier_d(e, n, args.blind) for e in es], lw=2, color=f"C{i}",
                 label=f"frontier, chain of {n}" + (f", blind {args.blind:g}" if args.blind else ""))
         q, _ = equal_point(n, args.blind)
