@@ -26,8 +26,12 @@ struct Evaluation {
   std::vector<std::string> controllers;
   std::vector<uint64_t> seeds;
   std::vector<std::vector<Measures>> measures;  // [controller][seed index]
-  // The noise floor of SPEC-issue 5(a): the RMS of the per-move delay std (s), the least
-  // RMS schedule deviation a causal controller can reach.
+  // The noise floor of SPEC-issue 5(a): the RMS of the per-move delay std (s). With
+  // independent delays, no causal controller brings its pooled RMS schedule deviation
+  // below it in expectation, where pooled means over all arrivals of all seeds,
+  // sqrt(mean over seeds of the run's mean e^2). One seed's RMS, or the mean of per-seed
+  // RMS values (what evaluation_markdown's "/ noise floor" rows print now), can fall
+  // below it (Jensen). RMS e and d together: the finite-chain frontier of docs/frontier.md.
   double noise_floor = 0.0;
   // Measures reported: SPEC 7's, plus SPEC 9's in passenger mode (measure_count()).
   size_t measure_count = kMeasureNames.size();
@@ -64,8 +68,10 @@ std::vector<double> pack_measures(const std::vector<std::vector<Measures>>& m);
 void unpack_measures(const std::vector<double>& flat, size_t controllers,
                      std::vector<std::vector<Measures>>& out);
 
-// The least RMS schedule deviation a causal controller can reach: it cannot cancel the
-// delay drawn after its decision, so e_{p+1} has at least the std of w_p. RMS over moves.
+// The noise floor: a causal controller cannot cancel the delay drawn after its decision,
+// so E[e_{p+1}^2] >= Var w_p (independent delays), and the pooled RMS schedule deviation
+// over arrivals and seeds is at least this RMS over moves (not each seed's RMS, nor their
+// mean: docs/frontier.md).
 double noise_floor(const Schedule& schedule);
 
 // evaluation.csv: controller,measure,mean,ci_low,ci_high (SPEC 7).
