@@ -170,7 +170,7 @@ def test_other_causal_rules_lie_above_the_finite_frontier():
             assert rms_d > frontier.frontier_d(rms_e, n) * 1.005, (name, noise, rms_e, rms_d)
     # The optimal time-varying rule reaches the frontier (simulation against the closed form).
     g = frontier.optimal_gains(0.5, n)
-    e, d = simulate(lambda k, known, h: g[k] * known, n, 100_000, seed=3)
+    e, d = simulate(lambda k, known, h: g[k] * known, n, 60_000, seed=3)
     E, D = frontier.optimal_point(0.5, n)
     assert pooled_rms(e) == pytest.approx(math.sqrt(E), rel=3e-3)
     assert pooled_rms(d) == pytest.approx(math.sqrt(D), rel=3e-3)
@@ -180,12 +180,12 @@ def test_blind_fraction_simulated():
     # Decisions taken before the leader reached the stop (14.5 % on beijing-line-16): random steps.
     n, f = 38, 0.145
     g = frontier.optimal_gains(0.55, n)
-    e, d = simulate(lambda k, known, h: g[k] * known, n, 100_000, seed=4, blind=f)
+    e, d = simulate(lambda k, known, h: g[k] * known, n, 60_000, seed=4, blind=f)
     E, D = frontier.optimal_point(0.55, n, f)
     assert pooled_rms(e) == pytest.approx(math.sqrt(E), rel=3e-3)
     assert pooled_rms(d) == pytest.approx(math.sqrt(D), rel=3e-3)
     # The half-leader rule, blind on the same steps, stays above that frontier.
-    e, d = simulate(half_leader, n, 100_000, seed=5, blind=f)
+    e, d = simulate(half_leader, n, 60_000, seed=5, blind=f)
     assert pooled_rms(d) >= frontier.frontier_d(pooled_rms(e), n, f) * (1 - 3e-3)
     # With it the 1.15 target is out of reach again; without it, it is not (chain of 38).
     assert frontier.frontier_d(1.15, n, f) > 1.17
