@@ -17,6 +17,7 @@ theme:
   features:
     - navigation.sections
     - navigation.top
+    - toc.integrate         # the contents in the left column: wide tables get the room
     - search.highlight
 
 extra_css:
