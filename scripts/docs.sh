@@ -5,7 +5,8 @@
 # The sources are never edited by the build. The pages MkDocs reads are assembled in a
 # build-time folder, out/docs-src/ (mkdocs.yml's docs_dir), so nothing generated is committed
 # and nothing generated can drift from what it describes:
-#   docs/*.md, docs/figures/         copied as they are (the guides and docs/model.md);
+#   docs/*.md, docs/figures/         copied (the guides and docs/model.md), their mentions of
+#                                    scenarios/README.md and python/README.md made links;
 #   index.md                         README.md, its links into docs/ made site-relative;
 #   changelog.md                     CHANGELOG.md;
 #   reference/commands.md            generated from `debunch --help` and each subcommand's
@@ -81,6 +82,16 @@ def model_links(text, prefix):
 def write(path, text):
     with open(os.path.join(src, path), "w", encoding="utf-8") as f:
         f.write(text)
+
+# In the copied pages, the repository's scenarios/README.md and python/README.md become
+# links to their reference pages on the site.
+for name in os.listdir(src):
+    if name.endswith(".md"):
+        path = os.path.join(src, name)
+        text = open(path, encoding="utf-8").read()
+        text = text.replace("`scenarios/README.md`", "[`scenarios/README.md`](reference/scenario-files.md)")
+        text = text.replace("`python/README.md`", "[`python/README.md`](reference/python-api.md)")
+        open(path, "w", encoding="utf-8").write(text)
 
 # The front page: README.md with its repository paths made site paths.
 readme = open("README.md", encoding="utf-8").read()
