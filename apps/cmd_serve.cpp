@@ -109,14 +109,22 @@ void register_serve(CLI::App& app) {
     config.private_reads = *priv;
     config.timezone = *timezone;
     if (!clock_origin->empty()) config.clock_origin = parse_clock_origin(*clock_origin);
+    check_tls(*http);  // before the database is created: a failed start leaves nothing behind
     Service service(config);
-    serve_http(service, *http, [&](int port) {
-      std::string names;
-      for (const auto& l : config.lines) names += (names.empty() ? "" : ", ") + l.name;
-      fmt::print("debunch serve: listening on {}://{}:{} (lines {}; controller {})\n",
-                 http->cert.empty() ? "http" : "https", http->host, port, names, config.controller);
-      std::fflush(stdout);
-    });
+    bool listening = false;
+    try {
+      serve_http(service, *http, [&](int port) {
+        listening = true;
+        std::string names;
+        for (const auto& l : config.lines) names += (names.empty() ? "" : ", ") + l.name;
+        fmt::print("debunch serve: listening on {}://{}:{} (lines {}; controller {})\n",
+                   http->cert.empty() ? "http" : "https", http->host, port, names, config.controller);
+        std::fflush(stdout);
+      });
+    } catch (...) {
+      if (!listening) service.abandon_new_database();  // e.g. the port is in use
+      throw;
+    }
     fmt::print("debunch serve: stopped\n");
   });
 }

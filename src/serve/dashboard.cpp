@@ -2,9 +2,29 @@
 // and no CDN. It polls GET /v1/lines, .../events?since=N and .../state once a second and
 // draws the time-space diagram (one trace per bus: visit against time), each bus's
 // current headway against H, and the last decisions. Narrow screens stack the panels.
+#include <openssl/evp.h>
+
+#include <string_view>
+
 #include "debunch/serve/http.hpp"
 
 namespace debunch {
+
+namespace {
+// 'sha256-BASE64' of the text between `open` and `close` in the page (CSP 3 hash source).
+std::string inline_hash(const std::string& page, std::string_view open, std::string_view close) {
+  const std::size_t a = page.find(open);
+  const std::size_t b = a == std::string::npos ? a : page.find(close, a + open.size());
+  if (b == std::string::npos) return "'none'";
+  const std::string_view text = std::string_view(page).substr(a + open.size(), b - a - open.size());
+  unsigned char md[EVP_MAX_MD_SIZE];
+  unsigned len = 0;
+  EVP_Digest(text.data(), text.size(), md, &len, EVP_sha256(), nullptr);
+  unsigned char b64[4 * ((EVP_MAX_MD_SIZE + 2) / 3) + 1];
+  const int n = EVP_EncodeBlock(b64, md, static_cast<int>(len));
+  return "'sha256-" + std::string(reinterpret_cast<const char*>(b64), static_cast<std::size_t>(n)) + "'";
+}
+}  // namespace
 
 const std::string& dashboard_html() {
   static const std::string page = R"HTML(<!doctype html>
@@ -102,6 +122,18 @@ start().catch(err=>{document.getElementById("status").textContent="error: "+err.
 </script></body></html>
 )HTML";
   return page;
+}
+
+const std::vector<std::pair<std::string, std::string>>& dashboard_headers() {
+  static const std::vector<std::pair<std::string, std::string>> headers = [] {
+    const std::string csp = "default-src 'none'; script-src " + inline_hash(dashboard_html(), "<script>", "</script>") +
+                            "; style-src " + inline_hash(dashboard_html(), "<style>", "</style>") +
+                            "; connect-src 'self'; img-src 'self'; base-uri 'none'; form-action 'none'; "
+                            "frame-ancestors 'none'";
+    return std::vector<std::pair<std::string, std::string>>{
+        {"Content-Security-Policy", csp}, {"X-Content-Type-Options", "nosniff"}, {"X-Frame-Options", "DENY"}};
+  }();
+  return headers;
 }
 
 }  // namespace debunch

@@ -7,9 +7,12 @@
 #include <algorithm>
 #include <atomic>
 #include <csignal>
+#include <cstdio>
 #include <ctime>
 #include <memory>
+#include <regex>
 #include <thread>
+#include <vector>
 
 #include "debunch/common/error.hpp"
 #include "debunch/serve/gtfs_rt.hpp"
@@ -31,19 +34,46 @@ void send(httplib::Response& res, const Reply& r) {
   res.set_content(r.body, r.content_type);
 }
 
+std::unique_ptr<httplib::SSLServer> tls_server(const HttpOptions& o) {
+  if (o.cert.empty() || o.key.empty()) throw Error("serve: TLS needs both --cert and --key");
+  auto tls = std::make_unique<httplib::SSLServer>(o.cert.c_str(), o.key.c_str());
+  if (!tls->is_valid()) throw Error("serve: cannot use the TLS certificate " + o.cert + " and key " + o.key);
+  return tls;
+}
+
 std::string header(const httplib::Request& req, const char* name) {
   return req.has_header(name) ? req.get_header_value(name) : std::string();
 }
+
+struct KnownPath {
+  std::regex pattern;
+  const char* allow;
+};
 }  // namespace
+
+std::string allowed_methods(const std::string& path) {
+  static const std::vector<KnownPath> known = [] {
+    std::vector<KnownPath> k;
+    k.push_back({std::regex(R"(/v1/lines/[^/]+/(arrivals|gtfs-rt))"), "POST"});
+    k.push_back({std::regex(R"(/v1/lines/[^/]+/(state|events))"), "GET, HEAD"});
+    k.push_back({std::regex(R"(/v1/lines|/healthz|/metrics|/)"), "GET, HEAD"});
+    return k;
+  }();
+  for (const KnownPath& p : known) {
+    if (std::regex_match(path, p.pattern)) return p.allow;
+  }
+  return {};
+}
+
+void check_tls(const HttpOptions& o) {
+  if (!o.cert.empty() || !o.key.empty()) tls_server(o);
+}
 
 void serve_http(Service& service, const HttpOptions& o, const std::function<void(int)>& on_listening) {
   raise_descriptor_limit();
   std::unique_ptr<httplib::Server> server;
   if (!o.cert.empty() || !o.key.empty()) {
-    if (o.cert.empty() || o.key.empty()) throw Error("serve: TLS needs both --cert and --key");
-    auto tls = std::make_unique<httplib::SSLServer>(o.cert.c_str(), o.key.c_str());
-    if (!tls->is_valid()) throw Error("serve: cannot use the TLS certificate " + o.cert + " and key " + o.key);
-    server = std::move(tls);
+    server = tls_server(o);
   } else {
     server = std::make_unique<httplib::Server>();
   }
@@ -86,9 +116,28 @@ void serve_http(Service& service, const HttpOptions& o, const std::function<void
         }));
   s.Get("/healthz", timed("healthz", [&service](const httplib::Request&) { return service.healthz(); }));
   s.Get("/metrics", timed("metrics", [&service](const httplib::Request&) { return service.metrics(); }));
-  s.Get("/", timed("dashboard", [](const httplib::Request&) {
-          return Reply{200, dashboard_html(), "text/html; charset=utf-8"};
-        }));
+  s.Get("/", [&service](const httplib::Request&, httplib::Response& res) {
+    const auto t0 = std::chrono::steady_clock::now();
+    send(res, Reply{200, dashboard_html(), "text/html; charset=utf-8"});
+    for (const auto& [name, value] : dashboard_headers()) res.set_header(name, value);
+    service.record_request("dashboard", res.status,
+                           std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+  });
+  // A known path with a method it does not answer: 405 and the methods it does (before
+  // the body is read).
+  s.set_pre_routing_handler([&service](const httplib::Request& req, httplib::Response& res) {
+    const std::string allow = allowed_methods(req.path);
+    if (allow.empty()) return httplib::Server::HandlerResponse::Unhandled;
+    for (std::size_t at = 0; at <= allow.size();) {
+      const std::size_t end = std::min(allow.find(", ", at), allow.size());
+      if (allow.compare(at, end - at, req.method) == 0) return httplib::Server::HandlerResponse::Unhandled;
+      at = end + 2;
+    }
+    send(res, Service::error(405, "method", req.method + " is not a method of " + req.path + " (allowed: " + allow + ")"));
+    res.set_header("Allow", allow);
+    service.record_request("other", 405, 0.0);
+    return httplib::Server::HandlerResponse::Handled;
+  });
   // Errors httplib answers itself (no route, 413, a bad request line) get a JSON body too.
   s.set_error_handler([&service](const httplib::Request&, httplib::Response& res) {
     if (!res.body.empty()) return;
@@ -106,14 +155,15 @@ void serve_http(Service& service, const HttpOptions& o, const std::function<void
     service.record_request("other", res.status, 0.0);
   });
   s.set_exception_handler([](const httplib::Request&, httplib::Response& res, const std::exception_ptr& ep) {
-    std::string what = "internal error";
+    std::string what = "unknown exception";
     try {
       std::rethrow_exception(ep);
     } catch (const std::exception& e) {
-      what = std::string("internal error: ") + e.what();
+      what = e.what();
     } catch (...) {
     }
-    send(res, Service::error(500, "", what));
+    std::fprintf(stderr, "debunch serve: internal error: %s\n", what.c_str());  // the details to the log only
+    send(res, Service::error(500, "", "internal error (see the service's log)"));
   });
 
   // SIGTERM / SIGINT: stop accepting, drain, return. Blocked here so that only the watcher

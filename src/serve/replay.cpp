@@ -1,5 +1,6 @@
 #include "debunch/serve/replay.hpp"
 
+#include <fmt/format.h>
 #include <httplib.h>
 
 #include <algorithm>
@@ -103,7 +104,16 @@ double percentile(std::vector<double>& v, double q) {
 ReplayReport replay(const ReplayOptions& o) {
   if (o.lines.empty()) throw Error("replay: give --line");
   if (o.connections < 1) throw Error("replay: --connections must be at least 1");
-  if (!(o.rate >= 0.0) || !std::isfinite(o.rate)) throw Error("replay: --rate must be >= 0");
+  if (!(o.rate >= 0.0) || !std::isfinite(o.rate)) {
+    throw Error("replay: --rate must be a finite number >= 0 (requests/s), not " + fmt::format("{}", o.rate));
+  }
+  // NaN compares false both ways: it would retry forever or never.
+  if (!(o.retry_seconds >= 0.0) || !std::isfinite(o.retry_seconds)) {
+    throw Error("replay: --retry-seconds must be a finite number >= 0, not " + fmt::format("{}", o.retry_seconds));
+  }
+  if (o.retry_seconds > 86400.0) throw Error("replay: --retry-seconds must be at most 86400 (a day)");
+  if (o.limit < 0) throw Error("replay: --limit must be >= 0 (0: all), not " + std::to_string(o.limit));
+  if (o.downstream < 1) throw Error("replay: --downstream must be at least 1");
   const Scenario scenario = load_scenario(o.scenario);
   const Schedule schedule(scenario);
   const NamedController named = make_controller(o.controller, o.controller_options);

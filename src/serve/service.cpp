@@ -61,6 +61,61 @@ std::string decision_json(const std::string& line, const std::string& event_id, 
   return j.dump();
 }
 
+// Well-formed UTF-8 (GTFS-realtime strings are; the event id made of them is stored as JSON).
+bool valid_utf8(std::string_view s) {
+  std::size_t i = 0;
+  while (i < s.size()) {
+    const auto c = static_cast<unsigned char>(s[i]);
+    std::size_t len = 0;
+    unsigned cp = 0;
+    if (c < 0x80) {
+      ++i;
+      continue;
+    }
+    if (c >= 0xC2 && c <= 0xDF) {
+      len = 1;
+      cp = c & 0x1FU;
+    } else if (c >= 0xE0 && c <= 0xEF) {
+      len = 2;
+      cp = c & 0x0FU;
+    } else if (c >= 0xF0 && c <= 0xF4) {
+      len = 3;
+      cp = c & 0x07U;
+    } else {
+      return false;
+    }
+    if (i + len >= s.size()) return false;  // the sequence is cut off
+    for (std::size_t k = 1; k <= len; ++k) {
+      const auto d = static_cast<unsigned char>(s[i + k]);
+      if ((d & 0xC0U) != 0x80U) return false;
+      cp = (cp << 6U) | (d & 0x3FU);
+    }
+    if ((len == 2 && cp < 0x800) || (len == 3 && (cp < 0x10000 || cp > 0x10FFFF)) || (cp >= 0xD800 && cp <= 0xDFFF)) {
+      return false;
+    }
+    i += len + 1;
+  }
+  return true;
+}
+
+// No control characters: C0 (U+0000 ... U+001F), DEL (U+007F) and C1 (U+0080 ... U+009F,
+// UTF-8 0xC2 0x80 ... 0xC2 0x9F). An id holding one is refused: a NUL cuts it short in
+// tools that read C strings, and the others garble logs and terminals.
+bool control_free(std::string_view s) {
+  for (std::size_t i = 0; i < s.size(); ++i) {
+    const auto c = static_cast<unsigned char>(s[i]);
+    if (c < 0x20 || c == 0x7f) return false;
+    if (c == 0xC2 && i + 1 < s.size() && static_cast<unsigned char>(s[i + 1]) >= 0x80 &&
+        static_cast<unsigned char>(s[i + 1]) <= 0x9F) {
+      return false;
+    }
+  }
+  return true;
+}
+
+// An id as the service stores it: UTF-8 without control characters.
+bool valid_id(std::string_view s) { return valid_utf8(s) && control_free(s); }
+
 int integer_field(const json& j, const char* key, long long lo, long long hi) {
   const json& v = j.at(key);
   if (!v.is_number_integer()) {
@@ -83,6 +138,23 @@ double number_field(const json& j, const char* key) {
     throw ArrivalRefused(key, std::string("\"") + key + "\" must be a number of seconds, not " + v.dump(), false);
   }
   return v.get<double>();
+}
+
+std::string seconds_text(double x) { return fmt::format("{:g}", x); }
+
+// The limits of an arrival that need no line state (docs/model.md, "Limits of debunch
+// serve"): time in [0, kMaxArrivalTime), dwell in [0, kMaxDwell]. Non-finite numbers are
+// outside every range.
+std::optional<ArrivalRefused> time_and_dwell_refusal(const ArrivalEvent& e) {
+  if (!(e.time >= 0.0 && e.time < kMaxArrivalTime)) {
+    return ArrivalRefused("time", "\"time\" must be in [0, " + seconds_text(kMaxArrivalTime) +
+                                      ") s of the service day, not " + seconds_text(e.time), false);
+  }
+  if (e.dwell && !(*e.dwell >= 0.0 && *e.dwell <= kMaxDwell)) {
+    return ArrivalRefused("dwell", "\"dwell\" must be in [0, " + seconds_text(kMaxDwell) + "] s, not " +
+                                       seconds_text(*e.dwell), false);
+  }
+  return std::nullopt;
 }
 
 struct ParsedArrival {
@@ -109,16 +181,18 @@ ParsedArrival parse_arrival(std::string_view body) {
   ParsedArrival out;
   if (!j.contains("event_id")) throw ArrivalRefused("event_id", "\"event_id\" is missing", false);
   const json& id = j["event_id"];
-  if (id.is_string()) {
-    out.event_id = id.get<std::string>();
-  } else if (id.is_number_integer()) {
-    out.event_id = id.dump();
-  } else {
-    throw ArrivalRefused("event_id", "\"event_id\" must be a string or an integer, not " + id.dump(), false);
+  // A string only: 77 and "77" would otherwise be one id.
+  if (!id.is_string()) {
+    throw ArrivalRefused("event_id", "\"event_id\" must be a string, not " + id.dump(), false);
   }
+  out.event_id = id.get<std::string>();
   if (out.event_id.empty() || out.event_id.size() > kMaxEventId) {
-    throw ArrivalRefused("event_id", "\"event_id\" must have 1 to " + std::to_string(kMaxEventId) + " characters",
+    throw ArrivalRefused("event_id", "\"event_id\" must have 1 to " + std::to_string(kMaxEventId) + " bytes",
                          false);
+  }
+  if (!valid_id(out.event_id)) {
+    throw ArrivalRefused("event_id", "\"event_id\" must be UTF-8 without control characters (U+0000 ... U+001F, "
+                         "U+007F ... U+009F)", false);
   }
   for (const char* key : {"bus", "time"}) {
     if (!j.contains(key)) throw ArrivalRefused(key, std::string("\"") + key + "\" is missing", false);
@@ -129,6 +203,7 @@ ParsedArrival parse_arrival(std::string_view body) {
   if (j.contains("station")) out.event.station = integer_field(j, "station", 0, kInt);
   out.event.time = number_field(j, "time");
   if (j.contains("dwell") && !j["dwell"].is_null()) out.event.dwell = number_field(j, "dwell");
+  if (const auto bad = time_and_dwell_refusal(out.event)) throw *bad;
   return out;
 }
 }  // namespace
@@ -227,6 +302,12 @@ std::string read_token_file(const std::filesystem::path& file) {
   return t;
 }
 
+bool valid_line_name(std::string_view name) {
+  return !name.empty() && name.size() <= kMaxLineName && std::all_of(name.begin(), name.end(), [](char ch) {
+    return (ch >= 'A' && ch <= 'Z') || (ch >= 'a' && ch <= 'z') || (ch >= '0' && ch <= '9') || ch == '-' || ch == '_';
+  });
+}
+
 bool constant_time_equal(std::string_view a, std::string_view b) {
   const std::size_t n = std::max(a.size(), b.size());
   unsigned diff = a.size() == b.size() ? 0U : 1U;
@@ -256,11 +337,9 @@ Service::Service(const ServeConfig& config)
   std::vector<std::string> hashes;
   // Every line and the controller are checked before the database file is created.
   for (const LineSpec& spec : config.lines) {
-    if (spec.name.empty() ||
-        !std::all_of(spec.name.begin(), spec.name.end(), [](char ch) {
-          return std::isalnum(static_cast<unsigned char>(ch)) || ch == '-' || ch == '_' || ch == '.';
-        })) {
-      throw Error("--line " + spec.name + ": a line name is letters, digits, '-', '_' or '.'");
+    if (!valid_line_name(spec.name)) {
+      throw Error("--line " + spec.name + ": a line name is 1 to " + std::to_string(kMaxLineName) +
+                  " ASCII letters, digits, '-' or '_'");
     }
     for (const auto& l : lines_) {
       if (l->name == spec.name) throw Error("--line " + spec.name + " is given twice");
@@ -301,47 +380,60 @@ Service::Service(const ServeConfig& config)
   tzset();
 
   store_ = std::make_unique<Store>(config.db, config.durable);
-  for (std::size_t k = 0; k < lines_.size(); ++k) {
-    Line& line = *lines_[k];
-    store_->check_line(line.name, hashes[k], named.name);
-    // Resume: the stored events through the same controller give the same decisions.
-    for (StoredEvent& e : store_->events(line.name)) {
-      ArrivalEvent ev;
-      ev.bus = e.bus;
-      ev.visit = e.visit;
-      ev.time = e.time;
-      ev.dwell = e.dwell;
-      LiveDecision d;
-      try {
-        d = line.corridor.arrive(ev);
-      } catch (const Error& err) {
-        throw Error(config.db.string() + ": line " + line.name + ": stored event " + e.event_id +
-                    " does not replay: " + err.what());
+  try {
+    for (std::size_t k = 0; k < lines_.size(); ++k) {
+      Line& line = *lines_[k];
+      store_->check_line(line.name, hashes[k], named.name);
+      // Resume: the stored events through the same controller give the same decisions.
+      for (StoredEvent& e : store_->events(line.name)) {
+        ArrivalEvent ev;
+        ev.bus = e.bus;
+        ev.visit = e.visit;
+        ev.time = e.time;
+        ev.dwell = e.dwell;
+        LiveDecision d;
+        try {
+          d = line.corridor.arrive(ev);
+        } catch (const Error& err) {
+          throw Error(config.db.string() + ": line " + line.name + ": stored event " + e.event_id +
+                      " does not replay: " + err.what());
+        }
+        if (decision_json(line.name, e.event_id, e.seq, d) != e.decision) {
+          throw Error(config.db.string() + ": line " + line.name + ": stored event " + e.event_id +
+                      " replays to another decision than the one sent (another controller build or model?)");
+        }
+        line.last[static_cast<std::size_t>(d.bus)] = d;
+        line.last_event[static_cast<std::size_t>(d.bus)] = line.events.size();
+        line.by_id.emplace(e.event_id, line.events.size());
+        line.events.push_back(std::move(e));
       }
-      if (decision_json(line.name, e.event_id, e.seq, d) != e.decision) {
-        throw Error(config.db.string() + ": line " + line.name + ": stored event " + e.event_id +
-                    " replays to another decision than the one sent (another controller build or model?)");
+      for (const VehicleBinding& v : store_->vehicles(line.name)) {
+        if (v.bus < 0 || v.bus >= line.scenario.buses) {
+          throw Error(config.db.string() + ": line " + line.name + ": vehicle " + v.vehicle + " is bound to bus " +
+                      std::to_string(v.bus) + ", which the line does not have");
+        }
+        line.bus_of_vehicle[v.vehicle] = v.bus;
+        line.vehicle_of_bus[static_cast<std::size_t>(v.bus)] = v.vehicle;
+        ++line.vehicles_bound;
       }
-      line.last[static_cast<std::size_t>(d.bus)] = d;
-      line.last_event[static_cast<std::size_t>(d.bus)] = line.events.size();
-      line.by_id.emplace(e.event_id, line.events.size());
-      line.events.push_back(std::move(e));
+      line.day = store_->service_day(line.name);
     }
-    for (const VehicleBinding& v : store_->vehicles(line.name)) {
-      if (v.bus < 0 || v.bus >= line.scenario.buses) {
-        throw Error(config.db.string() + ": line " + line.name + ": vehicle " + v.vehicle + " is bound to bus " +
-                    std::to_string(v.bus) + ", which the line does not have");
-      }
-      line.bus_of_vehicle[v.vehicle] = v.bus;
-      line.vehicle_of_bus[static_cast<std::size_t>(v.bus)] = v.vehicle;
-      ++line.vehicles_bound;
-    }
-    line.day = store_->service_day(line.name);
+  } catch (...) {
+    // A start that fails leaves no database it created behind.
+    abandon_new_database();
+    throw;
   }
   timezone_ = tz;
 }
 
 Service::~Service() = default;
+
+bool Service::abandon_new_database() {
+  if (!store_ || !store_->created()) return false;
+  store_.reset();  // closed first: SQLite writes nothing after this
+  Store::remove_files(config_.db);
+  return true;
+}
 
 Service::Line* Service::find(std::string_view name) {
   for (const auto& l : lines_) {
@@ -361,8 +453,15 @@ Reply unauthorized() {
   Reply r = Service::error(401, "Authorization", "missing or wrong bearer token (Authorization: Bearer <token>)");
   return r;
 }
+// 400 for a name no line can have, 404 for one no line has.
 Reply unknown_line(std::string_view name) {
-  return Service::error(404, "line", "unknown line \"" + std::string(name) + "\"");
+  const std::string shown(name.substr(0, kMaxLineName + 1));
+  if (!valid_line_name(name)) {
+    return Service::error(400, "line", "\"" + shown + (name.size() > shown.size() ? "..." : "") +
+                                           "\" is not a line name (1 to " + std::to_string(kMaxLineName) +
+                                           " ASCII letters, digits, '-' or '_')");
+  }
+  return Service::error(404, "line", "unknown line \"" + shown + "\"");
 }
 }  // namespace
 
@@ -383,18 +482,90 @@ Reply Service::post_arrival(std::string_view name, std::string_view body, std::s
   return accept(*line, a.event_id, a.event).reply;
 }
 
+namespace {
+// Why a request under a stored event_id is not a retry of that event: the first field
+// whose parsed value differs, or empty when it is the same arrival.
+std::string retry_difference(const StoredEvent& stored, const ArrivalEvent& e, int stations) {
+  if (e.bus != stored.bus) return "bus";
+  if (e.visit && *e.visit != stored.visit) return "visit";
+  if (e.station && *e.station != stored.visit % stations) return "station";
+  if (e.time != stored.time) return "time";
+  if (e.dwell.has_value() != stored.dwell.has_value() || (e.dwell && *e.dwell != *stored.dwell)) return "dwell";
+  return {};
+}
+
+std::string stored_text(const StoredEvent& e) {
+  std::string t = "bus " + std::to_string(e.bus) + ", visit " + std::to_string(e.visit) + ", time " +
+                  seconds_text(e.time) + " s";
+  t += e.dwell ? ", dwell " + seconds_text(*e.dwell) + " s" : ", no dwell";
+  return t;
+}
+
+bool finite_decision(const LiveDecision& d) {
+  for (const double x : {d.time, d.headway, d.schedule_deviation, d.headway_deviation, d.weighted_headway_deviation,
+                         d.dwell, d.u.hold, d.u.signal, d.u.cruise, d.depart_at, d.speed_advice}) {
+    if (!std::isfinite(x)) return false;
+  }
+  return true;
+}
+
+// What a 503 says: the details (the database file, SQLite's message) go to the log only.
+Reply unavailable() {
+  return Service::error(503, "", "the service cannot store events now (a database write failed; see the "
+                                 "service's log); restart it");
+}
+}  // namespace
+
 Service::Accepted Service::accept(Line& line, const std::string& event_id, const ArrivalEvent& event,
                                   const VehicleBinding* vehicle, const ServiceDay* day) {
-  // A retry gets the stored decision, whatever the state is now (issue 15).
+  const int stations = line.schedule.stations();
+  // A retry gets the stored decision, whatever the state is now (issue 15); the same
+  // event_id with another arrival is a conflict.
   if (const auto it = line.by_id.find(event_id); it != line.by_id.end()) {
-    return {{200, line.events[it->second].decision, "application/json"}, true};
+    const StoredEvent& stored = line.events[it->second];
+    if (const std::string field = retry_difference(stored, event, stations); !field.empty()) {
+      return {error(409, "event_id",
+                    "event_id " + json(event_id).dump(-1, ' ', false, json::error_handler_t::replace) +
+                        " is event " + std::to_string(stored.seq) + " already (" + stored_text(stored) +
+                        "); this request differs in \"" + field + "\": give the new arrival a new event_id"),
+              false};
+    }
+    return {{200, stored.decision, "application/json"}, true};
   }
-  if (line.broken) return {error(503, "", "a database write failed earlier; restart the service"), false};
+  if (line.broken) return {unavailable(), false};
+  if (const auto bad = time_and_dwell_refusal(event)) return {error(400, bad->field(), bad->what()), false};
+  // At most kMaxLateness after the scheduled arrival of the visit, resolved as the corridor
+  // does (the given visit, else the bus's next one); a bus or visit the line does not have
+  // is left to the corridor to refuse.
+  const Scenario& sc = line.scenario;
+  if (event.bus >= 0 && event.bus < sc.buses) {
+    const auto& last = line.last[static_cast<std::size_t>(event.bus)];
+    const int visit = event.visit ? *event.visit : (last ? last->visit + 1 : 0);
+    if (visit >= 0 && visit < line.schedule.visits_per_bus()) {
+      const double scheduled = line.schedule.arrival(event.bus, visit);
+      if (event.time > scheduled + kMaxLateness) {
+        return {error(400, "time",
+                      "\"time\" " + seconds_text(event.time) + " s is more than " + seconds_text(kMaxLateness) +
+                          " s after bus " + std::to_string(event.bus) + "'s scheduled arrival at visit " +
+                          std::to_string(visit) + " (" + seconds_text(scheduled) + " s)"),
+                false};
+      }
+    }
+  }
   LiveDecision d;
   try {
     d = line.corridor.arrive(event);
   } catch (const ArrivalRefused& e) {
     return {error(e.conflict() ? 409 : 400, e.field(), e.what()), false};
+  }
+  if (!finite_decision(d)) {
+    // Never with the limits above; if it were, JSON would show null. The corridor has
+    // recorded the arrival, so the line stops taking events until a restart.
+    line.broken = true;
+    fmt::print(stderr, "debunch serve: line {}: event {} gave a decision that is not finite; the line takes no more "
+                       "events until a restart\n", line.name, json(event_id).dump(-1, ' ', false, json::error_handler_t::replace));
+    return {error(500, "", "the decision is not a finite number; the line takes no more events until a restart"),
+            false};
   }
   StoredEvent ev;
   ev.seq = static_cast<long long>(line.events.size()) + 1;
@@ -408,7 +579,9 @@ Service::Accepted Service::accept(Line& line, const std::string& event_id, const
     store_->append(line.name, ev, vehicle, day);  // durable before the reply (issue 15)
   } catch (const Error& e) {
     line.broken = true;
-    return {error(503, "", e.what()), false};
+    write_failed_ = true;
+    fmt::print(stderr, "debunch serve: line {}: {}\n", line.name, e.what());
+    return {unavailable(), false};
   }
   line.last[static_cast<std::size_t>(d.bus)] = d;
   line.last_event[static_cast<std::size_t>(d.bus)] = line.events.size();
@@ -466,14 +639,22 @@ Reply Service::get_events(std::string_view name, std::string_view since, std::st
   Line* line = find(name);
   if (line == nullptr) return unknown_line(name);
   long long from = 0;
+  const std::string shown(since.substr(0, 32));
   if (!since.empty()) {
     const auto [ptr, ec] = std::from_chars(since.data(), since.data() + since.size(), from);
     if (ec != std::errc() || ptr != since.data() + since.size() || from < 0) {
-      return error(400, "since", "\"since\" must be an event number >= 0, not \"" + std::string(since) + "\"");
+      return error(400, "since", "\"since\" must be an event number >= 0, not \"" + shown +
+                                     (since.size() > shown.size() ? "..." : "") + "\"");
     }
   }
   const std::lock_guard lock(line->mutex);
   const auto total = static_cast<long long>(line->events.size());
+  // At most the number of events stored: `next` of a reply is never past it, and from + a
+  // page cannot overflow.
+  if (from > total) {
+    return error(400, "since", "\"since\" " + shown + " is past the line's last event (" + std::to_string(total) +
+                                   " stored); give a \"next\" this service returned");
+  }
   const long long end = std::min(total, from + kEventsPage);
   std::string body = "{\"line\":" + json(line->name).dump() + ",\"events\":[";
   for (long long k = from; k < end; ++k) {
@@ -504,11 +685,19 @@ Reply Service::get_lines(std::string_view authorization) {
 }
 
 Reply Service::healthz() const {
+  json reasons = json::array();
+  if (write_failed_.load()) reasons.push_back("a database write failed since the start: writes are refused until a restart");
+  if (store_) {
+    if (const std::string p = store_->file_problem(); !p.empty()) reasons.push_back(p);
+  } else {
+    reasons.push_back("no database");
+  }
   json j;
-  j["status"] = "ok";
+  j["status"] = reasons.empty() ? "ok" : "unavailable";
+  if (!reasons.empty()) j["reasons"] = std::move(reasons);
   j["lines"] = lines_.size();
   j["uptime_s"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - started_).count();
-  return json_reply(200, j);
+  return json_reply(j.contains("reasons") ? 503 : 200, j);
 }
 
 void Service::record_request(const std::string& route, int status, double seconds) {
@@ -552,7 +741,7 @@ Reply Service::metrics() const {
 
 namespace {
 constexpr std::size_t kMaxFeedId = 48;          // vehicle and stop ids in an event id (<= 128)
-constexpr long long kMaxServiceDay = 2 * 86400;  // a time past this is not the line's day
+constexpr auto kMaxServiceDay = static_cast<long long>(kMaxArrivalTime);  // from here on: not the line's day
 constexpr unsigned long long kMaxTimestamp = 253402300799ULL;  // 9999-12-31T23:59:59Z
 
 // The media types a binary protocol buffer is sent with; parameters (";...") ignored.
@@ -586,43 +775,6 @@ std::optional<ServiceDay> service_day_of(long long ts, int clock_origin) {
   d.date = fmt::format("{:04d}{:02d}{:02d}", local.tm_year + 1900, local.tm_mon + 1, local.tm_mday);
   d.origin = static_cast<long long>(n) - 43200 + clock_origin;
   return d;
-}
-
-// Well-formed UTF-8 (GTFS-realtime strings are; the event id made of them is stored as JSON).
-bool valid_utf8(std::string_view s) {
-  std::size_t i = 0;
-  while (i < s.size()) {
-    const auto c = static_cast<unsigned char>(s[i]);
-    std::size_t len = 0;
-    unsigned cp = 0;
-    if (c < 0x80) {
-      ++i;
-      continue;
-    }
-    if (c >= 0xC2 && c <= 0xDF) {
-      len = 1;
-      cp = c & 0x1FU;
-    } else if (c >= 0xE0 && c <= 0xEF) {
-      len = 2;
-      cp = c & 0x0FU;
-    } else if (c >= 0xF0 && c <= 0xF4) {
-      len = 3;
-      cp = c & 0x07U;
-    } else {
-      return false;
-    }
-    if (i + len >= s.size()) return false;  // the sequence is cut off
-    for (std::size_t k = 1; k <= len; ++k) {
-      const auto d = static_cast<unsigned char>(s[i + k]);
-      if ((d & 0xC0U) != 0x80U) return false;
-      cp = (cp << 6U) | (d & 0x3FU);
-    }
-    if ((len == 2 && cp < 0x800) || (len == 3 && (cp < 0x10000 || cp > 0x10FFFF)) || (cp >= 0xD800 && cp <= 0xDFFF)) {
-      return false;
-    }
-    i += len + 1;
-  }
-  return true;
 }
 
 const char* status_name(int status) {
@@ -703,6 +855,8 @@ Reply Service::post_gtfs_rt(std::string_view name, std::string_view body, std::s
       skip(k, "vehicle id and stop_id may have at most " + std::to_string(kMaxFeedId) + " bytes each");
     } else if (!valid_utf8(vehicle) || !valid_utf8(*v.stop_id)) {
       skip(k, "vehicle id or stop_id is not UTF-8");
+    } else if (!control_free(vehicle) || !control_free(*v.stop_id)) {
+      skip(k, "vehicle id or stop_id holds a control character (U+0000 ... U+001F, U+007F ... U+009F)");
     } else if (!line->route.empty() && !v.route_id.empty() && v.route_id != line->route) {
       skip(k, "a trip of route " + v.route_id + ", not of the line's route " + line->route);
     } else if (line->stations_of_stop.find(*v.stop_id) == line->stations_of_stop.end()) {
@@ -770,7 +924,7 @@ Reply Service::post_gtfs_rt(std::string_view name, std::string_view body, std::s
       continue;
     }
     const long long t = static_cast<long long>(c.timestamp) - day->origin;
-    if (t < 0 || t > kMaxServiceDay) {
+    if (t < 0 || t >= kMaxServiceDay) {
       skip(c.index, "timestamp " + std::to_string(c.timestamp) + " is " + std::to_string(t) +
                         " s from the line's t = 0 (" + day->date + " " + clock_text(line->clock_origin) + " " +
                         timezone_ + "): outside its service day");

@@ -308,5 +308,27 @@ TEST(ServeGtfsRt, BadBodiesAreClear4xxAndAuthApplies) {
   EXPECT_EQ(body(s.get_state("d", "")).at("events"), 1);
 }
 
+// A vehicle id or stop_id with a control character (a NUL cut the id short when the store
+// read it back, so the next start failed) is skipped, not stored; the next start resumes.
+TEST(ServeGtfsRt, AVehicleIdWithAControlCharacterIsSkippedAndTheNextStartResumes) {
+  testing::TempDir dir("gtfs-rt-nul");
+  {
+    Service s(config(dir, "s.db"));
+    for (const std::string& vehicle :
+         std::vector<std::string>{std::string("bus\0A", 5), "bus\x1b[2J", "bus\xc2\x85"}) {
+      const Reply r = s.post_gtfs_rt("d", feed({{vehicle, stop_ids()[0], kOrigin + 600}}), kPb, kAuth);
+      ASSERT_EQ(r.status, 200) << r.body;
+      const json j = body(r);
+      EXPECT_EQ(j.at("skipped"), 1) << r.body;
+      EXPECT_NE(j.at("results").at(0).at("reason").get<std::string>().find("control character"), std::string::npos)
+          << r.body;
+    }
+    EXPECT_EQ(body(s.get_state("d", "")).at("events"), 0);
+    ASSERT_EQ(body(s.post_gtfs_rt("d", feed({{"1703", stop_ids()[0], kOrigin + 600}}), kPb, kAuth)).at("decisions"), 1);
+  }
+  Service again(config(dir, "s.db"));
+  EXPECT_EQ(body(again.get_state("d", "")).at("events"), 1);
+}
+
 }  // namespace
 }  // namespace debunch

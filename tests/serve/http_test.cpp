@@ -19,7 +19,9 @@
 #include "debunch/scenario/scenario_io.hpp"
 #include "debunch/serve/gtfs_rt.hpp"
 #include "debunch/serve/replay.hpp"
+#include "debunch/serve/service.hpp"
 #include "serve_support.hpp"
+#include "support/cli_support.hpp"
 
 namespace debunch {
 namespace {
@@ -95,6 +97,115 @@ TEST(ServeHttp, StatusCodesOnTheWireAnd413KeepsTheConnection) {
   ASSERT_TRUE(r);
   EXPECT_NE(r->body.find("<svg id=\"ts\""), std::string::npos);
   EXPECT_EQ(server.terminate(), 0);  // SIGTERM drains and exits cleanly
+}
+
+// A known path asked with a method it does not answer is 405 with an Allow header (not
+// 404); the dashboard has its security headers; /healthz says "ok".
+TEST(ServeHttp, WrongMethodIs405WithAllowAndTheDashboardHasSecurityHeaders) {
+  testing::TempDir dir("http-405");
+  testing::ServeProcess server(serve_args(dir, "s.db", "headway"));
+  httplib::Client cli(server.url());
+  cli.set_read_timeout(10, 0);
+  const httplib::Headers auth = {{"Authorization", "Bearer " + kToken}};
+  struct Case {
+    std::string method, path, allow;
+  };
+  const std::vector<Case> cases = {
+      {"GET", "/v1/lines/a/arrivals", "POST"},     {"PUT", "/v1/lines/a/arrivals", "POST"},
+      {"DELETE", "/v1/lines/a/gtfs-rt", "POST"},   {"POST", "/v1/lines/a/state", "GET, HEAD"},
+      {"POST", "/v1/lines/a/events", "GET, HEAD"}, {"DELETE", "/v1/lines", "GET, HEAD"},
+      {"POST", "/healthz", "GET, HEAD"},           {"PATCH", "/metrics", "GET, HEAD"},
+      {"POST", "/", "GET, HEAD"},                  {"OPTIONS", "/v1/lines/a/arrivals", "POST"},
+  };
+  for (const Case& c : cases) {
+    httplib::Request req;
+    req.method = c.method;
+    req.path = c.path;
+    req.headers = auth;
+    if (c.method != "GET" && c.method != "OPTIONS") req.body = "{}";
+    const auto r = cli.send(req);
+    ASSERT_TRUE(r) << c.method << " " << c.path;
+    EXPECT_EQ(r->status, 405) << c.method << " " << c.path << " -> " << r->body;
+    EXPECT_EQ(r->get_header_value("Allow"), c.allow) << c.method << " " << c.path;
+    const json j = json::parse(r->body, nullptr, false);
+    ASSERT_TRUE(j.is_object()) << r->body;
+    EXPECT_EQ(j.value("field", ""), "method");
+  }
+  auto r = cli.Get("/no/such/route");
+  ASSERT_TRUE(r);
+  EXPECT_EQ(r->status, 404);
+  r = cli.Post("/no/such/route", auth, "{}", "application/json");
+  ASSERT_TRUE(r);
+  EXPECT_EQ(r->status, 404);
+  r = cli.Get("/v1/lines/a/state");  // the right method still works
+  ASSERT_TRUE(r);
+  EXPECT_EQ(r->status, 200);
+  r = cli.Get("/healthz");
+  ASSERT_TRUE(r);
+  EXPECT_EQ(r->status, 200);
+  EXPECT_EQ(json::parse(r->body).at("status"), "ok");
+  r = cli.Get("/");
+  ASSERT_TRUE(r);
+  EXPECT_EQ(r->status, 200);
+  const std::string csp = r->get_header_value("Content-Security-Policy");
+  EXPECT_NE(csp.find("default-src 'none'"), std::string::npos) << csp;
+  EXPECT_NE(csp.find("script-src 'sha256-"), std::string::npos) << csp;
+  EXPECT_NE(csp.find("frame-ancestors 'none'"), std::string::npos) << csp;
+  EXPECT_EQ(csp.find("unsafe"), std::string::npos) << csp;
+  EXPECT_EQ(r->get_header_value("X-Content-Type-Options"), "nosniff");
+  EXPECT_EQ(r->get_header_value("X-Frame-Options"), "DENY");
+  EXPECT_EQ(server.terminate(), 0);
+}
+
+// A start that fails (a bad --cert, the port in use) exits 2 and leaves no database.
+TEST(ServeHttp, AFailedStartLeavesNoDatabaseBehind) {
+  testing::TempDir dir("no-db");
+  testing::write_text(dir / "token", kToken + "\n");
+  testing::write_text(dir / "cert.pem", "not a certificate\n");
+  const std::string common = "serve --line a=beijing-line-16-train --token-file " + (dir / "token").string();
+  auto r = testing::run_cli(common + " --db " + (dir / "tls.db").string() + " --port 0 --cert " +
+                            (dir / "cert.pem").string() + " --key " + (dir / "cert.pem").string());
+  EXPECT_EQ(r.status, 2) << r.output;
+  EXPECT_NE(r.output.find("cert"), std::string::npos) << r.output;
+  EXPECT_FALSE(std::filesystem::exists(dir / "tls.db")) << r.output;
+  // The port is taken by a listener of this test.
+  const int fd = socket(AF_INET, SOCK_STREAM, 0);
+  sockaddr_in a{};
+  a.sin_family = AF_INET;
+  a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  ASSERT_EQ(bind(fd, reinterpret_cast<sockaddr*>(&a), sizeof a), 0);
+  ASSERT_EQ(listen(fd, 1), 0);
+  socklen_t len = sizeof a;
+  getsockname(fd, reinterpret_cast<sockaddr*>(&a), &len);
+  r = testing::run_cli(common + " --db " + (dir / "port.db").string() + " --port " + std::to_string(ntohs(a.sin_port)));
+  close(fd);
+  EXPECT_EQ(r.status, 2) << r.output;
+  EXPECT_FALSE(std::filesystem::exists(dir / "port.db")) << r.output;
+  EXPECT_FALSE(std::filesystem::exists(dir / "port.db-wal")) << r.output;
+  // A database that was there before is never removed.
+  {
+    ServeConfig c;
+    c.lines = {{"a", "beijing-line-16-train"}};
+    c.db = dir / "kept.db";
+    c.token = kToken;
+    Service s(c);
+  }
+  r = testing::run_cli(common + " --db " + (dir / "kept.db").string() + " --port 0 --cert " +
+                       (dir / "cert.pem").string() + " --key " + (dir / "cert.pem").string());
+  EXPECT_EQ(r.status, 2) << r.output;
+  EXPECT_TRUE(std::filesystem::exists(dir / "kept.db"));
+}
+
+// replay's numeric options: a NaN, an infinity or a negative number is refused, exit 2.
+TEST(ServeHttp, ReplayRefusesANanRetrySecondsWithExit2) {
+  testing::TempDir dir("replay-nan");
+  testing::write_text(dir / "token", kToken + "\n");
+  for (const std::string option : {"--retry-seconds nan", "--retry-seconds -1", "--limit -3"}) {
+    const auto r = testing::run_cli("replay --url http://127.0.0.1:1 --line a --scenario beijing-line-16-train "
+                                    "--token-file " + (dir / "token").string() + " " + option);
+    EXPECT_EQ(r.status, 2) << option << ": " << r.output;
+    EXPECT_NE(r.output.find(option.substr(0, option.find(' '))), std::string::npos) << option << ": " << r.output;
+  }
 }
 
 // POST .../gtfs-rt on the wire: a FeedMessage in, the decision out; the same auth and

@@ -6,6 +6,8 @@
 
 #include <functional>
 #include <string>
+#include <utility>
+#include <vector>
 
 #include "debunch/serve/service.hpp"
 
@@ -21,6 +23,19 @@ struct HttpOptions {
 
 // The dashboard page of GET / (dashboard.cpp).
 const std::string& dashboard_html();
+// The response headers of GET /: a Content-Security-Policy that lets only the page's own
+// script and style run (by their SHA-256) and fetch only from this origin,
+// X-Content-Type-Options: nosniff, X-Frame-Options: DENY.
+const std::vector<std::pair<std::string, std::string>>& dashboard_headers();
+
+// The methods a known path answers ("GET, HEAD", "POST"), or empty for an unknown path: a
+// known path asked with another method is 405 with this as its Allow header.
+std::string allowed_methods(const std::string& path);
+
+// Throws debunch::Error when the TLS options cannot be used (one of --cert, --key without
+// the other, or a certificate and key the TLS library refuses); checked before anything
+// else is created.
+void check_tls(const HttpOptions& options);
 
 // Serves until SIGTERM or SIGINT, then finishes the requests in flight and returns.
 // `on_listening(port)` is called once the socket is bound.

@@ -4,8 +4,10 @@
 //
 // POST /v1/lines/{line}/arrivals: {"event_id", "bus", "visit" or "station", "time",
 // "dwell"} -> the decision (LiveDecision as JSON). The event is in the database before the
-// reply; a retried event_id returns the stored decision (looked up before any check); an
-// arrival that contradicts the line's state (stale, seen, out of order) is 409.
+// reply; a retried event_id returns the stored decision (looked up before any check of the
+// line's state) when its arrival is the stored one, else it is 409; an arrival that
+// contradicts the line's state (stale, seen, out of order) is 409. The limits of the
+// fields: docs/model.md, "Limits of debunch serve".
 //
 // POST /v1/lines/{line}/gtfs-rt: a binary GTFS-realtime FeedMessage; each VehiclePosition
 // STOPPED_AT a stop of the line becomes an arrival through the same path (README
@@ -30,6 +32,16 @@
 namespace debunch {
 
 inline constexpr std::size_t kMaxRequestBody = 64 * 1024;  // larger bodies: 413
+
+// Limits of an arrival (docs/model.md, "Limits of debunch serve"); outside them: 400
+// naming the field. `time` is in [0, kMaxArrivalTime) s of the service day and at most
+// kMaxLateness after the visit's scheduled arrival; `dwell` is in [0, kMaxDwell] s.
+inline constexpr double kMaxArrivalTime = 2 * 86400.0;
+inline constexpr double kMaxLateness = 3 * 3600.0;
+inline constexpr double kMaxDwell = 3600.0;
+// A line name (the {line} of the URLs): 1 to kMaxLineName of A-Z, a-z, 0-9, '_', '-'.
+inline constexpr std::size_t kMaxLineName = 64;
+bool valid_line_name(std::string_view name);
 
 struct LineSpec {
   std::string name;      // the {line} of the URLs
@@ -82,6 +94,8 @@ class Service {
   Reply get_state(std::string_view name, std::string_view authorization);
   Reply get_events(std::string_view name, std::string_view since, std::string_view authorization);
   Reply get_lines(std::string_view authorization);
+  // 200 {"status": "ok"}, or 503 {"status": "unavailable", "reasons": [...]}: a database
+  // write failed since the start, or the database file was deleted or replaced.
   Reply healthz() const;
   // Prometheus text format: requests by route and status, latency histogram, decisions by
   // line.
@@ -90,6 +104,11 @@ class Service {
   void record_request(const std::string& route, int status, double seconds);
 
   static Reply error(int status, const std::string& field, const std::string& message);
+
+  // When this Service created its database file: closes and removes it (with its -wal and
+  // -shm files) and returns true; the Service takes no more events. For a start that fails
+  // after the Service is built (e.g. the port is in use). Else does nothing.
+  bool abandon_new_database();
 
  private:
   struct Line;
@@ -109,6 +128,7 @@ class Service {
   std::vector<std::unique_ptr<Line>> lines_;
   std::chrono::steady_clock::time_point started_;
   std::string timezone_;  // of the GTFS-realtime timestamps
+  std::atomic<bool> write_failed_{false};  // a database write failed since the start
 
   mutable std::mutex metrics_mutex_;
   std::map<std::pair<std::string, int>, long long> requests_;

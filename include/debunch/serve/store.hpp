@@ -40,8 +40,10 @@ struct ServiceDay {
 
 class Store {
  public:
-  // Opens (creating) the database; throws debunch::Error naming the file on failure.
-  // `durable` = false skips the fsync of each commit (synchronous = OFF): for fuzzing only.
+  // Opens (creating, mode 0600) the database; throws debunch::Error naming the file on
+  // failure, and then leaves no file it created behind. A file that is read-only (by its
+  // mode, or to SQLite) is refused. `durable` = false skips the fsync of each commit
+  // (synchronous = OFF): for fuzzing only.
   explicit Store(const std::filesystem::path& file, bool durable = true);
   ~Store();
   Store(const Store&) = delete;
@@ -61,7 +63,16 @@ class Store {
   std::vector<VehicleBinding> vehicles(const std::string& line);
   std::optional<ServiceDay> service_day(const std::string& line);
 
+  // True when this Store created the database file (it did not exist before).
+  bool created() const { return created_; }
+  // Why the database file is not the one opened (deleted, or replaced by another file: the
+  // path's inode changed), else empty. Every commit checks it first and fails if not empty.
+  std::string file_problem() const;
+  // Removes a database file and its -wal, -shm and -journal files (errors ignored).
+  static void remove_files(const std::filesystem::path& file);
+
  private:
+  void open(bool durable);
   struct Pending {
     std::string line;
     const StoredEvent* event;
@@ -73,6 +84,8 @@ class Store {
   void commit(const std::vector<Pending>& batch);  // throws debunch::Error
 
   std::filesystem::path file_;
+  bool created_ = false;
+  unsigned long long dev_ = 0, ino_ = 0;  // the file opened (stat)
   sqlite3* db_ = nullptr;
   sqlite3_stmt* insert_ = nullptr;
   sqlite3_stmt* insert_vehicle_ = nullptr;
