@@ -246,9 +246,25 @@ TEST(ServeGtfsRt, TheServiceDayIsTheLocalDateOfTheAgencysTimeZone) {
   EXPECT_EQ(j.at("results").at(0).at("decision").at("time").get<double>(), 90.0);
   EXPECT_EQ(j.at("service_date"), "20260701");
   EXPECT_EQ(j.at("origin"), kNewYork);
-  // Past midnight the day goes on (GTFS times past 24:00): 19 h later is 68,490 s.
+  // 19 h later is 68,490 s of the day, more than 3 h after bus 1's scheduled arrival at
+  // visit 0: refused as the arrivals endpoint refuses it (docs/model.md, limits of serve).
   const json night = body(s.post_gtfs_rt("d", feed({{"B", ids[0], kNewYork + 19 * 3600 + 90}}), kPb, kAuth));
-  EXPECT_EQ(night.at("results").at(0).at("decision").at("time").get<double>(), 19.0 * 3600 + 90) << night.dump();
+  EXPECT_EQ(night.at("results").at(0).at("result"), "refused") << night.dump();
+  EXPECT_EQ(night.at("results").at(0).at("field"), "time") << night.dump();
+  {
+    // Past midnight the day goes on (GTFS times past 24:00): with t = 0 at 23:00 local,
+    // 00:30 the next day is 5,400 s of the same service day.
+    testing::TempDir late("gtfs-rt-tz-late");
+    ServeConfig c = config(late, "s.db", "America/New_York");
+    c.clock_origin = 23 * 3600;
+    Service n(c);
+    const long long k23 = kNewYork + 16 * 3600;  // 2026-07-01 23:00 EDT
+    ASSERT_EQ(body(n.post_gtfs_rt("d", feed({{"A", ids[0], k23 + 90}}), kPb, kAuth)).at("decisions"), 1);
+    const json after = body(n.post_gtfs_rt("d", feed({{"B", ids[0], k23 + 5400}}), kPb, kAuth));
+    ASSERT_EQ(after.at("results").at(0).at("result"), "decision") << after.dump();
+    EXPECT_EQ(after.at("results").at(0).at("decision").at("time").get<double>(), 5400.0);
+    EXPECT_EQ(after.at("service_date"), "20260701");
+  }
   testing::TempDir other("gtfs-rt-tz-bad");
   EXPECT_THROW(Service(config(other, "s.db", "Mars/Olympus_Mons")), Error);
   EXPECT_THROW(Service(config(other, "s.db", "../../etc/passwd")), Error);

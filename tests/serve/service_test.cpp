@@ -217,7 +217,7 @@ TEST(ServeDurability, RestartOnTheSameDatabaseResumesTheLine) {
   {
     Service s(config(dir, "mpc"));  // restart
     EXPECT_EQ(body(s.get_state("a", "")).at("events").get<int>(), 20);
-    EXPECT_EQ(s.post_arrival("a", arrival("e3", 0, 0, 0.0), kAuth).body, resumed[3]);  // a retry
+    EXPECT_EQ(s.post_arrival("a", arrival("e3", 3, 0, 909.0), kAuth).body, resumed[3]);  // a retry of e3
     const auto more = feed(s, 20, 40);
     resumed.insert(resumed.end(), more.begin(), more.end());
   }
