@@ -126,8 +126,9 @@ start().catch(err=>{document.getElementById("status").textContent="error: "+err.
 
 const std::vector<std::pair<std::string, std::string>>& dashboard_headers() {
   static const std::vector<std::pair<std::string, std::string>> headers = [] {
-    const std::string csp = "default-src 'none'; script-src " + inline_hash(dashboard_html(), "<script>", "</script>") +
-                            "; style-src " + inline_hash(dashboard_html(), "<style>", "</style>") +
+    const std::string& page = dashboard_html();
+    const std::string csp = "default-src 'none'; script-src " + inline_hash(page, "<script>", "</script>") +
+                            "; style-src " + inline_hash(page, "<style>", "</style>") +
                             "; connect-src 'self'; img-src 'self'; base-uri 'none'; form-action 'none'; "
                             "frame-ancestors 'none'";
     return std::vector<std::pair<std::string, std::string>>{

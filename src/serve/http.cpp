@@ -133,7 +133,8 @@ void serve_http(Service& service, const HttpOptions& o, const std::function<void
       if (allow.compare(at, end - at, req.method) == 0) return httplib::Server::HandlerResponse::Unhandled;
       at = end + 2;
     }
-    send(res, Service::error(405, "method", req.method + " is not a method of " + req.path + " (allowed: " + allow + ")"));
+    send(res, Service::error(405, "method",
+                             req.method + " is not a method of " + req.path + " (allowed: " + allow + ")"));
     res.set_header("Allow", allow);
     service.record_request("other", 405, 0.0);
     return httplib::Server::HandlerResponse::Handled;

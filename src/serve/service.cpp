@@ -562,8 +562,10 @@ Service::Accepted Service::accept(Line& line, const std::string& event_id, const
     // Never with the limits above; if it were, JSON would show null. The corridor has
     // recorded the arrival, so the line stops taking events until a restart.
     line.broken = true;
-    fmt::print(stderr, "debunch serve: line {}: event {} gave a decision that is not finite; the line takes no more "
-                       "events until a restart\n", line.name, json(event_id).dump(-1, ' ', false, json::error_handler_t::replace));
+    fmt::print(stderr,
+               "debunch serve: line {}: event {} gave a decision that is not finite; the line takes no more "
+               "events until a restart\n",
+               line.name, json(event_id).dump(-1, ' ', false, json::error_handler_t::replace));
     return {error(500, "", "the decision is not a finite number; the line takes no more events until a restart"),
             false};
   }
@@ -686,7 +688,9 @@ Reply Service::get_lines(std::string_view authorization) {
 
 Reply Service::healthz() const {
   json reasons = json::array();
-  if (write_failed_.load()) reasons.push_back("a database write failed since the start: writes are refused until a restart");
+  if (write_failed_.load()) {
+    reasons.push_back("a database write failed since the start: writes are refused until a restart");
+  }
   if (store_) {
     if (const std::string p = store_->file_problem(); !p.empty()) reasons.push_back(p);
   } else {

@@ -170,7 +170,8 @@ TEST(ServeLimits, SinceIsBoundedAndNextAdvances) {
 
 TEST(ServeLimits, LineNamesAreRefusedAtStartAndInUrls) {
   testing::TempDir dir("names");
-  for (const std::string& name : std::vector<std::string>{".", "..", "a.b", "a/b", "a b", "\xc3\xa9", std::string(65, 'x')}) {
+  for (const std::string& name :
+       std::vector<std::string>{".", "..", "a.b", "a/b", "a b", "\xc3\xa9", std::string(65, 'x')}) {
     try {
       Service s(config(dir, {name}));
       ADD_FAILURE() << "line name \"" << name << "\" accepted";
@@ -263,7 +264,8 @@ TEST(ServeLimits, AReadOnlyDatabaseIsRefusedAtStart) {
     Service s(config(dir));
     ASSERT_EQ(s.post_arrival("a", arrival("e1", 0, 0, 0.0), kAuth).status, 200);
   }
-  std::filesystem::permissions(dir / "state.db", std::filesystem::perms::owner_read | std::filesystem::perms::group_read);
+  namespace fs = std::filesystem;
+  fs::permissions(dir / "state.db", fs::perms::owner_read | fs::perms::group_read);
   try {
     Service s(config(dir));
     ADD_FAILURE() << "a read-only database was accepted";
@@ -314,7 +316,9 @@ TEST(ServeLimits, A503BodyShowsNeitherTheDatabaseNorSqlitesText) {
   ASSERT_EQ(s.post_arrival("a", arrival("e1", 0, 0, 0.0), kAuth).status, 200);
   sqlite3* db = nullptr;
   ASSERT_EQ(sqlite3_open((dir / "state.db").c_str(), &db), SQLITE_OK);
-  ASSERT_EQ(sqlite3_exec(db, "CREATE TRIGGER boom BEFORE INSERT ON events BEGIN SELECT RAISE(ABORT, 'sqlite-secret'); END",
+  ASSERT_EQ(sqlite3_exec(db,
+                         "CREATE TRIGGER boom BEFORE INSERT ON events BEGIN SELECT RAISE(ABORT, 'sqlite-secret'); "
+                         "END",
                          nullptr, nullptr, nullptr),
             SQLITE_OK);
   sqlite3_close(db);
