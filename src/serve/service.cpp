@@ -201,6 +201,8 @@ ParsedArrival parse_arrival(std::string_view body) {
   out.event.bus = integer_field(j, "bus", 0, kInt);
   if (j.contains("visit")) out.event.visit = integer_field(j, "visit", 0, kInt);
   if (j.contains("station")) out.event.station = integer_field(j, "station", 0, kInt);
+  // Checked here too (not only by the corridor): a retry is compared field by field.
+  if (!out.event.visit && !out.event.station) throw ArrivalRefused("visit", "give \"visit\" or \"station\"", false);
   out.event.time = number_field(j, "time");
   if (j.contains("dwell") && !j["dwell"].is_null()) out.event.dwell = number_field(j, "dwell");
   if (const auto bad = time_and_dwell_refusal(out.event)) throw *bad;

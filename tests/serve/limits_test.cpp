@@ -130,6 +130,7 @@ TEST(ServeLimits, AReusedEventIdWithAnotherArrivalIs409NamingTheStoredEvent) {
       {{{"event_id", "e1"}, {"bus", 0}, {"visit", 0}, {"time", 5.5}, {"dwell", 20.0}}, "time"},
       {{{"event_id", "e1"}, {"bus", 0}, {"visit", 0}, {"time", 5.0}, {"dwell", 21.0}}, "dwell"},
       {{{"event_id", "e1"}, {"bus", 0}, {"visit", 0}, {"time", 5.0}}, "dwell"},
+      {{{"event_id", "e1"}, {"bus", 0}, {"visit", 0}, {"station", 0}, {"time", 5.0}}, "dwell"},
       // e2 was stored without a dwell.
       {{{"event_id", "e2"}, {"bus", 1}, {"visit", 0}, {"time", 300.0}, {"dwell", 3.0}}, "dwell"},
   };
@@ -142,6 +143,10 @@ TEST(ServeLimits, AReusedEventIdWithAnotherArrivalIs409NamingTheStoredEvent) {
     EXPECT_NE(e.find("event " + std::string(c.body.at("event_id") == "e1" ? "1" : "2")), std::string::npos) << e;
     EXPECT_NE(e.find('"' + c.differs + '"'), std::string::npos) << e;
   }
+  // Neither visit nor station: refused as it would be for a new id.
+  const Reply neither = s.post_arrival("a", R"({"event_id": "e1", "bus": 0, "time": 5.0, "dwell": 20.0})", kAuth);
+  EXPECT_EQ(neither.status, 400) << neither.body;
+  EXPECT_EQ(body(neither).value("field", ""), "visit");
   // The same arrival is a retry, given by its visit or by its station.
   EXPECT_EQ(s.post_arrival("a", first, kAuth).body, r1.body);
   const std::string by_station =
