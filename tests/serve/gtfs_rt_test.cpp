@@ -246,9 +246,25 @@ TEST(ServeGtfsRt, TheServiceDayIsTheLocalDateOfTheAgencysTimeZone) {
   EXPECT_EQ(j.at("results").at(0).at("decision").at("time").get<double>(), 90.0);
   EXPECT_EQ(j.at("service_date"), "20260701");
   EXPECT_EQ(j.at("origin"), kNewYork);
-  // Past midnight the day goes on (GTFS times past 24:00): 19 h later is 68,490 s.
+  // 19 h later is 68,490 s of the day, more than 3 h after bus 1's scheduled arrival at
+  // visit 0: refused as the arrivals endpoint refuses it (docs/model.md, limits of serve).
   const json night = body(s.post_gtfs_rt("d", feed({{"B", ids[0], kNewYork + 19 * 3600 + 90}}), kPb, kAuth));
-  EXPECT_EQ(night.at("results").at(0).at("decision").at("time").get<double>(), 19.0 * 3600 + 90) << night.dump();
+  EXPECT_EQ(night.at("results").at(0).at("result"), "refused") << night.dump();
+  EXPECT_EQ(night.at("results").at(0).at("field"), "time") << night.dump();
+  {
+    // Past midnight the day goes on (GTFS times past 24:00): with t = 0 at 23:00 local,
+    // 00:30 the next day is 5,400 s of the same service day.
+    testing::TempDir late("gtfs-rt-tz-late");
+    ServeConfig c = config(late, "s.db", "America/New_York");
+    c.clock_origin = 23 * 3600;
+    Service n(c);
+    const long long k23 = kNewYork + 16 * 3600;  // 2026-07-01 23:00 EDT
+    ASSERT_EQ(body(n.post_gtfs_rt("d", feed({{"A", ids[0], k23 + 90}}), kPb, kAuth)).at("decisions"), 1);
+    const json after = body(n.post_gtfs_rt("d", feed({{"B", ids[0], k23 + 5400}}), kPb, kAuth));
+    ASSERT_EQ(after.at("results").at(0).at("result"), "decision") << after.dump();
+    EXPECT_EQ(after.at("results").at(0).at("decision").at("time").get<double>(), 5400.0);
+    EXPECT_EQ(after.at("service_date"), "20260701");
+  }
   testing::TempDir other("gtfs-rt-tz-bad");
   EXPECT_THROW(Service(config(other, "s.db", "Mars/Olympus_Mons")), Error);
   EXPECT_THROW(Service(config(other, "s.db", "../../etc/passwd")), Error);
@@ -306,6 +322,28 @@ TEST(ServeGtfsRt, BadBodiesAreClear4xxAndAuthApplies) {
   const json bad = body(s.post_gtfs_rt("d", feed({{"bus\xc3", stop_ids()[0], kOrigin + 600}}), kPb, kAuth));
   EXPECT_EQ(bad.at("results").at(0).at("reason"), "vehicle id or stop_id is not UTF-8") << bad.dump();
   EXPECT_EQ(body(s.get_state("d", "")).at("events"), 1);
+}
+
+// A vehicle id or stop_id with a control character (a NUL cut the id short when the store
+// read it back, so the next start failed) is skipped, not stored; the next start resumes.
+TEST(ServeGtfsRt, AVehicleIdWithAControlCharacterIsSkippedAndTheNextStartResumes) {
+  testing::TempDir dir("gtfs-rt-nul");
+  {
+    Service s(config(dir, "s.db"));
+    for (const std::string& vehicle :
+         std::vector<std::string>{std::string("bus\0A", 5), "bus\x1b[2J", "bus\xc2\x85"}) {
+      const Reply r = s.post_gtfs_rt("d", feed({{vehicle, stop_ids()[0], kOrigin + 600}}), kPb, kAuth);
+      ASSERT_EQ(r.status, 200) << r.body;
+      const json j = body(r);
+      EXPECT_EQ(j.at("skipped"), 1) << r.body;
+      EXPECT_NE(j.at("results").at(0).at("reason").get<std::string>().find("control character"), std::string::npos)
+          << r.body;
+    }
+    EXPECT_EQ(body(s.get_state("d", "")).at("events"), 0);
+    ASSERT_EQ(body(s.post_gtfs_rt("d", feed({{"1703", stop_ids()[0], kOrigin + 600}}), kPb, kAuth)).at("decisions"), 1);
+  }
+  Service again(config(dir, "s.db"));
+  EXPECT_EQ(body(again.get_state("d", "")).at("events"), 1);
 }
 
 }  // namespace
