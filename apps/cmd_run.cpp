@@ -121,6 +121,11 @@ void register_simulate(CLI::App& app) {
     const Measures m = measure(schedule, sim.records());
     RunInfo info{scenario.name, scenario_hash(scenario), named.name, c->seed, opts.downstream};
     info.passengers = scenario.passengers.has_value();
+    if (!trace_file->empty() && scenario.delay.correlation != 0) {
+      info.correlation_not_applied = scenario.delay.correlation;  // SPEC 2.3: the trace's own delays
+      fmt::print("note: the trace carries its own delays; [disturbance.delay].correlation = {} is not applied\n",
+                 format_double(scenario.delay.correlation));
+    }
     const fs::path dir = c->out;
     write_file_atomic(dir / "visits.csv", visits_csv(schedule, sim.records()));
     write_file_atomic(dir / "summary.json", summary_json(info, m));

@@ -19,6 +19,7 @@ struct RandomArgs {
   uint64_t seed = 1;
   std::string stations = "8:30";
   int buses = 0;
+  double correlation = 0.0;
   std::string out;
 };
 
@@ -55,11 +56,16 @@ void register_scenario(CLI::App& app) {
   rnd->add_option("--stations", a->stations, "Number of stations, drawn uniformly in A:B")->capture_default_str();
   rnd->add_option("--buses", a->buses, "Number of buses (default: drawn; with 2+ loops enough to cover the cycle)")
       ->check(CLI::Range(1, 1000));
+  rnd->add_option("--correlation", a->correlation,
+                  "[disturbance.delay].correlation PHI in [0, 1): correlation of consecutive buses' delays on "
+                  "a segment (docs/model.md 2.3); 0 writes no key")
+      ->capture_default_str();
   rnd->add_option("--out", a->out, "Scenario file to write (atomically); '-' or absent: standard output");
   rnd->callback([a, rnd] {
     RandomScenarioOptions o;
     parse_station_range(a->stations, o);
     if (rnd->get_option("--buses")->count() > 0) o.buses = a->buses;
+    o.correlation = a->correlation;
     const Scenario s = random_scenario(a->seed, o);
     const std::string text = "# " + s.description + "\n" + format_scenario(s);
     if (a->out.empty() || a->out == "-") {

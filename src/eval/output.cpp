@@ -79,6 +79,10 @@ std::string summary_json(const RunInfo& info, const Measures& measures) {
   j["downstream"] = info.downstream;
   const size_t count = kMeasureNames.size() + (info.passengers ? kRiderMeasureNames.size() : 0);
   for (size_t m = 0; m < count; ++m) j[std::string(measure_name(m))] = measures[m];
+  if (info.correlation_not_applied != 0) {  // a replayed trace carries its own delays
+    j["correlation"] = info.correlation_not_applied;
+    j["correlation_applied"] = false;
+  }
   return j.dump(2) + "\n";
 }
 

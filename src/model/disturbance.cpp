@@ -71,20 +71,49 @@ double DisturbanceModel::demand_noise(double u) const {
   return d.min + u * (d.max - d.min);
 }
 
+double DisturbanceModel::correlation() const { return schedule_->scenario().delay.correlation; }
+
+void correlate_uniforms(double phi, double* u, size_t count) {
+  const double innovation = std::sqrt(1.0 - phi * phi);
+  double z = 0.0;
+  for (size_t k = 0; k < count; ++k) {
+    const double eps = portable_normal_quantile(u[k]);
+    z = k == 0 ? eps : phi * z + innovation * eps;
+    u[k] = portable_normal_cdf(z);
+  }
+}
+
 void DisturbanceModel::sample(uint64_t seed, Trace& trace) const {
   const Scenario& s = schedule_->scenario();
   const int moves = s.loops * s.station_count();
   if (trace.buses != s.buses || trace.moves != moves) trace = Trace(s.buses, moves);
   trace.rider_seed = seed;
   const int n = s.station_count();
+  // phi = 0 (or no key): Q_j(U) directly, not through Phi(Phi^-1(U)), so that the bytes
+  // are those of independent draws (SPEC 2.3).
+  const double phi = s.delay.correlation;
+  const bool chained = phi != 0.0 && s.delay.distribution != DelayDistribution::None;
   for (int i = 0; i < s.buses; ++i) {
     for (int p = 0; p < moves; ++p) {
       const size_t k = trace.index(i, p);
       const auto bus = static_cast<uint32_t>(i), visit = static_cast<uint32_t>(p);
-      trace.delay[k] = delay(p % n, to_unit_open(counter_bits(seed, Stream::Delay, bus, visit)));
+      const double u = to_unit_open(counter_bits(seed, Stream::Delay, bus, visit));
+      trace.delay[k] = chained ? u : delay(p % n, u);  // chained: U_k for now
       trace.demand_noise[k] =
           demand_noise(to_unit_open(counter_bits(seed, Stream::Demand, bus, visit)));
     }
+  }
+  if (!chained) return;
+  // Segment j's chain: move p = loop N + j of bus i is link k = loop M + i, the
+  // timetable's order (overtaking does not reorder it).
+  std::vector<double> chain(static_cast<size_t>(s.loops) * static_cast<size_t>(s.buses));
+  for (int j = 0; j < n; ++j) {
+    for (int loop = 0, k = 0; loop < s.loops; ++loop)
+      for (int i = 0; i < s.buses; ++i) chain[static_cast<size_t>(k++)] = trace.delay[trace.index(i, loop * n + j)];
+    correlate_uniforms(phi, chain.data(), chain.size());
+    for (int loop = 0, k = 0; loop < s.loops; ++loop)
+      for (int i = 0; i < s.buses; ++i)
+        trace.delay[trace.index(i, loop * n + j)] = delay(j, chain[static_cast<size_t>(k++)]);
   }
 }
 

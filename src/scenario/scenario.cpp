@@ -171,6 +171,8 @@ std::string scenario_hash(const Scenario& s) {
   c.num("delay.min", d.min);
   c.num("delay.max", d.max);
   c.num("delay.volume_shift", d.volume_shift);
+  // SPEC 2.3: phi = 0 is the independent case, the hash of a file without the key.
+  if (d.correlation != 0) c.num("delay.correlation", d.correlation);
   // The empirical data enter by value, not by file name: moving the file keeps the hash.
   c.num("delay.segments", static_cast<double>(d.samples.size()));
   for (const auto& seg : d.samples) {
@@ -309,6 +311,9 @@ void validate(const Scenario& s, const std::string& source, const ScenarioLimits
   for (const auto& [key, v] : {std::pair{"mean", d.mean}, {"std", d.std}, {"min", d.min}, {"max", d.max},
                                {"volume_shift", d.volume_shift}})
     chk.bounded(dk + key, v, kMaxSeconds);
+  // SPEC 2.3: 0 <= phi < 1 (phi = 1 would freeze every chain at its first draw).
+  if (!(d.correlation >= 0 && d.correlation < 1))
+    chk.fail(dk + "correlation", "must be in [0, 1), got " + num(d.correlation));
   std::vector<double> w_min(n, 0.0);
   switch (d.distribution) {
     case DelayDistribution::TruncatedNormal:

@@ -84,6 +84,7 @@ std::string format_scenario(const Scenario& s) {
   t += std::string("distribution = \"") + delay_name(d.distribution) + "\"\n";
   t += kv("mean", d.mean) + kv("std", d.std) + kv("min", d.min) + kv("max", d.max);
   t += kv("volume_shift", d.volume_shift);
+  if (d.correlation != 0) t += kv("correlation", d.correlation);  // absent: independent, as before
   if (d.distribution == DelayDistribution::Empirical) t += "file = " + detail::toml_string(d.file) + "\n";
   if (!s.passengers) {  // SPEC 9: no demand noise in passenger mode
     t += "\n[disturbance.demand]\n";

@@ -319,7 +319,7 @@ void read_disturbance(const Reader& rd, const toml::table& root, Scenario& s, co
 
   if (const toml::table* d = rd.table(*t, "delay", "[disturbance.delay]")) {
     const std::string L = "[disturbance.delay]";
-    rd.check_keys(*d, L, "disturbance.delay.", {"distribution", "mean", "std", "min", "max", "volume_shift", "file"});
+    rd.check_keys(*d, L, "disturbance.delay.", {"distribution", "mean", "std", "min", "max", "volume_shift", "correlation", "file"});
     DelayModel& m = s.delay;
     if (const toml::node* n = d->get("distribution")) {
       const std::string v = rd.string(*n, L + ".distribution");
@@ -336,6 +336,7 @@ void read_disturbance(const Reader& rd, const toml::table& root, Scenario& s, co
     rd.opt_real(*d, "min", L, m.min);
     rd.opt_real(*d, "max", L, m.max);
     rd.opt_real(*d, "volume_shift", L, m.volume_shift);
+    rd.opt_real(*d, "correlation", L, m.correlation);
     const toml::node* file = d->get("file");
     if (file) m.file = rd.string(*file, L + ".file");
     if (m.distribution == DelayDistribution::Empirical) {

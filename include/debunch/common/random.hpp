@@ -41,6 +41,21 @@ double normal_cdf(double x);
 // Standard normal density.
 double normal_pdf(double x);
 
+// The same functions built from IEEE arithmetic only (+, -, *, /, sqrt, and exact scaling
+// by powers of two): no libm approximation, so the result is the same double on every
+// machine and compiler. Correlated delays (SPEC 2.3) use them; the independent samplers
+// above keep their libm calls, so that their outputs stay as they were.
+// exp and log to within about 1 ulp (fdlibm's reductions and polynomials, written here).
+double portable_exp(double x);
+double portable_log(double x);
+// erfc by W. J. Cody's rational Chebyshev approximations (Math. Comp. 1969; netlib
+// specfun CALERF, 1990), with portable_exp: relative error ~1e-16 down to ~1e-308.
+double portable_erfc(double x);
+// Phi(x) = erfc(-x / sqrt 2) / 2.
+double portable_normal_cdf(double x);
+// Phi^{-1}(p): AS 241 (PPND16) as normal_quantile, with portable_log.
+double portable_normal_quantile(double p);
+
 // A sequential generator for the learner's own needs (initialization, action sampling),
 // same output everywhere: SplitMix64 as a stream.
 class Rng {

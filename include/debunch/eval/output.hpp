@@ -31,6 +31,9 @@ struct RunInfo {
   uint64_t seed = 0;
   int downstream = 5;
   bool passengers = false;  // passenger mode: add the rider measures of SPEC 9
+  // A replayed trace on a scenario with [disturbance.delay].correlation = phi > 0: phi,
+  // which the trace's own delays ignore; the summary then says so (SPEC 2.3, 6).
+  double correlation_not_applied = 0.0;
 };
 std::string summary_json(const RunInfo& info, const Measures& measures);
 

@@ -3,6 +3,7 @@
 // so a replayed trace and a sampled one go through the same simulator code.
 #pragma once
 
+#include <cstddef>
 #include <cstdint>
 #include <vector>
 
@@ -37,6 +38,13 @@ double truncated_normal(double mu, double sigma, double lo, double hi, double u)
 double truncated_normal_mean(double mu, double sigma, double lo, double hi);
 double truncated_normal_std(double mu, double sigma, double lo, double hi);
 
+// Correlated delays (SPEC 2.3): the uniforms Phi(z_k) of one segment's chain, from the
+// uniforms U_k of its links in chain order (k = loop * M + bus):
+// eps_k = Phi^-1(U_k), z_0 = eps_0, z_k = phi z_{k-1} + sqrt(1 - phi^2) eps_k, with the
+// portable Phi and Phi^-1 of random.hpp. In place: u[k] = U_k on entry, Phi(z_k) on exit.
+// The delay of link k is then Q_j(u[k]) (DisturbanceModel::delay). phi in (0, 1).
+void correlate_uniforms(double phi, double* u, size_t count);
+
 // The scenario's delay and demand distributions with per-segment constants computed once.
 class DisturbanceModel {
  public:
@@ -44,11 +52,15 @@ class DisturbanceModel {
 
   // Fills `trace` (resized as needed) with the draws of `seed`. Draw order is irrelevant:
   // w_p^i uses counter (seed, Delay, i, p), delta-beta_p^i uses (seed, Demand, i, p).
+  // With [disturbance.delay].correlation = phi > 0 the delays of each segment form a
+  // chain (SPEC 2.3): see correlate_uniforms().
   void sample(uint64_t seed, Trace& trace) const;
   Trace sample(uint64_t seed) const;
 
-  // Delay draw for segment j from a uniform u in (0, 1) (SPEC 2.3).
+  // Delay draw for segment j from a uniform u in (0, 1) (SPEC 2.3): Q_j(u).
   double delay(int segment, double u) const;
+  // The correlation phi of the scenario's delays (0: independent).
+  double correlation() const;
   double demand_noise(double u) const;
   // mu_j = mu_0 + kappa * rho_j: the mean of the normal before truncation.
   double delay_location(int segment) const { return mu_[static_cast<size_t>(segment)]; }

@@ -34,6 +34,9 @@ struct DelayModel {
   double min = -5.0;           // w_min (also the uniform's lower bound)
   double max = 30.0;           // w_max
   double volume_shift = 10.0;  // kappa
+  // phi in [0, 1): correlation of consecutive buses' delays on a segment (SPEC 2.3,
+  // "Correlated delays"); 0 = independent draws, the paper.
+  double correlation = 0.0;
   std::string file;            // empirical: CSV with columns segment,delay
   // empirical: observed delays per segment (index = segment j), filled by the loader.
   std::vector<std::vector<double>> samples;
