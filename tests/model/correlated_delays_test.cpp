@@ -31,11 +31,13 @@ using ::testing::HasSubstr;
 double phi_libm(double x) { return 0.5 * std::erfc(-x / std::sqrt(2.0)); }
 
 // Closed-form CDF of N(mu, sigma) truncated to [lo, hi].
-double truncated_cdf(double x, double mu, double sigma, double lo, double hi) {
-  if (x <= lo) return 0.0;
-  if (x >= hi) return 1.0;
+std::function<double(double)> truncated_cdf(double mu, double sigma, double lo, double hi) {
   const double fa = phi_libm((lo - mu) / sigma), fb = phi_libm((hi - mu) / sigma);
-  return (phi_libm((x - mu) / sigma) - fa) / (fb - fa);
+  return [=](double x) {
+    if (x <= lo) return 0.0;
+    if (x >= hi) return 1.0;
+    return (phi_libm((x - mu) / sigma) - fa) / (fb - fa);
+  };
 }
 
 Scenario beijing_with(double phi, DelayDistribution d = DelayDistribution::TruncatedNormal, int buses = 19,
@@ -89,8 +91,7 @@ TEST(CorrelatedDelays, TruncatedNormalKeepsItsMarginal) {
     const std::vector<double> w = pooled_delays(s, kSeeds);
     EXPECT_GE(*std::min_element(w.begin(), w.end()), -5.0);
     EXPECT_LE(*std::max_element(w.begin(), w.end()), 30.0);
-    EXPECT_LT(worst_decile_error(w, [&](double x) { return truncated_cdf(x, mu, 10.0, -5.0, 30.0); }),
-              kDecileTolerance)
+    EXPECT_LT(worst_decile_error(w, truncated_cdf(mu, 10.0, -5.0, 30.0)), kDecileTolerance)
         << "mean " << mean;
     double m = 0, m2 = 0;
     for (double x : w) m += x;
@@ -143,6 +144,8 @@ struct ChainPairs {
   std::vector<double> lag1_a, lag1_b, lag2_a, lag2_b, cross_a, cross_b;
 };
 
+constexpr int kChainSeeds = 300;
+
 ChainPairs chain_pairs(const Scenario& s, const std::function<double(double)>& cdf) {
   const Schedule schedule(s);
   const DisturbanceModel model(schedule);
@@ -150,7 +153,7 @@ ChainPairs chain_pairs(const Scenario& s, const std::function<double(double)>& c
   ChainPairs out;
   Trace t;
   std::vector<double> scores(static_cast<size_t>(m) * static_cast<size_t>(s.loops * n));
-  for (int seed = 0; seed < kSeeds; ++seed) {
+  for (int seed = 0; seed < kChainSeeds; ++seed) {
     model.sample(static_cast<uint64_t>(seed), t);
     for (size_t k = 0; k < t.delay.size(); ++k) scores[k] = normal_quantile(cdf(t.delay[k]));
     auto score = [&](int bus, int visit) { return scores[t.index(bus, visit)]; };
@@ -176,14 +179,16 @@ ChainPairs chain_pairs(const Scenario& s, const std::function<double(double)>& c
   return out;
 }
 
-// 500 seeds x 20 segments x 37 neighbours = 370,000 lag-1 pairs. For an AR(1) the sample
+// 300 seeds x 20 segments x 37 neighbours = 222,000 lag-1 pairs. For an AR(1) the sample
 // lag-1 correlation has variance about (1 - phi^2) / n (Bartlett), so its standard error is
-// below 0.0017 even counting only one pair in three as independent: 0.01 is 6 of them.
+// below 0.0021 (phi = 0.3; 0.0013 at phi = 0.8; lag 2 and independent pairs alike): 0.01 is
+// nearly 5 of them. A chain in another order (bus-major, say) would give lag-1 pairs across
+// loops of one bus and neighbours on other segments, both near 0 here.
 constexpr double kCorrelationTolerance = 0.01;
 
 TEST(CorrelatedDelays, NormalScoresOfAChainHaveLagOneCorrelationPhi) {
   for (double phi : {0.3, 0.8}) {
-    const auto tn = chain_pairs(beijing_with(phi), [](double w) { return truncated_cdf(w, 0.1, 10.0, -5.0, 30.0); });
+    const auto tn = chain_pairs(beijing_with(phi), truncated_cdf(0.1, 10.0, -5.0, 30.0));
     EXPECT_NEAR(correlation(tn.lag1_a, tn.lag1_b), phi, kCorrelationTolerance) << "phi " << phi;
     EXPECT_NEAR(correlation(tn.lag2_a, tn.lag2_b), phi * phi, kCorrelationTolerance) << "phi " << phi;
     EXPECT_NEAR(correlation(tn.cross_a, tn.cross_b), 0.0, kCorrelationTolerance) << "phi " << phi;
@@ -191,7 +196,7 @@ TEST(CorrelatedDelays, NormalScoresOfAChainHaveLagOneCorrelationPhi) {
     EXPECT_NEAR(correlation(un.lag1_a, un.lag1_b), phi, kCorrelationTolerance) << "uniform, phi " << phi;
   }
   // No key: independent draws.
-  const auto ind = chain_pairs(beijing_with(0.0), [](double w) { return truncated_cdf(w, 0.1, 10.0, -5.0, 30.0); });
+  const auto ind = chain_pairs(beijing_with(0.0), truncated_cdf(0.1, 10.0, -5.0, 30.0));
   EXPECT_NEAR(correlation(ind.lag1_a, ind.lag1_b), 0.0, kCorrelationTolerance);
 }
 

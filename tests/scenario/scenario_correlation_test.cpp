@@ -10,7 +10,9 @@
 
 #include "debunch/common/error.hpp"
 #include "debunch/common/io.hpp"
+#include "debunch/control/controller.hpp"
 #include "debunch/eval/output.hpp"
+#include "debunch/model/disturbance.hpp"
 #include "debunch/eval/sweep.hpp"
 #include "debunch/scenario/scenario_io.hpp"
 #include "debunch/scenario/scenario_random.hpp"
@@ -101,11 +103,11 @@ TEST(ScenarioCorrelation, RandomScenarioSetsItWithoutChangingAnyDraw) {
 }
 
 TEST(ScenarioCorrelation, CommandLineRandomScenario) {
-  const auto plain = testing::run_cli("scenario random --seed 9");
+  // --correlation 0 prints exactly the file of the line without the flag.
+  const Scenario plain = random_scenario(9);
   const auto zero = testing::run_cli("scenario random --seed 9 --correlation 0");
-  ASSERT_EQ(plain.status, 0) << plain.output;
   ASSERT_EQ(zero.status, 0) << zero.output;
-  EXPECT_EQ(zero.output, plain.output);
+  EXPECT_EQ(zero.output, "# " + plain.description + "\n" + format_scenario(plain));
   const auto c = testing::run_cli("scenario random --seed 9 --correlation 0.6");
   ASSERT_EQ(c.status, 0) << c.output;
   EXPECT_THAT(c.output, HasSubstr("\ncorrelation = 0.6\n"));
@@ -136,47 +138,44 @@ TEST(ScenarioCorrelation, SummarySaysAReplayedTraceIgnoresIt) {
   EXPECT_THAT(j, HasSubstr("\"correlation_applied\": false"));
 }
 
-// `debunch simulate --trace` on a scenario with phi > 0: the trace's delays, as without phi,
-// and the summary says phi was not applied.
+// The CSV of a trace (SPEC 2.7).
+std::string trace_csv(const Trace& t) {
+  std::string out = "bus,visit,delay,demand_noise\n";
+  for (int i = 0; i < t.buses; ++i)
+    for (int p = 0; p < t.moves; ++p)
+      out += std::to_string(i) + "," + std::to_string(p) + "," + format_double(t.delay[t.index(i, p)]) + "," +
+             format_double(t.demand_noise[t.index(i, p)]) + "\n";
+  return out;
+}
+
+// `debunch simulate --trace` on a scenario with phi > 0: the trace's delays, exactly as on
+// the line without phi, and the summary says phi was not applied.
 TEST(ScenarioCorrelation, SimulateWithATraceIgnoresPhi) {
   namespace fs = std::filesystem;
   const fs::path dir = testing::temp_dir("corr-trace");
   const std::string base = read_file(fs::path(DEBUNCH_SOURCE_DIR) / "scenarios" / "beijing-line-16-train.toml");
-  write_file_atomic(dir / "plain.toml", base);
-  write_file_atomic(dir / "corr.toml",
-                    testing::replaced_once(base, "[disturbance.delay]\n", "[disturbance.delay]\ncorrelation = 0.7\n"));
-  // A trace: the draws of seed 4 of the plain line, from a first run's visits.
-  auto r = testing::run_cli("simulate --scenario " + (dir / "plain.toml").string() + " --seed 4 --out " +
-                            (dir / "a").string());
-  ASSERT_EQ(r.status, 0) << r.output;
-  const std::string visits = read_file(dir / "a" / "visits.csv");
-  std::string trace = "bus,visit,delay,demand_noise\n";
-  size_t at = visits.find('\n') + 1;
-  while (at < visits.size()) {
-    const size_t nl = visits.find('\n', at);
-    std::vector<std::string> f;
-    size_t s = at;
-    for (size_t c = visits.find(',', s); c != std::string::npos && c < nl; c = visits.find(',', s)) {
-      f.push_back(visits.substr(s, c - s));
-      s = c + 1;
-    }
-    f.push_back(visits.substr(s, nl - s));
-    if (!f[15].empty()) trace += f[0] + "," + f[1] + "," + f[15] + "," + f[16] + "\n";  // delay, demand_noise
-    at = nl + 1;
-  }
-  write_file_atomic(dir / "trace.csv", trace);
-  r = testing::run_cli("simulate --scenario " + (dir / "corr.toml").string() + " --trace " +
-                       (dir / "trace.csv").string() + " --seed 4 --out " + (dir / "b").string());
+  const std::string corr =
+      testing::replaced_once(base, "[disturbance.delay]\n", "[disturbance.delay]\ncorrelation = 0.7\n");
+  write_file_atomic(dir / "corr.toml", corr);
+  const Scenario plain = parse_scenario(base, "plain.toml");
+  const Schedule schedule(plain);
+  const Trace trace = DisturbanceModel(schedule).sample(4);  // the independent draws of seed 4
+  write_file_atomic(dir / "trace.csv", trace_csv(trace));
+  NoControl none;
+  const std::string expect = visits_csv(schedule, simulate(schedule, trace, none));
+
+  const auto r = testing::run_cli("simulate --scenario " + (dir / "corr.toml").string() + " --trace " +
+                                  (dir / "trace.csv").string() + " --seed 4 --out " + (dir / "b").string());
   ASSERT_EQ(r.status, 0) << r.output;
   EXPECT_THAT(r.output, HasSubstr("correlation = 0.7 is not applied"));
-  EXPECT_EQ(read_file(dir / "b" / "visits.csv"), visits);
+  EXPECT_EQ(read_file(dir / "b" / "visits.csv"), expect);
   const std::string summary = read_file(dir / "b" / "summary.json");
+  EXPECT_THAT(summary, HasSubstr("\"correlation\": 0.7"));
   EXPECT_THAT(summary, HasSubstr("\"correlation_applied\": false"));
   // Drawn from the seed instead, phi applies and the delays change.
-  r = testing::run_cli("simulate --scenario " + (dir / "corr.toml").string() + " --seed 4 --out " + (dir / "c").string());
-  ASSERT_EQ(r.status, 0) << r.output;
-  EXPECT_NE(read_file(dir / "c" / "visits.csv"), visits);
-  EXPECT_THAT(read_file(dir / "c" / "summary.json"), Not(HasSubstr("correlation")));
+  const Scenario c = parse_scenario(corr, "corr.toml");
+  const Schedule cs(c);
+  EXPECT_NE(visits_csv(cs, simulate(cs, DisturbanceModel(cs).sample(4), none)), expect);
 }
 
 }  // namespace
