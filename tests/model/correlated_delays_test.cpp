@@ -9,6 +9,7 @@
 #include <cmath>
 #include <cstring>
 #include <functional>
+#include <iterator>
 #include <string>
 #include <vector>
 
@@ -279,11 +280,40 @@ uint64_t fnv1a(const std::string& text) {
   return h;
 }
 
+// Today's bytes, recorded before correlated delays existed: `debunch simulate --scenario
+// NAME --seed 3 -c none|headway` built from commit 35f5790, the scenario_hash of its
+// summary.json and the FNV-1a 64 of its visits.csv (the build of this branch writes the
+// same files, byte for byte).
+struct Recorded {
+  const char* name;
+  const char* hash;
+  uint64_t visits_none, visits_headway;
+};
+constexpr Recorded kBeforeCorrelation[] = {
+      {"beijing-line-16", "9f32972cd1c5846d", 0x0b522882dc20ea09ULL, 0x93c2ff11b7b70391ULL},
+      {"beijing-line-16-crowded", "c35624db069f7d15", 0x09946b77707280f9ULL, 0x153e871629352af2ULL},
+      {"beijing-line-16-high-volume", "bb865421b3a40d1f", 0xc06a19272b530f8dULL, 0x1022e91526eee702ULL},
+      {"beijing-line-16-passengers", "696469fd8f9397a4", 0x9afa4c8e6975decaULL, 0x73c93ef366d13c96ULL},
+      {"beijing-line-16-train", "c4f3825d359f0ff2", 0x15c85fab947d11ceULL, 0x56b477422af3b189ULL},
+      {"beijing-line-16-volume", "c5660b3bd896bcc6", 0x60f7a89a75427763ULL, 0x984528ad952a0f3cULL},
+      {"usf-bullrunner-d", "2241d70bd648633b", 0xa8a73afcc005b129ULL, 0x003df08a0e081911ULL},
+};
+
 // phi = 0 written out (as an integer or a float) is the file without the key: the same
-// hash, the same file when formatted, the same trace and visits.csv, on every built-in.
+// hash, the same file when formatted, the same trace and visits.csv, on every built-in;
+// and both are what the code gave before correlated delays.
 TEST(CorrelatedDelays, ZeroOrNoKeyChangesNoByteOnEveryBuiltinScenario) {
   const std::vector<std::string> names = builtin_scenario_names();
-  ASSERT_GE(names.size(), 7U);
+  ASSERT_EQ(names.size(), std::size(kBeforeCorrelation));
+  for (const Recorded& r : kBeforeCorrelation) {
+    ASSERT_NE(std::find(names.begin(), names.end(), r.name), names.end()) << r.name;
+    const Scenario base = load_scenario(r.name);
+    EXPECT_EQ(scenario_hash(base), r.hash) << r.name;
+    NoControl none;
+    HeadwayHolding headway;
+    EXPECT_EQ(fnv1a(visits_of(base, 3, none)), r.visits_none) << r.name;
+    EXPECT_EQ(fnv1a(visits_of(base, 3, headway)), r.visits_headway) << r.name;
+  }
   for (const std::string& name : names) {
     const Scenario base = load_scenario(name);
     ASSERT_EQ(base.delay.correlation, 0.0) << name;
