@@ -32,6 +32,10 @@ pkg_check_modules(LIBCRYPTO REQUIRED IMPORTED_TARGET libcrypto)  # SHA-256 of a 
 
 add_compile_options(-Wall -Wextra)
 
+# Install layout (GNU): bin/, lib/, include/debunch/, share/debunch/figures/, share/man/.
+include(GNUInstallDirs)
+set(DEBUNCH_CMAKE_INSTALL_DIR ${CMAKE_INSTALL_LIBDIR}/cmake/debunch)
+
 # --- Quality gates: sanitizers and fuzzing ------------------------------------------------
 # Set before any target, so that every target of every folder below gets them. The presets
 # in CMakePresets.json (asan, tsan, fuzz) set these; scripts/check.sh runs them.
@@ -79,3 +83,23 @@ endif()
 if(DEBUNCH_BUILD_PYTHON)
   add_subdirectory(python)
 endif()
+
+# --- Install and packaging ------------------------------------------------------------
+# `cmake --install build --prefix P`: bin/debunch and its man pages (apps/), the static
+# libraries, headers and the CMake package `debunch` (src/), the Python module (python/),
+# and here the figure scripts and example scenarios the commands look for beside the
+# executable (P/share/debunch/figures/plot.py, apps/cmd_reproduce.cpp).
+# `cpack -G DEB` in the build tree makes the Debian package (cmake/debunch_cpack.cmake).
+install(DIRECTORY ${PROJECT_SOURCE_DIR}/figures DESTINATION ${CMAKE_INSTALL_DATADIR}/debunch
+        FILES_MATCHING PATTERN "*.py" PATTERN "__pycache__" EXCLUDE)
+install(DIRECTORY ${PROJECT_SOURCE_DIR}/scenarios/examples DESTINATION ${CMAKE_INSTALL_DATADIR}/debunch/scenarios)
+
+include(CMakePackageConfigHelpers)
+configure_package_config_file(${PROJECT_SOURCE_DIR}/cmake/debunch-config.cmake.in
+  ${PROJECT_BINARY_DIR}/debunch-config.cmake INSTALL_DESTINATION ${DEBUNCH_CMAKE_INSTALL_DIR})
+write_basic_package_version_file(${PROJECT_BINARY_DIR}/debunch-config-version.cmake
+  COMPATIBILITY SameMinorVersion)  # 0.x: a new minor version may break the API
+install(FILES ${PROJECT_BINARY_DIR}/debunch-config.cmake ${PROJECT_BINARY_DIR}/debunch-config-version.cmake
+        DESTINATION ${DEBUNCH_CMAKE_INSTALL_DIR})
+
+include(${PROJECT_SOURCE_DIR}/cmake/debunch_cpack.cmake)

@@ -203,15 +203,17 @@ fs::path find_figure_script(const std::string& given, const char* file) {
   return find_source_file(fs::path("figures") / file);
 }
 
-// RELATIVE (e.g. figures/plot.py) beside the sources this was built from, else beside the
-// executable (build/debunch -> ../RELATIVE, or ../share/debunch/NAME), else under the
-// current directory.
+// RELATIVE (e.g. figures/plot.py) where `cmake --install` puts it beside the executable
+// (PREFIX/bin/debunch -> PREFIX/share/debunch/RELATIVE), else beside the sources this was
+// built from, else beside the executable (../RELATIVE, or ../share/debunch/NAME), else
+// under the current directory.
 fs::path find_source_file(const fs::path& relative) {
   std::vector<fs::path> candidates;
-  const fs::path source = fs::path(__FILE__).parent_path().parent_path();
-  if (source.is_absolute()) candidates.push_back(source / relative);
   std::error_code ec;
   const fs::path exe = fs::read_symlink("/proc/self/exe", ec);
+  if (!ec) candidates.push_back(exe.parent_path().parent_path() / "share" / "debunch" / relative);
+  const fs::path source = fs::path(__FILE__).parent_path().parent_path();
+  if (source.is_absolute()) candidates.push_back(source / relative);
   if (!ec) {
     candidates.push_back(exe.parent_path().parent_path() / relative);
     candidates.push_back(exe.parent_path().parent_path() / "share" / "debunch" / relative.filename());

@@ -44,8 +44,9 @@ void register_bound(CLI::App& app);
 void register_gtfs(CLI::App& app);  // import-gtfs, import-avl, plot-line
 void register_scenario(CLI::App& app);  // scenario random (issue 13)
 
-// A script of figures/ (e.g. "plot.py"): `given` if not empty, else beside the sources this
-// was built from, else beside the executable, else under the current directory; {} if none.
+// A script of figures/ (e.g. "plot.py"): `given` if not empty, else where an install puts
+// it (EXE/../share/debunch/figures/), else beside the sources this was built from, else
+// beside the executable, else under the current directory; {} if none.
 std::filesystem::path find_figure_script(const std::string& given, const char* file);
 // A file of the sources by its relative path (figures/..., scenarios/examples/...), looked
 // for as find_figure_script does; {} if none.

@@ -8,6 +8,7 @@
 #include "commands.hpp"
 #include "debunch/common/error.hpp"
 #include "debunch/common/parallel.hpp"
+#include "debunch_version.hpp"  // generated: DEBUNCH_VERSION, DEBUNCH_GIT_COMMIT
 
 namespace {
 
@@ -57,7 +58,7 @@ int main(int argc, char** argv) {
       "debunch: a looped, signalized bus corridor with holding, signal priority and cruise "
       "speed control, classic controllers and a DPPO-trained multi-strategy controller."};
   app.require_subcommand(1);
-  app.set_version_flag("--version", "debunch 0.1.0");
+  app.set_version_flag("--version", "debunch " DEBUNCH_VERSION " (commit " DEBUNCH_GIT_COMMIT ")");
   debunch::cli::register_simulate(app);
   debunch::cli::register_evaluate(app);
   debunch::cli::register_bound(app);

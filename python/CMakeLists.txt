@@ -60,26 +60,52 @@ add_dependencies(debunch_python debunch_python_files)
 
 # Install into the interpreter's site directory below CMAKE_INSTALL_PREFIX (Debian:
 # lib/python3.X/dist-packages, which /usr/local/... puts on sys.path; else site-packages).
-if(NOT DEFINED DEBUNCH_PYTHON_INSTALL_DIR)
-  execute_process(
-    COMMAND ${Python3_EXECUTABLE} -c [=[
+# Debian's python3 reads /usr/lib/python3/dist-packages, not /usr/lib/python3.X/...: when
+# the prefix is /usr (the .deb, cmake/debunch_cpack.cmake) the directory is chosen at
+# install time, since CPack installs the same build tree into a staging .../usr.
+execute_process(
+  COMMAND ${Python3_EXECUTABLE} -c [=[
 import sys, sysconfig
 scheme = sysconfig.get_default_scheme() if hasattr(sysconfig, "get_default_scheme") else "posix_prefix"
-if scheme == "posix_local" or "deb_system" in sysconfig.get_scheme_names():
+debian = "deb_system" in sysconfig.get_scheme_names()
+if scheme == "posix_local" or debian:
     print("lib/python%d.%d/dist-packages" % sys.version_info[:2], end="")
 else:
     p = sysconfig.get_path("platlib", "posix_prefix", vars={"base": "/@", "platbase": "/@"})
     print(p[3:], end="")
+print(";debian" if debian else ";other", end="")
 ]=]
-    OUTPUT_VARIABLE _debunch_site RESULT_VARIABLE _debunch_site_rc)
-  if(NOT _debunch_site_rc EQUAL 0 OR _debunch_site STREQUAL "")
-    set(_debunch_site "lib/python${Python3_VERSION_MAJOR}.${Python3_VERSION_MINOR}/site-packages")
+  OUTPUT_VARIABLE _debunch_site RESULT_VARIABLE _debunch_site_rc)
+set(_debunch_debian FALSE)
+if(_debunch_site_rc EQUAL 0 AND _debunch_site MATCHES "^([^;]+);(.*)$")
+  set(_debunch_site "${CMAKE_MATCH_1}")
+  if(CMAKE_MATCH_2 STREQUAL "debian")
+    set(_debunch_debian TRUE)
   endif()
-  set(DEBUNCH_PYTHON_INSTALL_DIR "${_debunch_site}" CACHE STRING
-      "Where `cmake --install` puts the debunch Python package (relative to the prefix)")
+else()
+  set(_debunch_site "lib/python${Python3_VERSION_MAJOR}.${Python3_VERSION_MINOR}/site-packages")
 endif()
-install(TARGETS debunch_python LIBRARY DESTINATION ${DEBUNCH_PYTHON_INSTALL_DIR}/debunch)
-install(FILES ${DEBUNCH_PY_SOURCES} DESTINATION ${DEBUNCH_PYTHON_INSTALL_DIR}/debunch)
+# Chosen by the user (-DDEBUNCH_PYTHON_INSTALL_DIR=...): used as given, for every prefix.
+set(_debunch_py_auto FALSE)
+if(NOT DEFINED DEBUNCH_PYTHON_INSTALL_DIR OR DEBUNCH_PYTHON_INSTALL_DIR STREQUAL _debunch_site)
+  set(_debunch_py_auto TRUE)
+endif()
+set(DEBUNCH_PYTHON_INSTALL_DIR "${_debunch_site}" CACHE STRING
+    "Where `cmake --install` puts the debunch Python package (relative to the prefix)")
+set(_debunch_py_dest "${DEBUNCH_PYTHON_INSTALL_DIR}/debunch")
+if(_debunch_py_auto AND _debunch_debian)
+  install(CODE "
+    if(CMAKE_INSTALL_PREFIX MATCHES \"(^|/)usr/?$\")
+      set(_debunch_py_dir lib/python3/dist-packages)
+    else()
+      set(_debunch_py_dir \"${DEBUNCH_PYTHON_INSTALL_DIR}\")
+    endif()")
+  set(_debunch_py_dest "\${_debunch_py_dir}/debunch")  # expanded by the install script
+endif()
+install(TARGETS debunch_python LIBRARY DESTINATION ${_debunch_py_dest})
+install(FILES ${DEBUNCH_PY_SOURCES} DESTINATION ${_debunch_py_dest})
+# For the Debian package's dependency on this Python (cmake/debunch_cpack.cmake).
+set(DEBUNCH_PYTHON_VERSION "${Python3_VERSION_MAJOR}.${Python3_VERSION_MINOR}" PARENT_SCOPE)
 
 # The pytest suite, run by `ctest` (it compares against the debunch CLI).
 if(DEBUNCH_BUILD_TESTS)
