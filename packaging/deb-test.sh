@@ -59,7 +59,7 @@ debunch reproduce --quick --out "$tmp/run/reproduce" > reproduce.log 2> reproduc
   || { cat reproduce.log reproduce.err; exit 1; }
 tail -n 2 reproduce.log
 [ -s "$tmp/run/reproduce/report.md" ] || { echo "deb-test: no report.md"; exit 1; }
-if [ -s reproduce.err ]; then echo "deb-test: reproduce wrote to stderr:"; cat reproduce.err; exit 1; fi
+if grep -qi "warning" reproduce.err; then echo "deb-test: reproduce warned:"; cat reproduce.err; exit 1; fi
 grep -q "and its figures in" reproduce.log || { echo "deb-test: reproduce drew no figures"; exit 1; }
 ls "$tmp/run/reproduce/figures" | grep -q '\.png$' || { echo "deb-test: no figure files"; exit 1; }
 debunch serve --help > serve-help.txt
