@@ -24,6 +24,7 @@ cleanup() {
   rm -rf "$tmp"
 }
 trap cleanup EXIT
+trap 'exit 130' INT TERM  # the EXIT trap purges then too
 
 if dpkg-query -W -f='${Status}' debunch 2>/dev/null | grep -q "install ok installed"; then
   echo "deb-test: purging a debunch package left installed"
@@ -38,9 +39,16 @@ echo "deb-test: $(basename "$deb") ($(du -h "$deb" | cut -f1))"
 dpkg-deb -f "$deb" Package Version Architecture Maintainer Depends Recommends
 [ "$(dpkg-deb -f "$deb" Package)" = debunch ] || { echo "deb-test: package is not named debunch"; exit 1; }
 dpkg-deb -c "$deb" > "$tmp/contents.txt"
-for f in ./usr/bin/debunch ./usr/share/debunch/figures/plot.py ./usr/share/man/man1/debunch.1 \
-         ./usr/share/man/man1/debunch-reproduce.1 ./usr/lib/cmake/debunch/debunch-config.cmake \
-         ./usr/include/debunch/sim/simulation.hpp ./usr/lib/python3/dist-packages/debunch/__init__.py; do
+expected=(./usr/bin/debunch ./usr/share/debunch/figures/plot.py ./usr/lib/cmake/debunch/debunch-config.cmake
+          ./usr/include/debunch/sim/simulation.hpp ./usr/lib/python3/dist-packages/debunch/__init__.py)
+have_man=0
+if [ -e "$build/man/pages.stamp" ]; then
+  have_man=1
+  expected+=(./usr/share/man/man1/debunch.1 ./usr/share/man/man1/debunch-reproduce.1)
+else
+  echo "deb-test: this build has no man pages (help2man was not found when it was configured)"
+fi
+for f in "${expected[@]}"; do
   grep -q " $f\$" "$tmp/contents.txt" || { echo "deb-test: $f is not in the package"; exit 1; }
 done
 
@@ -68,9 +76,9 @@ echo "deb-test: debunch serve --help OK"
 /usr/bin/python3 -c "import debunch, sys; print('deb-test: import debunch from', debunch.__file__)" > python.txt
 cat python.txt
 grep -q "from /usr/lib/python3/dist-packages/debunch/" python.txt || { echo "deb-test: not the installed module"; exit 1; }
-man_page="$(man -w debunch-simulate 2>/dev/null || true)"
-case "$man_page" in
-  /usr/share/man/man1/debunch-simulate.1*) echo "deb-test: man debunch-simulate is $man_page" ;;
-  *) [ -e /usr/share/man/man1/debunch-simulate.1 ] || { echo "deb-test: no man page debunch-simulate"; exit 1; } ;;
-esac
+if [ "$have_man" -eq 1 ]; then
+  [ -e /usr/share/man/man1/debunch-simulate.1 ] || { echo "deb-test: no man page debunch-simulate"; exit 1; }
+  man_page="$(man -w debunch-simulate 2>/dev/null || true)"
+  echo "deb-test: man debunch-simulate: ${man_page:-/usr/share/man/man1/debunch-simulate.1 (no man command)}"
+fi
 echo "deb-test: OK"

@@ -12,9 +12,14 @@ trap 'rm -rf "$tmp"' EXIT
 prefix="$tmp/prefix"
 
 cmake --install "$build" --prefix "$prefix" > "$tmp/install.log" 2>&1 || { cat "$tmp/install.log"; exit 1; }
-for f in bin/debunch lib/libdebunch_core.a include/debunch/sim/simulation.hpp \
-         lib/cmake/debunch/debunch-config.cmake share/debunch/figures/plot.py \
-         share/man/man1/debunch.1 share/man/man1/debunch-simulate.1; do
+expected=(bin/debunch lib/libdebunch_core.a include/debunch/sim/simulation.hpp
+          lib/cmake/debunch/debunch-config.cmake share/debunch/figures/plot.py)
+if [ -e "$build/man/pages.stamp" ]; then
+  expected+=(share/man/man1/debunch.1 share/man/man1/debunch-simulate.1)
+else
+  echo "consumer: this build has no man pages (help2man was not found when it was configured)"
+fi
+for f in "${expected[@]}"; do
   [ -e "$prefix/$f" ] || { echo "consumer: $f not installed"; exit 1; }
 done
 
@@ -52,5 +57,8 @@ for k, v in ours.items():
     assert math.isclose(v, w, rel_tol=1e-9, abs_tol=1e-9), (k, v, w)
 print(f"consumer: {len(ours)} measures equal to debunch simulate's (total_cost {ours['total_cost']:.3f})")
 PY
-"$prefix/bin/debunch" --version
+version="$("$prefix/bin/debunch" --version)"
+echo "$version"
+[[ "$version" =~ ^debunch\ [0-9]+\.[0-9]+\.[0-9]+\ \(commit\ ([0-9a-f]{4,}|unknown)\)$ ]] \
+  || { echo "consumer: unexpected --version: $version"; exit 1; }
 echo "consumer: OK"
