@@ -8,7 +8,16 @@
 #include <memory>
 #include <mutex>
 #include <nlohmann/json.hpp>
+#include <span>
+#include <sstream>
 #include <thread>
+
+#include <fcntl.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <cstdio>
 
 #include "commands.hpp"
 #include "debunch/common/error.hpp"
@@ -53,6 +62,34 @@ sumo::CalibrationProgress calibration_progress(const std::string& scenario) {
     std::fflush(stderr);
   };
 }
+
+// `self` with `args` as a child process, its output to `log`; waits and returns its exit
+// code (-1: killed or not run). The child is killed when this thread ends (an interrupted
+// parent leaves no run behind), unlike a shell's child started by system().
+int run_child(const fs::path& self, const std::vector<std::string>& args, const std::string& log) {
+  std::vector<std::string> all = {self.string()};
+  all.insert(all.end(), args.begin(), args.end());
+  std::vector<char*> argv;
+  for (std::string& a : all) argv.push_back(a.data());
+  argv.push_back(nullptr);
+  const pid_t parent = getpid();
+  std::fflush(nullptr);
+  const pid_t pid = fork();
+  if (pid < 0) return -1;
+  if (pid == 0) {
+    sumo::end_with_parent(parent);
+    const int fd = open(log.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+    if (fd < 0) std::_Exit(127);
+    dup2(fd, 1);
+    dup2(fd, 2);
+    execv(argv[0], argv.data());
+    std::_Exit(127);
+  }
+  int status = 0;
+  while (waitpid(pid, &status, 0) < 0)
+    if (errno != EINTR) return -1;
+  return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+}
 #endif
 
 // Reads `field` of a run's summary.json as a number.
@@ -73,6 +110,10 @@ void add_sumo_options(CLI::App* cmd, SumoFlags& f) {
   cmd->add_option("--calibration-seeds", f.seeds, "Uncontrolled runs per calibration round")
       ->capture_default_str()
       ->check(CLI::Range(1, 50));
+  cmd->add_option("--time-to-teleport", f.time_to_teleport,
+                  "SUMO's --time-to-teleport, s (< 0: never, the default): a bus teleported past its stop ends "
+                  "the run (exit 3)")
+      ->capture_default_str();
 }
 
 void register_sumo(CLI::App& app) {
@@ -112,9 +153,17 @@ void register_sumo(CLI::App& app) {
     run.step = flags->step;
     run.speed = prep.calibration.speed;
     run.work = dir;
+    run.time_to_teleport = flags->time_to_teleport;
     sumo::SumoCorridor corridor(schedule, prep.network, prep.files, opts, run);
     corridor.reset(trace);
-    drive(corridor, *ctl);
+    try {
+      drive(corridor, *ctl);
+    } catch (const RunFailed& e) {  // SUMO missed a stop, or jammed: the visits made so far, then exit 3
+      const std::span<const int> made = corridor.last_visits();
+      write_file_atomic(dir / "visits.csv",
+                        visits_csv(schedule, corridor.records(), std::vector<int>(made.begin(), made.end())));
+      throw RunFailed(std::string(e.what()) + "; wrote the visits made so far to " + (dir / "visits.csv").string());
+    }
     const sumo::SumoMeasures sm = corridor.finish();
     const Measures m = measure(schedule, corridor.records());
     RunInfo info{scenario.name, scenario_hash(scenario), named.name, c->seed, opts.downstream};
@@ -179,36 +228,49 @@ SumoEvaluation run_sumo_evaluation(const Common& c, const std::vector<std::strin
   for (size_t k = 0; k < names.size(); ++k)
     for (size_t s = 0; s < seeds.size(); ++s)
       jobs.push_back({k, s, dir / "runs" / names[k] / ("seed-" + std::to_string(seeds[s]))});
-  auto command = [&](const Job& job) {
-    std::string cmd = shell_quote(self.string()) + " sumo --scenario " + shell_quote(c.scenario) + " --controller " +
-                      shell_quote(names[job.controller]) + " --seed " + std::to_string(seeds[job.seed]) + " --out " +
-                      shell_quote(job.out.string()) + " --net " + shell_quote(net_dir.string()) + " --step " +
-                      format_double(flags.step) + " --downstream " + std::to_string(c.downstream) + " --gain " +
-                      format_double(c.gain) + " --backward-gain " + format_double(c.backward_gain) +
-                      " --two-way-gain " + format_double(c.two_way_gain) + " --horizon " + std::to_string(c.horizon) +
-                      " --max-visits " + std::to_string(c.max_visits);
+  auto arguments = [&](const Job& job) {
+    std::vector<std::string> a = {"sumo", "--scenario", c.scenario, "--controller", names[job.controller],
+                                  "--seed", std::to_string(seeds[job.seed]), "--out", job.out.string(),
+                                  "--net", net_dir.string(), "--step", format_double(flags.step),
+                                  "--downstream", std::to_string(c.downstream), "--gain", format_double(c.gain),
+                                  "--backward-gain", format_double(c.backward_gain),
+                                  "--two-way-gain", format_double(c.two_way_gain),
+                                  "--horizon", std::to_string(c.horizon), "--max-visits", std::to_string(c.max_visits),
+                                  "--time-to-teleport", format_double(flags.time_to_teleport)};
     if (is_learned(names[job.controller]))  // a model given to any other controller is refused
-      for (const std::string& m : c.models) cmd += " --model " + shell_quote(m);
-    return cmd + " > " + shell_quote((job.out.string() + ".log")) + " 2>&1";
+      for (const std::string& m : c.models) a.insert(a.end(), {"--model", m});
+    return a;
   };
   const int workers = std::max(1, std::min<int>(threads > 0 ? threads : static_cast<int>(std::thread::hardware_concurrency()),
                                                 static_cast<int>(jobs.size())));
   std::atomic<size_t> next{0};
   std::mutex failed_mutex;
   std::string failed;
+  int failed_rc = 0;
   std::vector<std::thread> pool;
   for (int w = 0; w < workers; ++w)
     pool.emplace_back([&] {
       for (size_t k = next++; k < jobs.size(); k = next++) {
         fs::create_directories(jobs[k].out.parent_path());
-        if (run_command(command(jobs[k])) != 0) {
+        const int rc = run_child(self, arguments(jobs[k]), jobs[k].out.string() + ".log");
+        if (rc != 0) {
           const std::lock_guard<std::mutex> lock(failed_mutex);
-          if (failed.empty()) failed = jobs[k].out.string() + ".log";
+          if (failed.empty()) failed = jobs[k].out.string() + ".log", failed_rc = rc;
         }
       }
     });
   for (auto& t : pool) t.join();
-  if (!failed.empty()) throw Error("a SUMO run failed; see " + failed);
+  if (!failed.empty()) {
+    // Exit 3 of a run (a missed stop, a jam: RunFailed) is this command's too, with its message.
+    std::string last;
+    {
+      std::istringstream in(read_file(failed));
+      for (std::string line; std::getline(in, line);)
+        if (line.rfind("debunch: ", 0) == 0) last = line.substr(9);
+    }
+    if (failed_rc == 3) throw RunFailed((last.empty() ? "a SUMO run failed" : last) + " (see " + failed + ")");
+    throw Error("a SUMO run failed (exit " + std::to_string(failed_rc) + "); see " + failed);
+  }
   SumoEvaluation out;
   out.calibration_max_error = prep.calibration.max_relative_error;
   out.calibration_mean_error = prep.calibration.mean_relative_error;

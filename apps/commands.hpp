@@ -75,6 +75,7 @@ struct SumoFlags {
   double step = 1.0;
   int rounds = sumo::kCalibrationRounds;  // calibration rounds (at most; it stops within kCalibrationTolerance)
   int seeds = sumo::kCalibrationSeeds;    // uncontrolled runs per round
+  double time_to_teleport = -1.0;         // SUMO's --time-to-teleport, s; < 0: never
 };
 void add_sumo_options(CLI::App* cmd, SumoFlags& f);
 void register_sumo(CLI::App& app);

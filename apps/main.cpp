@@ -85,6 +85,8 @@ int main(int argc, char** argv) {
     // Every usage error exits 2, like a refused input (README "Exit codes").
     std::fprintf(stderr, "debunch: %s\n%s\n", e.what(), usage_hint(app, argc, argv).c_str());
     return 2;
+  } catch (const debunch::RunFailed& e) {
+    return debunch::parallel::fail(e.what(), 3);  // a run that broke the model's rules
   } catch (const debunch::Error& e) {
     return debunch::parallel::fail(e.what(), 2);  // with MPI: ends every rank
   } catch (const std::exception& e) {

@@ -43,7 +43,8 @@ endif()
 # suppressed by library name only for these tests (sumo/lsan.supp).
 if(DEBUNCH_HAVE_SUMO)
   add_executable(debunch_sumo_tests ${CMAKE_CURRENT_SOURCE_DIR}/sumo/sumo_corridor_test.cpp
-                 ${CMAKE_CURRENT_SOURCE_DIR}/sumo/reproduce_sumo_test.cpp)
+                 ${CMAKE_CURRENT_SOURCE_DIR}/sumo/reproduce_sumo_test.cpp
+                 ${CMAKE_CURRENT_SOURCE_DIR}/sumo/sumo_lines_test.cpp)
   target_link_libraries(debunch_sumo_tests PRIVATE debunch_sumo GTest::gtest_main fmt::fmt nlohmann_json::nlohmann_json)
   debunch_test_target(debunch_sumo_tests)
   gtest_discover_tests(debunch_sumo_tests DISCOVERY_TIMEOUT 60 TEST_PREFIX "sumo." PROPERTIES LABELS sumo

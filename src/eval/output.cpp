@@ -1,5 +1,6 @@
 #include "debunch/eval/output.hpp"
 
+#include <algorithm>
 #include <nlohmann/json.hpp>
 
 #include "debunch/common/io.hpp"
@@ -17,6 +18,11 @@ std::string csv_field(const std::string& text) {
 }
 
 std::string visits_csv(const Schedule& schedule, const std::vector<VisitRecord>& records) {
+  return visits_csv(schedule, records, {});
+}
+
+std::string visits_csv(const Schedule& schedule, const std::vector<VisitRecord>& records,
+                       const std::vector<int>& made) {
   const int n = schedule.stations(), visits = schedule.visits_per_bus();
   const int buses = schedule.scenario().buses;
   std::string out;
@@ -34,7 +40,8 @@ std::string visits_csv(const Schedule& schedule, const std::vector<VisitRecord>&
     out += format_double(x);
   };
   for (int i = 0; i < buses; ++i) {
-    for (int p = 0; p < visits; ++p) {
+    const int last = made.empty() ? visits - 1 : std::min(visits - 1, made[static_cast<size_t>(i)]);
+    for (int p = 0; p <= last; ++p) {
       const VisitRecord& r = records[static_cast<size_t>(i) * static_cast<size_t>(visits) +
                                      static_cast<size_t>(p)];
       out += std::to_string(i) + ',' + std::to_string(p) + ',' + std::to_string(p / n) + ',' +

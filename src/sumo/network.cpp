@@ -77,6 +77,13 @@ Network plan_network(const Scenario& s) {
       net.signals.push_back(sg);
     }
     net.stops.push_back(fmt::format("stop{}", j));
+    // A stop where buses lay over (the terminal; a timepoint) holds the whole fleet if the
+    // first edge allows: a bus that finds a stop full queues behind it, on the road.
+    const bool lays_over = j == 0 || st.timepoint;
+    const double wanted = lays_over ? kStopStart + kBusSpace * s.buses + 1.0 : kStopEnd;
+    const double end = std::max(kStopEnd, std::min(wanted, piece - kStopMargin));
+    net.stop_end.push_back(end);
+    net.stop_room.push_back(static_cast<int>((end - kStopStart + 2.5) / kBusSpace));
   }
   return net;
 }
@@ -193,7 +200,7 @@ std::string stops_xml(const Network& net) {
   std::string out = "<additional>\n";
   for (size_t j = 0; j < net.stops.size(); ++j)
     out += fmt::format("  <busStop id=\"{}\" lane=\"{}_0\" startPos=\"{}\" endPos=\"{}\"/>\n", net.stops[j],
-                       net.edges[j][0], num(kStopStart), num(kStopEnd));
+                       net.edges[j][0], num(kStopStart), num(net.stop_end[j]));
   out += fmt::format("  <busStop id=\"{}\" lane=\"{}_0\" startPos=\"{}\" endPos=\"{}\"/>\n", net.depot_stop,
                      net.depot_edge, num(kDepotStopStart), num(kDepotStopEnd));
   return out + "</additional>\n";

@@ -4,7 +4,10 @@
 #include <fmt/format.h>
 #include <libsumo/libsumo.h>
 
+#include <sys/prctl.h>
 #include <sys/wait.h>
+
+#include <csignal>
 #include <unistd.h>
 
 #include <algorithm>
@@ -54,6 +57,13 @@ std::string attribute(const std::string& line, const std::string& key) {
 
 }  // namespace
 
+void end_with_parent(int parent) {
+  // SIGKILL when the thread that forked us ends (the parent killed, interrupted, crashed);
+  // the parent may have ended before the call: then it is our turn now.
+  prctl(PR_SET_PDEATHSIG, SIGKILL);
+  if (getppid() != parent) std::_Exit(130);
+}
+
 SumoCorridor::SumoCorridor(const Schedule& schedule, const Network& network, NetworkFiles files,
                            SimulationOptions options, SumoRunOptions run)
     : schedule_(&schedule), net_(&network), files_(std::move(files)), state_(schedule, options), run_(std::move(run)) {
@@ -63,6 +73,9 @@ SumoCorridor::SumoCorridor(const Schedule& schedule, const Network& network, Net
   next_visit_.resize(static_cast<size_t>(s.buses));
   moves_.resize(static_cast<size_t>(s.buses));
   for (int i = 0; i < s.buses; ++i) bus_ids_.push_back("bus" + std::to_string(i));
+  bus_lane_.assign(static_cast<size_t>(s.buses), {});
+  bus_waiting_.assign(static_cast<size_t>(s.buses), 0.0);
+  teleport_.assign(static_cast<size_t>(s.buses), {});
   pending_.resize(network.signals.size());
   last_phase_.assign(network.signals.size(), -1);
   busy_until_.assign(network.signals.size(), -1.0);
@@ -74,7 +87,49 @@ SumoCorridor::SumoCorridor(const Schedule& schedule, const Network& network, Net
   limit_ = traffic_end(schedule);
 }
 
+MissedStop::MissedStop(int bus_, int visit_, std::string stop_, std::string cause_, double time_)
+    : RunFailed(fmt::format("SUMO: bus {} missed {} on visit {} (SUMO's time {} s): {}", bus_, stop_, visit_,
+                            format_double(time_), cause_)),
+      bus(bus_), visit(visit_), stop(std::move(stop_)), cause(std::move(cause_)), time(time_) {}
+
 SumoCorridor::~SumoCorridor() { close(); }
+
+std::string SumoCorridor::expected_stop(int visit) const {
+  return visit == 0 ? net_->depot_stop : net_->stops[static_cast<size_t>(visit % n_)];
+}
+
+// Bus `bus` will not make the stop of its next visit: it stopped at `stopped_at` first
+// (empty: SUMO has no stop of it left there).
+void SumoCorridor::missed(int bus, const std::string& stopped_at) {
+  const int p = next_visit_[static_cast<size_t>(bus)];
+  const std::string want = expected_stop(p);
+  const int j = p % n_;
+  std::string what = p == 0 ? "the depot's stop" : j == 0 ? "its terminal stop" : "station " + std::to_string(j);
+  if (p > 0 && j != 0 && schedule_->scenario().stations[static_cast<size_t>(j)].timepoint) what += ", a timepoint";
+  std::string cause;
+  const std::string& tp = teleport_[static_cast<size_t>(bus)];
+  if (!tp.empty()) cause = tp + "; SUMO dropped the stop it was teleported past";
+  else cause = "SUMO did not stop it there (no teleport)";
+  if (!stopped_at.empty()) cause += "; it stopped at " + stopped_at + " instead";
+  else cause += "; it has no stop at " + want + " left";
+  if (p > 0) {
+    try {
+      cause += fmt::format("; {} held {} of its {} buses' room", want, libsumo::BusStop::getVehicleCount(want),
+                           net_->stop_room[static_cast<size_t>(j)]);
+    } catch (const std::exception&) {  // no count to tell
+    }
+  }
+  throw MissedStop(bus, p, want + " (" + what + ", loop " + std::to_string(p / n_ + 1) + ")", cause, time());
+}
+
+// After a teleport: SUMO drops the stops a vehicle is teleported past.
+void SumoCorridor::check_next_stop(int bus, const char* when) {
+  (void)when;
+  const std::string& id = bus_ids_[static_cast<size_t>(bus)];
+  const auto stops = libsumo::Vehicle::getStops(id, 1);
+  const std::string want = expected_stop(next_visit_[static_cast<size_t>(bus)]);
+  if (stops.empty() || stops[0].stoppingPlaceID != want) missed(bus, "");
+}
 
 void SumoCorridor::close() {
   if (!started_) return;
@@ -100,6 +155,7 @@ void SumoCorridor::reset(const Trace& trace) {
   trace_ = &trace;
   state_.reset(trace.rider_seed);  // the riders of the seed, as in Simulation::reset
   std::fill(next_visit_.begin(), next_visit_.end(), 0);
+  for (auto& t : teleport_) t.clear();
   for (Move& m : moves_) m = Move{};
   for (auto& p : pending_) p.clear();
   std::fill(last_phase_.begin(), last_phase_.end(), -1);
@@ -123,7 +179,7 @@ void SumoCorridor::reset(const Trace& trace) {
                                   "--duration-log.disable", "true",
                                   "--xml-validation", "never",
                                   "--xml-validation.net", "never",
-                                  "--time-to-teleport", "300"};
+                                  "--time-to-teleport", format_double(run_.time_to_teleport)};
   if (run_.tripinfo) {
     std::filesystem::create_directories(run_.work);
     cmd.insert(cmd.end(), {"--tripinfo-output", (run_.work / "tripinfo.xml").string()});
@@ -138,8 +194,9 @@ void SumoCorridor::reset(const Trace& trace) {
   // The first move starts at the depot's stop: this much further from station 1 than a
   // move from the terminal's stop (act() scales its free speed to keep its drive time).
   const std::string& first = net_->edges[0][0];
-  depot_extra_ = libsumo::Simulation::getDistanceRoad(net_->depot_edge, kDepotStopEnd, first, kStopEnd, true);
-  if (!(depot_extra_ > 0 && depot_extra_ < 1000)) depot_extra_ = kDepotLength - kDepotStopEnd + kStopEnd;
+  const double front = net_->stop_end[0];
+  depot_extra_ = libsumo::Simulation::getDistanceRoad(net_->depot_edge, kDepotStopEnd, first, front, true);
+  if (!(depot_extra_ > 0 && depot_extra_ < 1000 + front)) depot_extra_ = kDepotLength - kDepotStopEnd + front;
 }
 
 void SumoCorridor::step() {
@@ -147,6 +204,20 @@ void SumoCorridor::step() {
   const double now = time();
   teleports_ += libsumo::Simulation::getStartingTeleportNumber();
   const int buses = schedule_->scenario().buses;
+  // Teleports of buses (--time-to-teleport): where from, and whether the next stop is left.
+  for (const std::string& id : libsumo::Simulation::getStartingTeleportIDList()) {
+    const int i = bus_index(id, buses);
+    if (i < 0) continue;
+    teleport_[static_cast<size_t>(i)] =
+        fmt::format("SUMO teleported it at {} s from lane {}, where it had stood for {} s (--time-to-teleport {} s: "
+                    "jammed, e.g. queued behind a full stop)",
+                    format_double(now), bus_lane_[static_cast<size_t>(i)].empty() ? "?" : bus_lane_[static_cast<size_t>(i)],
+                    format_double(bus_waiting_[static_cast<size_t>(i)]), format_double(run_.time_to_teleport));
+  }
+  for (const std::string& id : libsumo::Simulation::getEndingTeleportIDList()) {
+    const int i = bus_index(id, buses);
+    if (i >= 0 && moves_[static_cast<size_t>(i)].moving) check_next_stop(i, "after a teleport");
+  }
   // Departures: the stop of the last visit ended; the bus is on its move.
   for (const std::string& id : libsumo::Simulation::getStopEndingVehiclesIDList()) {
     const int i = bus_index(id, buses);
@@ -161,6 +232,7 @@ void SumoCorridor::step() {
     r.departure = dep - run_.step;  // the corridor's clock
     state_.departed(i, p, r.departure);  // passenger mode: the last departure, as SUMO reports it
     moves_[static_cast<size_t>(i)].moving = true;
+    teleport_[static_cast<size_t>(i)].clear();
   }
   // Arrivals: a bus's stop started (the stop's own arrival time).
   for (const std::string& id : libsumo::Simulation::getStopStartingVehiclesIDList()) {
@@ -169,10 +241,7 @@ void SumoCorridor::step() {
     const auto stops = libsumo::Vehicle::getStops(id, 1);
     if (stops.empty()) continue;
     const int p = next_visit_[static_cast<size_t>(i)];
-    const std::string& expected = p == 0 ? net_->depot_stop : net_->stops[static_cast<size_t>(p % n_)];
-    if (stops[0].stoppingPlaceID != expected)
-      throw Error(fmt::format("SUMO: bus {} stopped at {} on visit {}, expected {}", i, stops[0].stoppingPlaceID, p,
-                              expected));
+    if (stops[0].stoppingPlaceID != expected_stop(p)) missed(i, stops[0].stoppingPlaceID);
     const double a = (stops[0].arrival >= 0 ? stops[0].arrival : now) - run_.step;  // the corridor's clock
     queue_.push_back({a, i});
     moves_[static_cast<size_t>(i)].moving = false;
@@ -184,6 +253,13 @@ void SumoCorridor::step() {
     if (m.moving && m.share != 0) request_priority(i, m);
   }
   keep_plans();
+  if (run_.time_to_teleport > 0)  // for the message of a teleport
+    for (const std::string& id : libsumo::Vehicle::getIDList()) {
+      const int i = bus_index(id, buses);
+      if (i < 0) continue;
+      bus_lane_[static_cast<size_t>(i)] = libsumo::Vehicle::getLaneID(id);
+      bus_waiting_[static_cast<size_t>(i)] = libsumo::Vehicle::getWaitingTime(id);
+    }
   if (run_.on_step) run_.on_step(now);
 }
 
@@ -350,10 +426,16 @@ const DecisionContext* SumoCorridor::next() {
       finished_ = true;
       return nullptr;
     }
-    if (clock() > limit_)
-      throw Error(fmt::format("SUMO: the run did not finish by {} s ({} of {} buses made their last arrival, {} "
-                              "teleports); the network is jammed",
-                              format_double(limit_), done_, s.buses, teleports_));
+    if (clock() > limit_) {
+      std::string stuck;
+      for (int i = 0; i < s.buses && stuck.size() < 400; ++i)
+        if (next_visit_[static_cast<size_t>(i)] < visits_)
+          stuck += fmt::format("{}bus {} before visit {} ({})", stuck.empty() ? "" : ", ", i,
+                               next_visit_[static_cast<size_t>(i)], expected_stop(next_visit_[static_cast<size_t>(i)]));
+      throw RunFailed(fmt::format("SUMO: the run did not finish by {} s ({} of {} buses made their last arrival, {} "
+                                  "teleports); the network is jammed: {}",
+                                  format_double(limit_), done_, s.buses, teleports_, stuck));
+    }
     step();
   }
 }
@@ -506,7 +588,9 @@ std::vector<SeedRun> run_round(const Schedule& schedule, const Network& network,
   const int n = schedule.stations();
   auto result_file = [&](int seed) { return work / ("seed-" + std::to_string(seed) + ".txt"); };
   std::vector<std::pair<pid_t, int>> running;  // (child, seed), oldest first
+  const pid_t parent = getpid();
   std::string failure;
+  bool failed_run = false;  // a child's run broke the model's rules (RunFailed): exit 3
   auto reap = [&] {
     const auto [pid, seed] = running.front();
     running.erase(running.begin());
@@ -515,6 +599,7 @@ std::vector<SeedRun> run_round(const Schedule& schedule, const Network& network,
     }
     if (!(WIFEXITED(status) && WEXITSTATUS(status) == 0) && failure.empty()) {
       std::error_code ec;
+      failed_run = WIFEXITED(status) && WEXITSTATUS(status) == 4;
       failure = std::filesystem::exists(result_file(seed), ec) ? read_file(result_file(seed))
                                                                : "the calibration run of seed " + std::to_string(seed) +
                                                                      " ended abnormally (status " +
@@ -529,6 +614,7 @@ std::vector<SeedRun> run_round(const Schedule& schedule, const Network& network,
     const pid_t pid = fork();
     if (pid < 0) throw Error("calibration: fork failed: " + std::string(std::strerror(errno)));
     if (pid == 0) {  // the child: one SUMO run, its sums to a file, then out without cleanup
+      end_with_parent(parent);
       int rc = 0;
       try {
         const SeedRun r =
@@ -539,14 +625,17 @@ std::vector<SeedRun> run_round(const Schedule& schedule, const Network& network,
           write_file_atomic(result_file(seed), "calibration run of seed " + std::to_string(seed) + ": " + e.what());
         } catch (const std::exception&) {  // nothing more to tell
         }
-        rc = 3;
+        rc = dynamic_cast<const RunFailed*>(&e) != nullptr ? 4 : 3;
       }
       std::_Exit(rc);
     }
     running.emplace_back(pid, seed);
   }
   while (!running.empty()) reap();
-  if (!failure.empty()) throw Error(failure);
+  if (!failure.empty()) {
+    if (failed_run) throw RunFailed(failure);
+    throw Error(failure);
+  }
   for (int seed = 0; seed < seeds; ++seed) out.push_back(parse_seed_run(read_file(result_file(seed)), n, result_file(seed)));
   return out;
 }
@@ -681,9 +770,9 @@ Prepared prepare(const Schedule& schedule, const std::filesystem::path& dir, dou
   out.network = plan_network(s);
   out.files = network_files(dir);
   // The network's identity: the scenario's hash (the [signals] table included) and the
-  // generator's version (2: the depot); the calibration's adds its own version (3: secant
+  // generator's version (2: the depot; 3: stops that hold the fleet where it lays over); the calibration's adds its own version (3: secant
   // rounds to within 1.5% of r_j + E[w_j], the bracket over the last rounds) and the step length.
-  const std::string stamp = "debunch-sumo-network-2 " + scenario_hash(s);
+  const std::string stamp = "debunch-sumo-network-3 " + scenario_hash(s);
   const std::filesystem::path stamp_file = dir / "network.stamp";
   std::error_code ec;
   const bool have = std::filesystem::exists(out.files.net, ec) && std::filesystem::exists(stamp_file, ec) &&

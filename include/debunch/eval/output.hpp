@@ -23,6 +23,10 @@ std::string csv_field(const std::string& text);
 // One row per (bus, visit), sorted by bus then visit; numbers read back to the same
 // double; the last visit of a bus leaves departure ... reward empty.
 std::string visits_csv(const Schedule& schedule, const std::vector<VisitRecord>& records);
+// Only the visits made: bus i's rows 0 ... made[i] (a run that ended early, e.g. SUMO's
+// missed stop; made[i] = -1: none).
+std::string visits_csv(const Schedule& schedule, const std::vector<VisitRecord>& records,
+                       const std::vector<int>& made);
 
 struct RunInfo {
   std::string scenario;

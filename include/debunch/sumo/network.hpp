@@ -17,6 +17,11 @@ namespace debunch::sumo {
 // Geometry constants of the generated network (docs/sumo.md).
 inline constexpr double kStopStart = 5.0;    // m from the station: the bus stop area ...
 inline constexpr double kStopEnd = 45.0;     // ... room for three 12 m buses
+// Where buses lay over (the terminal, timepoints: model.md §2.4) the stop is longer: room
+// for every bus of the fleet, kBusSpace m each, as far as the segment's first edge allows
+// (up to kStopMargin m before its end).
+inline constexpr double kBusSpace = 14.5;    // m: a 12 m bus and its 2.5 m minimum gap
+inline constexpr double kStopMargin = 10.0;  // m left free before the next junction
 inline constexpr double kMinPiece = 60.0;    // m: the shortest edge between two junctions
 inline constexpr double kCrossLength = 150.0;  // m of cross street on each side of a signal
 inline constexpr double kLaneSpeed = 13.89;  // m/s (50 km/h) on the corridor and cross streets
@@ -52,6 +57,8 @@ struct Network {
   std::vector<std::vector<std::string>> edges;  // per segment j, in driving order
   std::vector<std::vector<double>> piece_length;  // m, per segment, per edge
   std::vector<std::string> stops;          // per station j: on edges[j][0]
+  std::vector<double> stop_end;            // per station j: m, the stop spans kStopStart ... this
+  std::vector<int> stop_room;              // per station j: the buses it holds at once
   std::string depot_edge = "depot";        // feeds s0, the start of edges[0][0]
   std::string depot_stop = "depot";        // visit 0 of every bus
   std::vector<std::vector<int>> signals_of;  // per segment: indices into `signals`

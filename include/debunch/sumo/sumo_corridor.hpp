@@ -28,6 +28,7 @@
 #include <string>
 #include <vector>
 
+#include "debunch/common/error.hpp"
 #include "debunch/sim/simulation.hpp"
 #include "debunch/sumo/network.hpp"
 
@@ -43,6 +44,10 @@ struct SumoRunOptions {
   // Called after every SUMO step with the clock (tests, time-space diagrams); may query
   // libsumo but must not change the simulation.
   std::function<void(double)> on_step;
+  // SUMO's --time-to-teleport, s; < 0: never. A teleport moves a jammed vehicle past the
+  // jam and so past a bus's stop; buses are never jammed for good on these networks (the
+  // stops where they lay over hold the fleet), so none by default.
+  double time_to_teleport = -1.0;
 };
 
 // Extra measures of a SUMO run.
@@ -53,6 +58,22 @@ struct SumoMeasures {
   int teleports = 0;                     // SUMO teleports of any vehicle (should be 0)
   double simulated_seconds = 0.0;
 };
+
+// SUMO let a bus miss the stop of one of its visits (it stopped elsewhere first, or SUMO
+// dropped the stop, as when it teleports a jammed bus past it): the run cannot go on, as
+// every later visit would be another stop's. The message names the bus, the visit, the
+// stop and the cause; the records of the visits made so far are kept.
+class MissedStop : public RunFailed {
+ public:
+  MissedStop(int bus, int visit, std::string stop, std::string cause, double time);
+  int bus = 0, visit = 0;
+  std::string stop, cause;
+  double time = 0.0;  // SUMO's clock when it was found
+};
+
+// In a child just forked from `parent` (getpid() before the fork): the child is killed when
+// the parent ends (PR_SET_PDEATHSIG), and ends at once if the parent ended already.
+void end_with_parent(int parent);
 
 class SumoCorridor final : public Corridor {
  public:
@@ -79,6 +100,8 @@ class SumoCorridor final : public Corridor {
   const std::vector<double>& arrivals_at(int visit) const override { return state_.arrivals_at(visit); }
 
   const std::vector<VisitRecord>& records() const override { return state_.records(); }
+  // The visits made so far per bus (last_visits(): -1 before the dispatch): after a
+  // RunFailed, the records worth writing are those.
   const VisitRecord& record(int bus, int visit) const { return state_.record(bus, visit); }
   // After the run (finished()): closes SUMO and reads the trip info.
   SumoMeasures finish();
@@ -114,6 +137,8 @@ class SumoCorridor final : public Corridor {
     std::vector<char> served;
   };
   void step();
+  [[noreturn]] void missed(int bus, const std::string& stopped_at);
+  void check_next_stop(int bus, const char* when);
   void request_priority(int bus, Move& m);
   struct SignalNow {          // a signal as a request finds it
     const Signal* sg = nullptr;
@@ -142,6 +167,10 @@ class SumoCorridor final : public Corridor {
   std::vector<Arrival> queue_;                 // arrivals of the last step not yet handled
   std::vector<Move> moves_;
   std::vector<std::string> bus_ids_;
+  std::vector<std::string> bus_lane_;          // per bus: its lane at the last step
+  std::vector<double> bus_waiting_;            // per bus: its waiting time at the last step
+  std::vector<std::string> teleport_;          // per bus: its last teleport on this move, told
+  std::string expected_stop(int visit) const;
   std::vector<std::vector<Pending>> pending_;  // per signal
   std::vector<int> last_phase_;                // per signal
   std::vector<double> busy_until_;             // per signal: no new request before this
