@@ -80,10 +80,12 @@ Network plan_network(const Scenario& s) {
     // A stop where buses lay over (the terminal; a timepoint) holds the whole fleet if the
     // first edge allows: a bus that finds a stop full queues behind it, on the road.
     const bool lays_over = j == 0 || st.timepoint;
-    const double wanted = lays_over ? kStopStart + kBusSpace * s.buses + 1.0 : kStopEnd;
+    // SUMO stops a bus with its front in the stop, kBusSpace behind the one ahead: the
+    // room is 1 + (end - start) / kBusSpace; the last of M buses stops wholly on the edge.
+    const double wanted = lays_over ? kStopStart + kBusSpace * (s.buses - 1) + 13.0 : kStopEnd;
     const double end = std::max(kStopEnd, std::min(wanted, piece - kStopMargin));
     net.stop_end.push_back(end);
-    net.stop_room.push_back(static_cast<int>((end - kStopStart + 2.5) / kBusSpace));
+    net.stop_room.push_back(1 + static_cast<int>((end - kStopStart) / kBusSpace));
   }
   return net;
 }

@@ -108,7 +108,8 @@ void SumoCorridor::missed(int bus, const std::string& stopped_at) {
   if (p > 0 && j != 0 && schedule_->scenario().stations[static_cast<size_t>(j)].timepoint) what += ", a timepoint";
   std::string cause;
   const std::string& tp = teleport_[static_cast<size_t>(bus)];
-  if (!tp.empty()) cause = tp + "; SUMO dropped the stop it was teleported past";
+  if (tp.find("teleported") != std::string::npos) cause = tp + "; SUMO dropped the stop it was teleported past";
+  else if (!tp.empty()) cause = tp;
   else cause = "SUMO did not stop it there (no teleport)";
   if (!stopped_at.empty()) cause += "; it stopped at " + stopped_at + " instead";
   else cause += "; it has no stop at " + want + " left";
@@ -204,6 +205,19 @@ void SumoCorridor::step() {
   const double now = time();
   teleports_ += libsumo::Simulation::getStartingTeleportNumber();
   const int buses = schedule_->scenario().buses;
+  // Buses keep to the stops' lane (0): a bus that changed to the left lane to pass a queue
+  // could reach its stop beside it, and SUMO passed the stop without a word (the bus then
+  // drove on to its route's end).
+  for (const std::string& id : libsumo::Simulation::getDepartedIDList())
+    if (bus_index(id, buses) >= 0) libsumo::Vehicle::setLaneChangeMode(id, 0);
+  // A bus that left the network before its last visit passed a stop.
+  for (const std::string& id : libsumo::Simulation::getArrivedIDList()) {
+    const int i = bus_index(id, buses);
+    if (i >= 0 && next_visit_[static_cast<size_t>(i)] < visits_) {
+      teleport_[static_cast<size_t>(i)] += "it reached its route's end without stopping there: SUMO passed the stop";
+      missed(i, "");
+    }
+  }
   // Teleports of buses (--time-to-teleport): where from, and whether the next stop is left.
   for (const std::string& id : libsumo::Simulation::getStartingTeleportIDList()) {
     const int i = bus_index(id, buses);
@@ -428,10 +442,23 @@ const DecisionContext* SumoCorridor::next() {
     }
     if (clock() > limit_) {
       std::string stuck;
-      for (int i = 0; i < s.buses && stuck.size() < 400; ++i)
-        if (next_visit_[static_cast<size_t>(i)] < visits_)
-          stuck += fmt::format("{}bus {} before visit {} ({})", stuck.empty() ? "" : ", ", i,
-                               next_visit_[static_cast<size_t>(i)], expected_stop(next_visit_[static_cast<size_t>(i)]));
+      for (int i = 0; i < s.buses && stuck.size() < 1200; ++i)
+        if (next_visit_[static_cast<size_t>(i)] < visits_) {
+          const std::string& id = bus_ids_[static_cast<size_t>(i)];
+          std::string where = "not in the network";
+          try {
+            const std::string lane = libsumo::Vehicle::getLaneID(id);
+            if (!lane.empty())
+              where = fmt::format("on lane {} at {:.0f} m, {:.1f} m/s, standing {:.0f} s{}", lane,
+                                  libsumo::Vehicle::getLanePosition(id), libsumo::Vehicle::getSpeed(id),
+                                  libsumo::Vehicle::getWaitingTime(id),
+                                  (libsumo::Vehicle::getStopState(id) & 1) != 0 ? ", stopped" : "");
+          } catch (const std::exception&) {  // not in the network
+          }
+          stuck += fmt::format("{}bus {} before visit {} ({}): {}", stuck.empty() ? "" : "; ", i,
+                               next_visit_[static_cast<size_t>(i)], expected_stop(next_visit_[static_cast<size_t>(i)]),
+                               where);
+        }
       throw RunFailed(fmt::format("SUMO: the run did not finish by {} s ({} of {} buses made their last arrival, {} "
                                   "teleports); the network is jammed: {}",
                                   format_double(limit_), done_, s.buses, teleports_, stuck));

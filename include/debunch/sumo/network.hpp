@@ -18,7 +18,7 @@ namespace debunch::sumo {
 inline constexpr double kStopStart = 5.0;    // m from the station: the bus stop area ...
 inline constexpr double kStopEnd = 45.0;     // ... room for three 12 m buses
 // Where buses lay over (the terminal, timepoints: model.md §2.4) the stop is longer: room
-// for every bus of the fleet, kBusSpace m each, as far as the segment's first edge allows
+// for every bus of the fleet, kBusSpace m a bus, as far as the segment's first edge allows
 // (up to kStopMargin m before its end).
 inline constexpr double kBusSpace = 14.5;    // m: a 12 m bus and its 2.5 m minimum gap
 inline constexpr double kStopMargin = 10.0;  // m left free before the next junction
