@@ -1,6 +1,6 @@
 // The shipped drl-robust model (issue 13, models/drl-robust.json): embedded in the binary
-// byte for byte, its SHA-256 as recorded in models/drl-robust.sha256 (also in the
-// README), its own parameter checksum accepted, and its total cost on a few seeds as
+// byte for byte, its SHA-256 as recorded in models/drl-robust.sha256 (also in
+// docs/learning.md), its own parameter checksum accepted, and its total cost on a few seeds as
 // recorded in models/drl-robust.scores.csv when it was trained. CI does not retrain it;
 // models/README.md gives the command that reproduces it bit for bit.
 #include <gtest/gtest.h>
@@ -39,8 +39,8 @@ TEST(DrlRobust, EmbeddedFileAndChecksums) {
   ASSERT_NE(b, nullptr);
   EXPECT_EQ(std::string(b->json), read_file(kModels / "drl-robust.json"));
   EXPECT_EQ(std::string(b->sha256), trimmed(read_file(kModels / "drl-robust.sha256")));
-  // The README quotes the same digest and, like models/README.md, the command that made it.
-  const std::string readme = read_file(std::filesystem::path(DEBUNCH_SOURCE_DIR) / "README.md");
+  // The learner's guide quotes the same digest and, like models/README.md, the command that made it.
+  const std::string readme = read_file(std::filesystem::path(DEBUNCH_SOURCE_DIR) / "docs" / "learning.md");
   EXPECT_NE(readme.find(b->sha256), std::string::npos);
   const std::string command = "debunch train --preset robust --workers 2 --out out/drl-robust";
   EXPECT_NE(readme.find(command), std::string::npos);

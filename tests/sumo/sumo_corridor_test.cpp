@@ -280,7 +280,9 @@ TEST(SumoCorridor, ControllersSeeTheSameDecisionContextAsInTheAbstractWorld) {
     EXPECT_DOUBLE_EQ(c->ready, c->time + c->dwell);  // terminal = "schedule": no layover in ready
     EXPECT_EQ(c->ranges, &t.schedule.ranges(c->station));
     EXPECT_EQ(c->schedule, &t.schedule);
-    ASSERT_EQ(c->history, &corridor);
+    ASSERT_NE(c->history, nullptr);  // the corridor's state (arrival_rules.hpp), causal
+    EXPECT_EQ(&c->history->schedule(), &t.schedule);
+    EXPECT_EQ(c->history->last_visits().data(), corridor.last_visits().data());
     EXPECT_EQ(c->history->last_visit(c->bus), c->visit);
     EXPECT_DOUBLE_EQ(c->history->arrival(c->bus, c->visit), c->time);
     EXPECT_THROW(c->history->arrival(c->bus, c->visit + 1), Error);  // causal
