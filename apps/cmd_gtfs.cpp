@@ -19,7 +19,8 @@ namespace debunch::cli {
 namespace {
 
 struct GtfsArgs {
-  std::string feed, route, direction, date, from, to, out, boardings, speed_band = "0.97,1.035", name;
+  std::string feed, route, direction, date, from, to, out, boardings, speed_band = "0.97,1.035", name,
+      timepoints = "joints";
   bool list = false;
   double demand_rate = 0.01, volume_cost = 1.0, signals_per_km = 1.0, radius = 150.0, joint_time = 0.0, alight_share = 0.2;
   int signals = -1;
@@ -55,6 +56,7 @@ void run_import(const GtfsArgs& a) {
     throw Error("--speed-band: expected MIN,MAX ratios such as 0.97,1.035, got \"" + a.speed_band + "\"");
   }
   o.same_place_radius = a.radius;
+  o.timepoints = gtfs::parse_timepoint_mode(a.timepoints, "--timepoints");
   o.name = a.name;
   const gtfs::ImportResult r = gtfs::import_route(a.feed, o);
   write_file_atomic(a.out, r.toml);
@@ -139,7 +141,13 @@ void register_gtfs(CLI::App& app) {
   cmd->add_option("--out", a->out, "Scenario file to write (TOML)");
   cmd->add_option("--name", a->name, "Scenario name (default gtfs-ROUTE)");
   cmd->add_option("--joint-time", a->joint_time,
-                  "Seconds between the directions where no trip has a matching block trip");
+                  "Seconds: the gap between the directions where no trip has a matching block trip; the "
+                  "deadhead of a gap joint; a merged joint's layover where no trip has a matching trip");
+  cmd->add_option("--timepoints", a->timepoints,
+                  "joints: the later direction's first station is a timepoint holding the layover; feed: also "
+                  "the stations with stop_times.timepoint = 1 and slack; none: no timepoint (model.md §10)")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"joints", "feed", "none"}));
   cmd->add_option("--demand-rate", a->demand_rate, "beta_j at every station (default 0.01)")->capture_default_str();
   cmd->add_option("--boardings", a->boardings,
                   "CSV stop_id,boardings_per_hour: written as passenger mode's [passengers].arrival_rate "

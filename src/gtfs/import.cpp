@@ -39,6 +39,7 @@ struct StopTime {
   long seq = 0;
   int arr = -1, dep = -1;  // s; -1: not given
   double dist = NAN;       // shape_dist_traveled, feed units
+  bool timepoint = true;   // stop_times.timepoint: 1, or empty or no column (GTFS); 0 is approximate
 };
 
 struct Frequency {
@@ -296,6 +297,7 @@ class Loader {
     const int c_trip = r.required_column("trip_id"), c_arr = r.required_column("arrival_time");
     const int c_dep = r.required_column("departure_time"), c_stop = r.required_column("stop_id");
     const int c_seq = r.required_column("stop_sequence"), c_dist = r.column("shape_dist_traveled");
+    const int c_tp = r.column("timepoint");
     std::string last;
     Trip* cur = nullptr;
     bool first = true;
@@ -328,6 +330,11 @@ class Loader {
       if (c_dist >= 0 && !trim(r.field(c_dist)).empty()) {
         st.dist = parse_real(r, c_dist, "a distance");
         has_shape_dist = true;
+      }
+      if (c_tp >= 0) {  // GTFS: empty means 1 (exact)
+        const std::string_view tp = trim(r.field(c_tp));
+        if (tp == "0") st.timepoint = false;
+        else if (!tp.empty() && tp != "1") r.fail(c_tp, "expected 0 or 1, got \"" + std::string(r.field(c_tp)) + "\"");
       }
       cur->rows.push_back(st);
     }
@@ -363,6 +370,7 @@ class Loader {
       for (const StopTime& s : v) {
         if (!merged.empty() && merged.back().stop == s.stop) {
           merged.back().dep = s.dep;  // arrival of the first, departure of the last
+          merged.back().timepoint = s.timepoint;  // the last row decides (model.md §10 step 7)
           continue;
         }
         merged.push_back(s);
@@ -471,6 +479,13 @@ struct JointDef {
   std::string how;            // same stop / same parent station / N m apart / not the same place
   std::vector<double> gaps;   // per later-direction pattern trip with a matching trip
   int trips = 0;              // later-direction pattern trips
+  // Timepoints (model.md §10 step 7), filled when the slack and run times are computed.
+  bool layover_from_flag = false;  // merged, no matching trip: the layover is --joint-time
+  double gap_median = 0;           // gap joint: the whole gap (matching trips, else --joint-time)
+  double deadhead = -1, deadhead_m = 0;  // gap joint split into deadhead + layover; -1: not split
+  std::string deadhead_how;
+  bool deadhead_clipped = false;   // the deadhead estimate exceeded the gap
+  int timepoint_station = -1;      // gap joint: the later direction's first station
 };
 
 struct Direction {
@@ -488,6 +503,13 @@ double great_circle_m(double lat1, double lon1, double lat2, double lon2) {
   const double a = std::sin(dlat / 2) * std::sin(dlat / 2) +
                    std::cos(lat1 * r) * std::cos(lat2 * r) * std::sin(dlon / 2) * std::sin(dlon / 2);
   return 2 * kEarthRadius * std::asin(std::min(1.0, std::sqrt(a)));
+}
+
+TimepointMode parse_timepoint_mode(const std::string& text, const std::string& what) {
+  if (text == "joints") return TimepointMode::Joints;
+  if (text == "feed") return TimepointMode::Feed;
+  if (text == "none") return TimepointMode::None;
+  throw Error(what + ": expected joints, feed or none, got \"" + text + "\"");
 }
 
 int parse_clock(const std::string& text, const std::string& what) {
@@ -740,45 +762,8 @@ ImportResult import_route(const fs::path& feed_path, const ImportOptions& o) {
     if (!(headway > 0)) throw Error("route " + route_label + ": the median headway is 0 s (duplicate trips?)");
   }
 
-  // Slack and run times (SPEC 10).
   const auto pos_of = [&](const Trip* t, int k) -> const StopTime& { return t->rows[static_cast<size_t>(k)]; };
-  std::vector<std::string> notes;
-  std::vector<double> slack(n, 0.0), run(n, 0.0), length(n, 0.0);
-  for (size_t j = 0; j < n; ++j) {
-    const StationDef& s = st[j];
-    if (s.kind == StationDef::Dwell) {
-      std::vector<double> w;
-      for (const Trip* t : dirs[static_cast<size_t>(s.dir)].trips) w.push_back(pos_of(t, s.k).dep - pos_of(t, s.k).arr);
-      slack[j] = median(w);
-    } else if (s.kind == StationDef::Joint) {
-      const JointDef& jd = joints[static_cast<size_t>(s.joint)];
-      slack[j] = jd.gaps.empty() ? 0.0 : median(jd.gaps);
-    }
-  }
-  std::vector<std::string> capped;
-  for (size_t j = 0; j < n; ++j) {
-    const SegmentDef& g = seg[j];
-    double m = 0;
-    if (!g.gap) {
-      std::vector<double> v;
-      for (const Trip* t : dirs[static_cast<size_t>(g.dir)].trips) v.push_back(pos_of(t, g.to).arr - pos_of(t, g.from).dep);
-      m = median(v);
-    } else {
-      const JointDef& jd = joints[static_cast<size_t>(g.joint)];
-      if (!jd.gaps.empty()) m = median(jd.gaps);
-      else if (o.joint_time) m = *o.joint_time;
-      else
-        throw Error("route " + route_label + ": the joint from " + stop_label(jd.stop_a) + " to " +
-                    stop_label(jd.stop_b) + " is not the same place (" + jd.how + ") and no trip of direction " +
-                    std::to_string(dirs[static_cast<size_t>(jd.to_dir)].id) +
-                    " has a matching trip (same block_id, previous trip of the day in direction " +
-                    std::to_string(dirs[static_cast<size_t>(jd.from_dir)].id) + "); give --joint-time SECONDS");
-    }
-    const double dwell = beta[j] * headway;
-    if (m / 2 < dwell) capped.push_back(stop(st[j].stop).id);
-    run[j] = m - std::min(dwell, m / 2);
-  }
-
+  std::vector<double> length(n, 0.0);
   // Segment lengths: shape_dist_traveled (unit detected), else shapes.txt, else straight line.
   // Straight line between the segment's two stops (for an inner segment, the stops its trips
   // serve: the last one may be a bay of the terminal other than station 0's).
@@ -845,6 +830,123 @@ ImportResult import_route(const fs::path& feed_path, const ImportOptions& o) {
     length[j] = std::max(len, 1.0);  // stops at one point: 1 m, so that speeds stay defined
   }
 
+  // Slack, run times and timepoints (model.md §10 steps 6 and 7).
+  // Median scheduled time of each segment, arrival(j+1) - departure(j); a gap segment's is
+  // the median gap between a matching trip's last arrival and the later trip's first departure.
+  std::vector<double> slack(n, 0.0), run(n, 0.0), sched(n, 0.0);
+  std::vector<char> timepoint(n, 0);
+  const bool tp_on = o.timepoints != TimepointMode::None;
+  for (size_t j = 0; j < n; ++j) {
+    const SegmentDef& g = seg[j];
+    if (g.gap) continue;
+    std::vector<double> v;
+    for (const Trip* t : dirs[static_cast<size_t>(g.dir)].trips) v.push_back(pos_of(t, g.to).arr - pos_of(t, g.from).dep);
+    sched[j] = median(v);
+  }
+  // The route's median scheduled speed, over its inner segments with a positive time: the
+  // speed at which a deadhead between two directions is driven (model.md §10 step 7).
+  double route_speed = 0;
+  {
+    std::vector<double> v;
+    for (size_t j = 0; j < n; ++j)
+      if (!seg[j].gap && sched[j] > 0) v.push_back(length[j] / sched[j]);
+    if (!v.empty()) route_speed = median(v);
+  }
+  for (size_t j = 0; j < n; ++j) {
+    const StationDef& s = st[j];
+    if (s.kind == StationDef::Dwell) {
+      std::vector<double> w;
+      for (const Trip* t : dirs[static_cast<size_t>(s.dir)].trips) w.push_back(pos_of(t, s.k).dep - pos_of(t, s.k).arr);
+      slack[j] = median(w);
+    } else if (s.kind == StationDef::Joint) {
+      // A merged joint: the layover of the later direction (model.md §10 step 7), a timepoint.
+      JointDef& jd = joints[static_cast<size_t>(s.joint)];
+      if (!jd.gaps.empty()) slack[j] = median(jd.gaps);
+      else if (!tp_on) slack[j] = 0.0;  // imports before timepoints: 0, said in the summary
+      else if (o.joint_time) {
+        slack[j] = *o.joint_time;
+        jd.layover_from_flag = true;
+      } else
+        throw Error("route " + route_label + ": at the joint " + stop_label(jd.stop_a) + " -> " +
+                    stop_label(jd.stop_b) + " (" + jd.how + ") no trip of direction " +
+                    std::to_string(dirs[static_cast<size_t>(jd.to_dir)].id) +
+                    " has a matching trip (same block_id, previous trip of the day in direction " +
+                    std::to_string(dirs[static_cast<size_t>(jd.from_dir)].id) +
+                    "), so its layover is unknown; give --joint-time SECONDS (or --timepoints none)");
+      if (tp_on) timepoint[j] = 1;
+    }
+  }
+  for (size_t j = 0; j < n; ++j) {
+    const SegmentDef& g = seg[j];
+    if (!g.gap) continue;
+    JointDef& jd = joints[static_cast<size_t>(g.joint)];
+    if (!jd.gaps.empty()) sched[j] = median(jd.gaps);
+    else if (o.joint_time) sched[j] = *o.joint_time;
+    else
+      throw Error("route " + route_label + ": the joint from " + stop_label(jd.stop_a) + " to " +
+                  stop_label(jd.stop_b) + " is not the same place (" + jd.how + ") and no trip of direction " +
+                  std::to_string(dirs[static_cast<size_t>(jd.to_dir)].id) +
+                  " has a matching trip (same block_id, previous trip of the day in direction " +
+                  std::to_string(dirs[static_cast<size_t>(jd.from_dir)].id) + "); give --joint-time SECONDS");
+    jd.gap_median = sched[j];
+    // A block-gap joint that does not close the loop (model.md §10 step 7): the segment keeps
+    // the deadhead, the rest of the gap is the layover at the later direction's first station,
+    // which becomes a timepoint. The closing gap leads to station 0, the terminal (§2.2): kept whole.
+    const bool closing = jd.from_dir == nd - 1;
+    if (!tp_on || closing) continue;
+    const size_t k = (j + 1) % n;  // the later direction's first station
+    if (o.joint_time) {
+      jd.deadhead = *o.joint_time;
+      jd.deadhead_how = "--joint-time";
+    } else {
+      const Stop& a = stop(st[j].stop);
+      const Stop& b = stop(st[k].stop);
+      jd.deadhead_m = great_circle_m(a.lat, a.lon, b.lat, b.lon);
+      // Rounded to the second, as the timetable's times are.
+      jd.deadhead = route_speed > 0 ? std::max(60.0, std::round(jd.deadhead_m / route_speed)) : sched[j];
+      char buf[160];
+      std::snprintf(buf, sizeof buf, "%.0f m at the route's median scheduled speed %.2f m/s, at least 60 s",
+                    jd.deadhead_m, route_speed);
+      jd.deadhead_how = buf;
+    }
+    if (jd.gaps.empty()) {
+      // No matching trip: --joint-time is the whole gap and the deadhead; the station keeps its
+      // own scheduled wait (a measured gap would already contain it).
+      sched[j] = *o.joint_time;
+    } else {
+      if (jd.deadhead > sched[j]) {
+        jd.deadhead_clipped = true;
+        jd.deadhead = sched[j];
+      }
+      slack[k] = sched[j] - jd.deadhead;
+      sched[j] = jd.deadhead;
+    }
+    jd.timepoint_station = static_cast<int>(k);
+    timepoint[k] = 1;
+  }
+  // --timepoints feed: also every station j != 0 with a positive median slack whose
+  // stop_times.timepoint is 1 on at least half of its direction's pattern trips.
+  std::vector<std::string> feed_marked(n);  // "k of m" trips, for the summary
+  if (o.timepoints == TimepointMode::Feed)
+    for (size_t j = 1; j < n; ++j) {
+      const StationDef& s = st[j];
+      if (timepoint[j] || s.kind != StationDef::Dwell || !(slack[j] > 0)) continue;
+      const auto& trips = dirs[static_cast<size_t>(s.dir)].trips;
+      size_t exact = 0;
+      for (const Trip* t : trips) exact += pos_of(t, s.k).timepoint ? 1 : 0;
+      if (2 * exact >= trips.size()) {
+        timepoint[j] = 2;  // marked from the feed
+        feed_marked[j] = std::to_string(exact) + " of " + std::to_string(trips.size());
+      }
+    }
+  std::vector<std::string> capped;
+  for (size_t j = 0; j < n; ++j) {
+    const double m = sched[j];
+    const double dwell = beta[j] * headway;
+    if (m / 2 < dwell) capped.push_back(stop(st[j].stop).id);
+    run[j] = m - std::min(dwell, m / 2);
+  }
+
   // The scenario, with signals lowered where a move could not stay positive (SPEC 10).
   Scenario s;
   s.name = o.name.empty() ? "gtfs-" + lower(rt.short_name.empty() ? rt.id : rt.short_name) : o.name;
@@ -857,6 +959,7 @@ ImportResult import_route(const fs::path& feed_path, const ImportOptions& o) {
     x.run_time = run[j];
     x.demand_rate = beta[j];
     x.slack = slack[j];
+    x.timepoint = timepoint[j] != 0;
     x.volume_cost = o.volume_cost;
     x.length = length[j];
     const double v = length[j] / run[j];
@@ -923,6 +1026,9 @@ ImportResult import_route(const fs::path& feed_path, const ImportOptions& o) {
   flags += " --speed-band " + format_double(o.speed_min_ratio) + "," + format_double(o.speed_max_ratio);
   flags += " --same-place-radius " + format_double(o.same_place_radius);
   if (o.joint_time) flags += " --joint-time " + format_double(*o.joint_time);
+  // Only when not the default, so that files imported before timepoints regenerate unchanged.
+  if (o.timepoints == TimepointMode::Feed) flags += " --timepoints feed";
+  if (o.timepoints == TimepointMode::None) flags += " --timepoints none";
   if (!o.name.empty()) flags += " --name " + o.name;
 
   std::string t;
@@ -945,6 +1051,8 @@ ImportResult import_route(const fs::path& feed_path, const ImportOptions& o) {
   t += toml_array("run_time", run, num);
   if (o.boardings_file.empty()) t += toml_array("demand_rate", beta, num);  // else [passengers]
   t += toml_array("slack", slack, num);
+  if (std::any_of(timepoint.begin(), timepoint.end(), [](char x) { return x != 0; }))  // model.md §2.4, 5
+    t += toml_array("timepoint", timepoint, [](char x) { return std::string(x ? "true" : "false"); });
   t += toml_array("length", length, num);
   t += toml_array("speed_min", field([](const Station& x) { return x.speed_min; }), num);
   t += toml_array("speed_max", field([](const Station& x) { return x.speed_max; }), num);
@@ -1001,13 +1109,36 @@ ImportResult import_route(const fs::path& feed_path, const ImportOptions& o) {
     if (j.merged) {
       sum += "one station (" + j.how + ")";
       if (closing) sum += ", the terminal (its slack is 0)\n";
-      else sum += j.gaps.empty() ? ", slack 0: no matching trip\n"
-                                 : ", slack " + format_double(median(j.gaps)) + " s, median over " + match + "\n";
-    } else {
-      sum += "not the same place (" + j.how + "), a segment of ";
-      sum += j.gaps.empty() ? format_double(*o.joint_time) + " s from --joint-time: no matching trip\n"
-                            : format_double(median(j.gaps)) + " s, median over " + match + "\n";
+      else if (!j.gaps.empty()) sum += ", slack " + format_double(median(j.gaps)) + " s, median over " + match + "\n";
+      else if (j.layover_from_flag) sum += ", slack " + format_double(*o.joint_time) + " s from --joint-time: no matching trip\n";
+      else sum += ", slack 0: no matching trip\n";
+      continue;
     }
+    sum += "not the same place (" + j.how + "), a segment of ";
+    const std::string gap = j.gaps.empty() ? format_double(*o.joint_time) + " s from --joint-time: no matching trip"
+                                           : format_double(j.gap_median) + " s, median over " + match;
+    if (j.timepoint_station < 0) {
+      sum += gap + "\n";
+      continue;
+    }
+    const size_t k = static_cast<size_t>(j.timepoint_station);
+    sum += format_double(j.deadhead) + " s deadhead (" +
+           (j.deadhead_clipped ? "longer than the gap, so the whole gap" : j.deadhead_how) +
+           "), and the layover " + format_double(slack[k]) + " s at " + stop_label(st[k].stop) + "; the gap is " +
+           gap + "\n";
+  }
+  // The timepoints (model.md §2.4, §10 step 7).
+  {
+    std::string l;
+    for (size_t j = 0; j < n; ++j) {
+      if (!timepoint[j]) continue;
+      l += (l.empty() ? "" : "; ") + std::to_string(j) + " " + stop_label(st[j].stop) + " (slack " + format_double(slack[j]) + " s";
+      if (timepoint[j] == 2) l += ", stop_times.timepoint 1 on " + feed_marked[j] + " trips";
+      l += ")";
+    }
+    if (o.timepoints == TimepointMode::None) sum += "  timepoints: none (--timepoints none)\n";
+    else if (l.empty()) sum += "  timepoints: none (no joint but the terminal" + std::string(o.timepoints == TimepointMode::Feed ? ", none marked in the feed)\n" : ")\n");
+    else sum += "  timepoints: " + l + "\n";
   }
   if (!capped.empty()) {
     std::string l;

@@ -238,10 +238,13 @@ TEST(GtfsImport, OutAndBackMergedByStopIdAndParentStation) {
 
 TEST(GtfsImport, BlockGapSegmentAndJointTime) {
   // Direction 1 starts at B2, 333 m north of B, no parent station: the joint is a segment.
-  // Its run time is the median of the matching gaps, (300 + 360) / 2 = 330, less the dwell 6:
-  // 324. Stations A1, X, B, B2, Y (N = 5); slack at B and B2 is their dwell, 0.
+  // Without timepoints its run time is the median of the matching gaps, (300 + 360) / 2 = 330,
+  // less the dwell 6: 324. Stations A1, X, B, B2, Y (N = 5); slack at B and B2 is their dwell, 0.
+  // (The default, --timepoints joints, splits that gap: GtfsTimepoints.BlockGapIsSplit.)
   const fs::path feed = write_feed("gap", out_and_back(true, "0.003,0.02"));
-  const Scenario s = parse(debunch::gtfs::import_route(feed, options()).toml);
+  ImportOptions none = options();
+  none.timepoints = debunch::gtfs::TimepointMode::None;
+  const Scenario s = parse(debunch::gtfs::import_route(feed, none).toml);
   EXPECT_EQ(s.labels.id, (std::vector<std::string>{"A1", "X", "B", "B2", "Y"}));
   EXPECT_EQ(run_times(s), (std::vector<double>{294, 294, 324, 294, 354}));
   EXPECT_EQ(slacks(s), (std::vector<double>{0, 30, 0, 0, 0}));
@@ -262,6 +265,12 @@ TEST(GtfsImport, BlockGapSegmentAndJointTime) {
   const auto r = debunch::gtfs::import_route(nob, o);
   EXPECT_EQ(parse(r.toml).stations[2].run_time, 194);
   EXPECT_THAT(r.summary, HasSubstr("200 s from --joint-time: no matching trip"));
+  // With timepoints (the default) and no matching trip, --joint-time is the whole gap and the
+  // deadhead, so B2 keeps its own scheduled wait (0) as its slack; it is still the timepoint.
+  EXPECT_EQ(slacks(parse(r.toml)), (std::vector<double>{0, 30, 0, 0, 0}));
+  EXPECT_THAT(r.toml, HasSubstr("timepoint = [false, false, false, true, false]"));
+  o.timepoints = debunch::gtfs::TimepointMode::None;
+  EXPECT_EQ(parse(debunch::gtfs::import_route(nob, o).toml).stations[2].run_time, 194);
   fs::remove_all(nob);
 }
 
@@ -603,4 +612,223 @@ TEST(GtfsImport, BoardingsGiveDemandRates) {
   EXPECT_DOUBLE_EQ(s.passengers->board_time, 2.0);
   EXPECT_THAT(r.toml, Not(HasSubstr("demand_rate = [")));
   fs::remove_all(feed);
+}
+
+// Timepoints (model.md §10 step 7, §2.4). The feeds are those of GtfsImport above.
+namespace {
+
+using debunch::gtfs::TimepointMode;
+
+std::vector<bool> timepoints(const Scenario& s) {
+  std::vector<bool> v;
+  for (const auto& st : s.stations) v.push_back(st.timepoint);
+  return v;
+}
+
+ImportOptions with_mode(TimepointMode m, ImportOptions o = options()) {
+  o.timepoints = m;
+  return o;
+}
+
+// out_and_back() with a stop_times.timepoint column: X's rows of T1 get `t1_first` (the row
+// of stop_sequence 2) and `t1_last` (3); T2's X is empty (GTFS: 1); T3's X is 0; every other
+// row is 1.
+Files with_timepoint_column(const std::string& t1_first, const std::string& t1_last) {
+  Files f = out_and_back();
+  std::string out;
+  std::string text = f["stop_times.txt"];
+  size_t pos = 0;
+  while (pos < text.size()) {
+    const size_t end = text.find('\n', pos);
+    const std::string line = text.substr(pos, end - pos);
+    pos = end + 1;
+    std::string v = "1";
+    if (line.rfind("trip_id", 0) == 0) v = "timepoint";
+    else if (line == "T1,08:05:00,08:05:00,X,2,0") v = t1_first;
+    else if (line == "T1,08:05:20,08:05:30,X,3,0") v = t1_last;
+    else if (line == "T2,08:16:00,08:16:00,X,20,0") v = "";
+    else if (line == "T3,08:24:00,08:25:00,X,2,0") v = "0";
+    out += line + "," + v + "\n";
+  }
+  f["stop_times.txt"] = out;
+  return f;
+}
+
+}  // namespace
+
+TEST(GtfsTimepoints, MergedJointIsTheTimepointByDefault) {
+  // The out-and-back line: stations A1 (terminal), X, B (the merged joint), Y. Direction 1
+  // starts at B, so B is the timepoint, holding the layover as its slack: median(300, 360) =
+  // 330 s, the same slack as without timepoints. The closing joint A2 -> A1 is the terminal:
+  // never a timepoint. So timepoint = [false, false, true, false], and C = 1620 as before.
+  const fs::path feed = write_feed("tp-merged", out_and_back());
+  const auto r = debunch::gtfs::import_route(feed, options());
+  const Scenario s = parse(r.toml);
+  EXPECT_EQ(timepoints(s), (std::vector<bool>{false, false, true, false}));
+  EXPECT_EQ(slacks(s), (std::vector<double>{0, 30, 330, 0}));
+  EXPECT_EQ(debunch::Schedule(s).cycle_time(), 1620);
+  EXPECT_THAT(r.toml, HasSubstr("timepoint = [false, false, true, false]\n"));
+  EXPECT_THAT(r.summary, HasSubstr("  timepoints: 2 B Far End (slack 330 s)\n"));
+  EXPECT_THAT(r.toml, Not(HasSubstr("--timepoints")));  // the default is not recorded
+
+  // --timepoints none: the same numbers, no timepoint key, and the flag in [source].
+  const auto n = debunch::gtfs::import_route(feed, with_mode(TimepointMode::None));
+  const Scenario sn = parse(n.toml);
+  EXPECT_EQ(timepoints(sn), (std::vector<bool>(4, false)));
+  EXPECT_EQ(slacks(sn), slacks(s));
+  EXPECT_EQ(run_times(sn), run_times(s));
+  EXPECT_THAT(n.toml, Not(HasSubstr("timepoint =")));
+  EXPECT_THAT(n.toml, HasSubstr(" --timepoints none\""));
+  EXPECT_THAT(n.summary, HasSubstr("  timepoints: none (--timepoints none)\n"));
+  fs::remove_all(feed);
+}
+
+TEST(GtfsTimepoints, MergedJointWithoutMatchingTripNeedsJointTime) {
+  // Without block_id no trip of direction 1 has a matching trip, so B's layover is unknown:
+  // refused naming the joint, unless --joint-time gives it (240 s -> slack 240 at B). With
+  // --timepoints none the import behaves as before timepoints: slack 0, said in the summary.
+  const fs::path feed = write_feed("tp-nomatch", out_and_back(false));
+  try {
+    debunch::gtfs::import_route(feed, options());
+    FAIL() << "imported";
+  } catch (const Error& e) {
+    EXPECT_THAT(std::string(e.what()), HasSubstr("at the joint B Far End -> B Far End (same stop)"));
+    EXPECT_THAT(std::string(e.what()), HasSubstr("give --joint-time SECONDS"));
+  }
+  ImportOptions o = options();
+  o.joint_time = 240;
+  const auto r = debunch::gtfs::import_route(feed, o);
+  EXPECT_EQ(slacks(parse(r.toml)), (std::vector<double>{0, 30, 240, 0}));
+  EXPECT_EQ(timepoints(parse(r.toml)), (std::vector<bool>{false, false, true, false}));
+  EXPECT_THAT(r.summary, HasSubstr("slack 240 s from --joint-time: no matching trip"));
+  const auto n = debunch::gtfs::import_route(feed, with_mode(TimepointMode::None));
+  EXPECT_EQ(slacks(parse(n.toml)), (std::vector<double>{0, 30, 0, 0}));
+  EXPECT_THAT(n.summary, HasSubstr("slack 0: no matching trip"));
+  fs::remove_all(feed);
+}
+
+TEST(GtfsTimepoints, BlockGapIsSplitIntoDeadheadAndLayover) {
+  // Direction 1 starts at B2 (0.003, 0.02), 333.6 m north of B: a gap joint, whose matching
+  // gaps are 300 and 360 s, median 330. Stations A1, X, B, B2, Y.
+  // The route's median scheduled speed over its inner segments (straight-line lengths):
+  //   A1->X 1111.95 m / 300 s = 3.7065, X->B 1111.95 / 300 = 3.7065,
+  //   B2->Y 1133.97 / 300 = 3.780, Y->A2 1111.95 / 360 = 3.089  -> median 3.7065 m/s.
+  // Deadhead: 0.003 deg of latitude against 0.01 deg of longitude on the equator at 300 s,
+  // 333.585 / 3.7065 = 90 s (rounded to the second; >= 60). The gap segment keeps 90 s:
+  // r_2 = 90 - min(6, 45) = 84; the other 330 - 90 = 240 s are B2's slack, and B2 (station 3)
+  // is the timepoint.
+  // C = 5 * 6 + (30 + 240) + (294 + 294 + 84 + 294 + 354) = 1620, as without the split.
+  const fs::path feed = write_feed("tp-gap", out_and_back(true, "0.003,0.02"));
+  const auto r = debunch::gtfs::import_route(feed, options());
+  const Scenario s = parse(r.toml);
+  const std::vector<double> rt = run_times(s);
+  ASSERT_EQ(rt.size(), 5u);
+  EXPECT_EQ(rt[2], 84);
+  EXPECT_EQ(rt[0], 294);
+  EXPECT_EQ(rt[3], 294);
+  EXPECT_EQ(rt[4], 354);
+  const std::vector<double> sl = slacks(s);
+  EXPECT_EQ(sl[3], 240);
+  EXPECT_EQ(sl[1], 30);
+  EXPECT_EQ(timepoints(s), (std::vector<bool>{false, false, false, true, false}));
+  EXPECT_EQ(debunch::Schedule(s).cycle_time(), 1620);
+  EXPECT_THAT(r.summary, HasSubstr("90 s deadhead (334 m at the route's median scheduled speed 3.71 m/s"));
+  EXPECT_THAT(r.summary, HasSubstr("the layover 240 s at B2 Far End 2; the gap is 330 s, median over 2 of 3"));
+  EXPECT_THAT(r.summary, HasSubstr("timepoints: 3 B2 Far End 2 (slack 240 s)"));
+
+  // --joint-time 100 is the deadhead: r_2 = 100 - 6 = 94, slack 330 - 100 = 230.
+  ImportOptions o = options();
+  o.joint_time = 100;
+  const Scenario j = parse(debunch::gtfs::import_route(feed, o).toml);
+  EXPECT_EQ(j.stations[2].run_time, 94);
+  EXPECT_EQ(j.stations[3].slack, 230);
+  // A deadhead longer than the gap (400 > 330) keeps the whole gap: r_2 = 324, slack 0.
+  o.joint_time = 400;
+  const auto longer = debunch::gtfs::import_route(feed, o);
+  EXPECT_EQ(parse(longer.toml).stations[2].run_time, 324);
+  EXPECT_EQ(parse(longer.toml).stations[3].slack, 0);
+  EXPECT_THAT(longer.summary, HasSubstr("longer than the gap, so the whole gap"));
+  fs::remove_all(feed);
+
+  // At least 60 s: B2 at (0.001, 0.02) is 111.2 m from B, a gap with a 50 m radius. The
+  // estimate 0.1 * 300 = 30 s (the median speed stays 3.7065: B2->Y is 1119 m / 300 s = 3.73)
+  // is raised to 60: r_2 = 60 - min(6, 30) = 54, B2's slack 330 - 60 = 270.
+  const fs::path near = write_feed("tp-gap-near", out_and_back(true, "0.001,0.02"));
+  ImportOptions n = options();
+  n.same_place_radius = 50;
+  const Scenario sn = parse(debunch::gtfs::import_route(near, n).toml);
+  ASSERT_EQ(sn.station_count(), 5);
+  EXPECT_EQ(sn.stations[2].run_time, 54);
+  EXPECT_EQ(sn.stations[3].slack, 270);
+  EXPECT_TRUE(sn.stations[3].timepoint);
+  fs::remove_all(near);
+}
+
+TEST(GtfsTimepoints, FeedModeReadsStopTimesTimepoint) {
+  // --timepoints feed adds stations j != 0 with a positive median slack and timepoint 1 on at
+  // least half of their direction's pattern trips. X (slack 30): T1's X is two rows, of which
+  // the last decides (1), T2's is empty (1), T3's is 0: 2 of 3 >= 1.5, so X is marked. Y has
+  // timepoint 1 everywhere but slack 0: not marked. B is the joint's timepoint anyway.
+  const fs::path feed = write_feed("tp-feed", with_timepoint_column("0", "1"));
+  const auto r = debunch::gtfs::import_route(feed, with_mode(TimepointMode::Feed));
+  EXPECT_EQ(timepoints(parse(r.toml)), (std::vector<bool>{false, true, true, false}));
+  EXPECT_THAT(r.summary, HasSubstr("1 X Middle (slack 30 s, stop_times.timepoint 1 on 2 of 3 trips); 2 B Far End"));
+  EXPECT_THAT(r.toml, HasSubstr(" --timepoints feed\""));
+  // The default ignores the column: only B.
+  EXPECT_EQ(timepoints(parse(debunch::gtfs::import_route(feed, options()).toml)),
+            (std::vector<bool>{false, false, true, false}));
+  fs::remove_all(feed);
+
+  // T1's last X row 0 instead: 1 of 3 < 1.5, X is not marked.
+  const fs::path last0 = write_feed("tp-feed0", with_timepoint_column("1", "0"));
+  EXPECT_EQ(timepoints(parse(debunch::gtfs::import_route(last0, with_mode(TimepointMode::Feed)).toml)),
+            (std::vector<bool>{false, false, true, false}));
+  fs::remove_all(last0);
+
+  // No timepoint column: every row counts as 1, so X (3 of 3) is marked.
+  const fs::path plain = write_feed("tp-feed-plain", out_and_back());
+  EXPECT_EQ(timepoints(parse(debunch::gtfs::import_route(plain, with_mode(TimepointMode::Feed)).toml)),
+            (std::vector<bool>{false, true, true, false}));
+  fs::remove_all(plain);
+
+  // A value other than 0, 1 or empty is an error naming the file, line and column.
+  EXPECT_THAT(import_error(with_timepoint_column("2", "1"), with_mode(TimepointMode::Feed)),
+              HasSubstr("stop_times.txt:3: column timepoint: expected 0 or 1, got \"2\""));
+}
+
+TEST(GtfsTimepoints, OneDirectionLoopHasNoJointTimepoint) {
+  // The frequency loop L0, L1, L2: its only joint closes the loop at station 0, the terminal,
+  // so the default marks nothing (and writes no timepoint key). With `feed`, L1 (slack 20, no
+  // timepoint column, so 1 on 1 of 1 trips) becomes one.
+  const fs::path feed = write_feed("tp-loop", frequency_loop());
+  ImportOptions o = options("LOOP");
+  o.from = 8 * 3600 + 1800;
+  o.to = 10 * 3600;
+  const auto r = debunch::gtfs::import_route(feed, o);
+  EXPECT_THAT(r.toml, Not(HasSubstr("timepoint")));
+  EXPECT_THAT(r.summary, HasSubstr("  timepoints: none (no joint but the terminal)\n"));
+  const auto f = debunch::gtfs::import_route(feed, with_mode(TimepointMode::Feed, o));
+  EXPECT_EQ(timepoints(parse(f.toml)), (std::vector<bool>{false, true, false}));
+  fs::remove_all(feed);
+}
+
+TEST(GtfsCli, TimepointsFlag) {
+  const fs::path feed = write_feed("cli-tp", out_and_back());
+  const fs::path out = fresh_dir("cli-tp-out");
+  const std::string base = "import-gtfs " + feed.string() + " --route R1 --date 20260609 --from 08:00 --to 09:00 --out " +
+                           (out / "x.toml").string();
+  const auto bad = debunch::testing::run_cli(base + " --timepoints some");
+  EXPECT_NE(bad.status, 0);
+  EXPECT_THAT(bad.output, HasSubstr("--timepoints"));
+  EXPECT_FALSE(fs::exists(out / "x.toml"));
+  const auto none = debunch::testing::run_cli(base + " --timepoints none");
+  ASSERT_EQ(none.status, 0) << none.output;
+  EXPECT_THAT(none.output, HasSubstr("timepoints: none (--timepoints none)"));
+  EXPECT_THAT(debunch::read_file(out / "x.toml"), Not(HasSubstr("timepoint =")));
+  const auto def = debunch::testing::run_cli(base);
+  ASSERT_EQ(def.status, 0) << def.output;
+  EXPECT_THAT(def.output, HasSubstr("timepoints: 2 B Far End (slack 330 s)"));
+  EXPECT_TRUE(debunch::load_scenario((out / "x.toml").string()).stations[2].timepoint);
+  fs::remove_all(feed);
+  fs::remove_all(out);
 }

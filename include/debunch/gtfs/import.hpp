@@ -9,12 +9,22 @@
 
 namespace debunch::gtfs {
 
+// `--timepoints` (model.md §10 step 7): which stations become timepoints (model.md §2.4).
+enum class TimepointMode {
+  Joints,  // the later direction's first station at each joint but the terminal (default)
+  Feed,    // those, plus stations j != 0 with slack > 0 and stop_times.timepoint = 1 on >= half the trips
+  None,    // none, and the joints as imports before timepoints had them (for comparisons)
+};
+// "joints", "feed" or "none"; an Error naming `what` otherwise.
+TimepointMode parse_timepoint_mode(const std::string& text, const std::string& what);
+
 struct ImportOptions {
   std::string route;               // route_id, else route_short_name
   std::string direction;           // "0", "1", "both" or "" (both when both run, else the one that runs)
   int date = 0;                    // YYYYMMDD
   int from = 0, to = 0;            // window [from, to), s after midnight
-  std::optional<double> joint_time;  // s: a joint's gap when no trip has a matching trip
+  std::optional<double> joint_time;  // s: a joint's gap without matching trips, a gap joint's deadhead,
+                                     // a merged joint's layover without matching trips (model.md §10)
   double demand_rate = 0.01;       // beta_j at every station
   std::string boardings_file;      // stop_id,boardings_per_hour (instead of demand_rate)
   double board_time = 2.0;         // b, s per boarding: beta_j = lambda_j b
@@ -25,6 +35,7 @@ struct ImportOptions {
   double speed_min_ratio = 0.97;   // v_min = ratio * l_j / r_j (the paper's 3.88 / 4.0)
   double speed_max_ratio = 1.035;  // v_max = ratio * l_j / r_j (the paper's 4.14 / 4.0)
   double same_place_radius = 150.0;  // m
+  TimepointMode timepoints = TimepointMode::Joints;
   std::string name;                // scenario name (default: gtfs-ROUTE)
   FeedLimits limits;
 };
