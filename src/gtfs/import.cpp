@@ -141,6 +141,7 @@ class Loader {
   std::vector<Trip> trips;  // tracked trips: the route's and those sharing a block with them
   std::unordered_map<std::string, int> trip_index;
   bool has_shape_dist = false;
+  bool read_timepoints = false;  // --timepoints feed: stop_times.timepoint is read (and checked)
 
   void read_stops() {
     CsvReader r = feed_.open("stops.txt");
@@ -297,7 +298,7 @@ class Loader {
     const int c_trip = r.required_column("trip_id"), c_arr = r.required_column("arrival_time");
     const int c_dep = r.required_column("departure_time"), c_stop = r.required_column("stop_id");
     const int c_seq = r.required_column("stop_sequence"), c_dist = r.column("shape_dist_traveled");
-    const int c_tp = r.column("timepoint");
+    const int c_tp = read_timepoints ? r.column("timepoint") : -1;
     std::string last;
     Trip* cur = nullptr;
     bool first = true;
@@ -546,6 +547,7 @@ ImportResult import_route(const fs::path& feed_path, const ImportOptions& o) {
   const std::set<std::string> services = L.services_on(o.date);
   L.read_trips(route, services);
   L.read_frequencies();
+  L.read_timepoints = o.timepoints == TimepointMode::Feed;
   L.read_stop_times();
   L.finish_trips();
   std::string date_text = std::to_string(o.date);

@@ -791,9 +791,11 @@ TEST(GtfsTimepoints, FeedModeReadsStopTimesTimepoint) {
             (std::vector<bool>{false, true, true, false}));
   fs::remove_all(plain);
 
-  // A value other than 0, 1 or empty is an error naming the file, line and column.
+  // A value other than 0, 1 or empty is an error naming the file, line and column with
+  // `feed`; the other modes do not read the column, so it cannot refuse their imports.
   EXPECT_THAT(import_error(with_timepoint_column("2", "1"), with_mode(TimepointMode::Feed)),
               HasSubstr("stop_times.txt:3: column timepoint: expected 0 or 1, got \"2\""));
+  EXPECT_EQ(import_error(with_timepoint_column("2", "1"), options()), "imported");
 }
 
 TEST(GtfsTimepoints, OneDirectionLoopHasNoJointTimepoint) {
