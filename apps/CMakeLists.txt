@@ -46,3 +46,5 @@ else()
   install(DIRECTORY ${DEBUNCH_MAN_DIR}/ DESTINATION ${CMAKE_INSTALL_MANDIR}/man1
           FILES_MATCHING PATTERN "*.1")
 endif()
+# build/debunch, where the README, the scripts and the docs look for it.
+set_target_properties(debunch PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR})
