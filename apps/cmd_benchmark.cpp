@@ -1,4 +1,4 @@
-// `debunch benchmark` (issue 13, deliverable 4): every controller on many lines, one table
+// `debunch benchmark`: every controller on many lines, one table
 // (include/debunch/eval/benchmark.hpp).
 #include <fmt/format.h>
 

@@ -1,4 +1,4 @@
-// `debunch import-gtfs` (SPEC 10), `debunch import-avl` and `debunch plot-line`.
+// `debunch import-gtfs` (model.md §10), `debunch import-avl` and `debunch plot-line`.
 #include <unistd.h>
 
 #include <nlohmann/json.hpp>
@@ -129,7 +129,7 @@ struct AvlArgs {
 void register_gtfs(CLI::App& app) {
   auto a = std::make_shared<GtfsArgs>();
   CLI::App* cmd = app.add_subcommand(
-      "import-gtfs", "Turn one route of a GTFS feed (.zip or folder) into a scenario file (SPEC 10)");
+      "import-gtfs", "Turn one route of a GTFS feed (.zip or folder) into a scenario file (model.md §10)");
   cmd->add_option("feed", a->feed, "GTFS feed: a .zip file or a folder of .txt files")->required();
   cmd->add_flag("--list", a->list, "List the routes with their trips per weekday, and stop");
   cmd->add_option("--route", a->route, "route_id, or route_short_name when no route_id matches");
@@ -151,7 +151,7 @@ void register_gtfs(CLI::App& app) {
   cmd->add_option("--demand-rate", a->demand_rate, "beta_j at every station (default 0.01)")->capture_default_str();
   cmd->add_option("--boardings", a->boardings,
                   "CSV stop_id,boardings_per_hour: written as passenger mode's [passengers].arrival_rate "
-                  "lambda_j (SPEC 9), board_time 2 s");
+                  "lambda_j (model.md §9), board_time 2 s");
   cmd->add_option("--alight-share", a->alight_share,
                   "With --boardings: [passengers].alight_share a_j at every station (GTFS has no "
                   "alightings; 0.2 gives a mean ride of about five stops)")

@@ -1,4 +1,4 @@
-// `debunch reproduce` (SPEC 8): the paper's Section 4, its figures and report.md.
+// `debunch reproduce` (model.md §8): the paper's Section 4, its figures and report.md.
 #include <CLI/CLI.hpp>
 #include <fmt/format.h>
 #include <unistd.h>
@@ -25,7 +25,7 @@ struct Flags {
   std::string models;
   std::string plot_script;
   bool no_figures = false;
-  bool sumo = false;  // issue 16: the controllers in SUMO too
+  bool sumo = false;  // the controllers in SUMO too
   int sumo_seeds = 0;  // 0: 10 (quick: 2)
   std::string sumo_scenarios;
 };
@@ -79,7 +79,7 @@ void register_reproduce(CLI::App& app) {
   auto f = std::make_shared<Flags>();
   CLI::App* cmd = app.add_subcommand(
       "reproduce",
-      "Reproduce the paper's Section 4 (SPEC 8): train M1 ... M5 and the three single-strategy models on "
+      "Reproduce the paper's Section 4 (model.md §8): train M1 ... M5 and the three single-strategy models on "
       "beijing-line-16-train (or reuse --models), run Sections 4.2, 4.3 and 4.4 over many seeds with every "
       "controller on the same draws, write the CSV files, draw Fig. 3-14 (PNG and SVG, matplotlib) and "
       "write DIR/report.md. Without matplotlib the CSVs and the report are still written and the exit "

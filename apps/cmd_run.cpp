@@ -1,4 +1,4 @@
-// `debunch simulate` and `debunch evaluate` (SPEC 6).
+// `debunch simulate` and `debunch evaluate` (model.md §6).
 #include <fmt/format.h>
 
 #include <filesystem>
@@ -111,7 +111,7 @@ void register_simulate(CLI::App& app) {
     const NamedController named = make_controller(*controller, controller_options(*c));
     Trace trace = trace_file->empty() ? DisturbanceModel(schedule).sample(c->seed)
                                       : load_trace(*trace_file, scenario);
-    trace.rider_seed = c->seed;  // SPEC 9: the rider streams follow --seed, replayed or not
+    trace.rider_seed = c->seed;  // model.md §9: the rider streams follow --seed, replayed or not
     auto ctl = named.make();
     SimulationOptions base;
     base.downstream = c->downstream;
@@ -122,7 +122,7 @@ void register_simulate(CLI::App& app) {
     RunInfo info{scenario.name, scenario_hash(scenario), named.name, c->seed, opts.downstream};
     info.passengers = scenario.passengers.has_value();
     if (!trace_file->empty() && scenario.delay.correlation != 0) {
-      info.correlation_not_applied = scenario.delay.correlation;  // SPEC 2.3: the trace's own delays
+      info.correlation_not_applied = scenario.delay.correlation;  // model.md §2.3: the trace's own delays
       fmt::print("note: the trace carries its own delays; [disturbance.delay].correlation = {} is not applied\n",
                  format_double(scenario.delay.correlation));
     }
@@ -160,7 +160,7 @@ void register_evaluate(CLI::App& app) {
                                          "SUMO processes at a time")
       ->capture_default_str();
   cmd->add_option("--backend", *backend,
-                  "abstract: the corridor of SPEC 2; sumo: every run in SUMO, as separate processes "
+                  "abstract: the corridor of model.md §2; sumo: every run in SUMO, as separate processes "
                   "(docs/sumo.md; network in OUT/sumo)")
       ->capture_default_str()
       ->check(CLI::IsMember({"abstract", "sumo"}));
@@ -216,7 +216,7 @@ void register_bound(CLI::App& app) {
     std::vector<NamedController> controllers;
     for (const auto& name : split(*list)) controllers.push_back(make_controller(name, options));
     const std::vector<BoundRow> rows = bound_table(schedule, trace, controllers, base);
-    fmt::print("{}, seed {}, k = {}: total cost (SPEC 2.6)\n", scenario.name, c->seed,
+    fmt::print("{}, seed {}, k = {}: total cost (model.md §2.6)\n", scenario.name, c->seed,
                c->downstream);
     for (const BoundRow& r : rows) {
       fmt::print("  {:<14} {:>12.1f}{}\n", r.controller, r.total_cost,

@@ -1,4 +1,4 @@
-// `debunch scenario random` (issue 13): a generated line written as a scenario file.
+// `debunch scenario random`: a generated line written as a scenario file.
 #include <CLI/CLI.hpp>
 
 #include <cstdio>

@@ -1,4 +1,4 @@
-// `debunch serve` and `debunch replay` (issue 15): live control advice for a running line.
+// `debunch serve` and `debunch replay`: live control advice for a running line.
 #include <fmt/format.h>
 
 #include <cstdio>

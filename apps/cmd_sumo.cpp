@@ -1,4 +1,4 @@
-// `debunch sumo` and `debunch evaluate --backend sumo` (issue 16, docs/sumo.md): the
+// `debunch sumo` and `debunch evaluate --backend sumo` (docs/sumo.md): the
 // controllers in SUMO. Built without SUMO, the command says how to install it.
 #include <fmt/format.h>
 
@@ -118,7 +118,7 @@ void register_sumo(CLI::App& app) {
     const sumo::SumoMeasures sm = corridor.finish();
     const Measures m = measure(schedule, corridor.records());
     RunInfo info{scenario.name, scenario_hash(scenario), named.name, c->seed, opts.downstream};
-    info.passengers = scenario.passengers.has_value();  // SPEC 9's measures, as simulate writes them
+    info.passengers = scenario.passengers.has_value();  // model.md §9's measures, as simulate writes them
     auto summary = nlohmann::ordered_json::parse(summary_json(info, m));
     summary["backend"] = "sumo";
     summary["sumo_step"] = flags->step;
@@ -220,7 +220,7 @@ SumoEvaluation run_sumo_evaluation(const Common& c, const std::vector<std::strin
   ev.seeds = seeds;
   ev.measures.assign(names.size(), std::vector<Measures>(seeds.size()));
   ev.noise_floor = noise_floor(schedule);
-  ev.measure_count = measure_count(scenario);  // SPEC 7's, and SPEC 9's in passenger mode
+  ev.measure_count = measure_count(scenario);  // model.md §7's, and model.md §9's in passenger mode
   std::string extra = "controller,seed,mean_cross_street_delay,mean_along_delay,teleports\n";
   for (const Job& job : jobs) {
     const fs::path file = job.out / "summary.json";

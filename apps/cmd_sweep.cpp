@@ -90,14 +90,14 @@ void register_sweep(CLI::App& app) {
   cmd->add_flag("--resume", *resume,
                 "Continue the sweep in --out: keep its finished points (the command must be the same); "
                 "starts afresh when none is finished");
-  cmd->add_option("--measure", *measure, "Measure the figures show (SPEC 7 names)")->capture_default_str();
+  cmd->add_option("--measure", *measure, "Measure the figures show (model.md §7 names)")->capture_default_str();
   cmd->add_flag("--no-figures", *no_figures, "Write the CSV files only");
   cmd->add_option("--python", *python, "Python with matplotlib for the figures (default /usr/bin/python3)");
   cmd->callback([=] {
     std::vector<SweepAxis> axes;
     for (const auto& s : *sets) axes.push_back(parse_sweep_axis(s));
     if (std::find(kMeasureNames.begin(), kMeasureNames.end(), *measure) == kMeasureNames.end())
-      throw Error("--measure " + *measure + ": not a measure (SPEC 7), e.g. rms_headway_deviation");
+      throw Error("--measure " + *measure + ": not a measure (model.md §7), e.g. rms_headway_deviation");
     const SweepPlan plan = plan_sweep(c->scenario, axes, ScenarioLimits{c->max_visits});
     const ControllerOptions options = controller_options(*c);
     std::vector<NamedController> controllers;

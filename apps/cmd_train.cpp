@@ -1,4 +1,4 @@
-// `debunch train` (SPEC 4, 6): DPPO training of the multi-strategy controller, writing
+// `debunch train` (model.md §4, §6): DPPO training of the multi-strategy controller, writing
 // DIR/model.json, DIR/rewards.csv and DIR/checkpoint.json; --resume DIR continues a run.
 #include <CLI/CLI.hpp>
 #include <fmt/format.h>
@@ -42,12 +42,12 @@ struct TrainArgs {
   std::string resume;
   std::string hidden = "64,64";
   bool quiet = false;
-  // PPO overrides on top of the preset (SPEC 4: each a flag).
+  // PPO overrides on top of the preset (model.md §4: each a flag).
   double gamma = 0, gae_lambda = 0, clip = 0, actor_lr = 0, critic_lr = 0, lr = 0, entropy = 0,
          max_grad_norm = 0, reward_scale = 0, initial_log_std = 0;
   int horizon = 0, epochs = 0, minibatch = 0, episodes_per_update = 0;
   bool gae = true, normalize = true, anneal = false;
-  // Issue 13: observation, reward, scenarios, cloning, residual, validation.
+  // Beyond the paper: observation, reward, scenarios, cloning, residual, validation.
   std::string observation = "paper", reward = "exp", scenarios;
   int64_t clone = 0;
   int clone_epochs = 20, validate_every = 0, validate_seeds = 4, mpc_horizon = 5;
@@ -363,7 +363,7 @@ void register_train(CLI::App& app) {
   auto args = std::make_shared<TrainArgs>();
   CLI::App* cmd = app.add_subcommand(
       "train",
-      "Train the multi-strategy controller with synchronous DPPO (SPEC 4) and write DIR/model.json, "
+      "Train the multi-strategy controller with synchronous DPPO (model.md §4) and write DIR/model.json, "
       "DIR/rewards.csv (episode,mean_reward,min_reward,max_reward) and DIR/checkpoint.json");
   TrainArgs& a = *args;
   cmd->add_option("--scenario", a.scenario, "Training scenario: built-in name or TOML file")->capture_default_str();
@@ -384,7 +384,7 @@ void register_train(CLI::App& app) {
       ->capture_default_str();
   cmd->add_option("--preset", a.preset,
                   "Training recipe: default (PPO tuned: GAE 0.95, normalized advantages, lr 3e-4), paper "
-                  "(Section 3.3: T = 256 returns, lr 1e-5) or robust (issue 13, the recipe of drl-robust: ES on a "
+                  "(Section 3.3: T = 256 returns, lr 1e-5) or robust (the recipe of drl-robust: ES on a "
                   "volume-gated linear residual on mpc, extended observation, hinge score, many lines; it "
                   "replaces the --es-... defaults shown with 129 updates, 16 pairs, sigma 0.01, lr 0.001, objective "
                   "and validation hinge, margin 0.002; with --algorithm ppo the PPO residual recipe; "
@@ -437,7 +437,7 @@ void register_train(CLI::App& app) {
       ->group(kRunSettings)
       ->check(CLI::Range(1, 1000));
   cmd->add_option("--algorithm", a.algorithm,
-                  "ppo (DPPO, SPEC 4) or es (antithetic evolution strategies with common random numbers on a "
+                  "ppo (DPPO, model.md §4) or es (antithetic evolution strategies with common random numbers on a "
                   "residual policy; docs/learning.md); default ppo, es with --preset robust")
       ->group(kRunSettings)
       ->capture_default_str()

@@ -42,7 +42,7 @@ void register_simulate(CLI::App& app);
 void register_evaluate(CLI::App& app);
 void register_bound(CLI::App& app);
 void register_gtfs(CLI::App& app);  // import-gtfs, import-avl, plot-line
-void register_scenario(CLI::App& app);  // scenario random (issue 13)
+void register_scenario(CLI::App& app);  // scenario random
 
 // A script of figures/ (e.g. "plot.py"): `given` if not empty, else where an install puts
 // it (EXE/../share/debunch/figures/), else beside the sources this was built from, else
@@ -62,7 +62,7 @@ inline CLI::Validator non_negative_seed() {
       "");
 }
 void register_sweep(CLI::App& app);
-void register_benchmark(CLI::App& app);  // cmd_benchmark.cpp (issue 13)
+void register_benchmark(CLI::App& app);  // cmd_benchmark.cpp
 
 // `debunch serve` and `debunch replay` (cmd_serve.cpp; built when cpp-httplib and SQLite
 // are found, DEBUNCH_HAVE_SERVE).

@@ -1,4 +1,4 @@
-// debunch: bus bunching control — simulate, evaluate, train, reproduce (SPEC 6).
+// debunch: bus bunching control — simulate, evaluate, train, reproduce (model.md §6).
 #include <algorithm>
 #include <cstdio>
 #include <exception>

@@ -1,5 +1,5 @@
-// `debunch reproduce --sumo` (issue 16, docs/sumo.md): every controller on the same seeds
-// in the abstract corridor (SPEC 2) and in SUMO, as a section appended to report.md, with
+// `debunch reproduce --sumo` (docs/sumo.md): every controller on the same seeds
+// in the abstract corridor (model.md §2) and in SUMO, as a section appended to report.md, with
 // the files under OUT/sumo/NAME/{abstract,sumo}/ and a time-space figure per scenario.
 #include <fmt/format.h>
 
@@ -23,7 +23,7 @@ namespace debunch::cli {
 
 namespace {
 
-// Every controller (SPEC 3 and drl-robust); the classic ones are those the learned and
+// Every controller (model.md §3 and drl-robust); the classic ones are those the learned and
 // model-predictive controllers are compared with.
 const std::vector<std::string>& validation_controllers() {
   static const std::vector<std::string> names = {"none", "schedule", "headway", "backward",
@@ -142,8 +142,8 @@ std::string scenario_markdown(const SumoEvaluation& se, const Evaluation& abstra
 std::string reproduce_sumo(const ReproduceSumoOptions& o) {
   require_sumo();
   std::string md =
-      "\n## Beyond the paper: the controllers in SUMO (issue 16)\n\n"
-      "Every controller on the same seeds in the abstract corridor (SPEC 2) and in SUMO (car following, fixed-time "
+      "\n## Beyond the paper: the controllers in SUMO\n\n"
+      "Every controller on the same seeds in the abstract corridor (model.md §2) and in SUMO (car following, fixed-time "
       "signals with cross traffic; docs/sumo.md), the demand draws in common. `drl` is this run's M5, trained in "
       "the abstract world; `drl-robust` is the shipped model. Files: `sumo/NAME/abstract/`, `sumo/NAME/sumo/` "
       "(each SUMO run under `runs/`).\n";

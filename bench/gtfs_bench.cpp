@@ -1,4 +1,4 @@
-// GTFS import speed (SPEC 10): stop_times rows per second on a large generated feed (target
+// GTFS import speed (model.md §10): stop_times rows per second on a large generated feed (target
 // >= 2 M rows/s), and the peak memory of the import, which must grow with the chosen
 // route's rows, not with the feed's size (stop_times.txt is streamed).
 // The feed: 200 loop routes of 40 stops, a trip every 4 minutes from 05:00 to 24:00 (285

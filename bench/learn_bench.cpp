@@ -59,7 +59,7 @@ void BM_TrainThroughput(benchmark::State& state) {
 }
 BENCHMARK(BM_TrainThroughput)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(2.0);
 
-// Training on the full line, paper mode (0) beside passenger mode (1, SPEC 9): 16
+// Training on the full line, paper mode (0) beside passenger mode (1, model.md §9): 16
 // episodes of 19 buses x 40 moves on one worker per iteration.
 void BM_TrainRiders(benchmark::State& state) {
   const Scenario scenario = load_scenario(state.range(0) ? "beijing-line-16-passengers" : "beijing-line-16");

@@ -1,4 +1,4 @@
-// Model-predictive control and the clairvoyant bound (issue 5). Target: <= 1 ms per mpc
+// Model-predictive control and the clairvoyant bound. Target: <= 1 ms per mpc
 // decision. BM_MpcRun times whole runs of beijing-line-16 and reports the time per
 // decision (problem construction, solve, simulator step); BM_MpcDecision one typical
 // mid-run decision over and over; BM_Clairvoyant the bound of one trace.

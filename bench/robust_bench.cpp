@@ -1,4 +1,4 @@
-// Decision latency of issue 13's learned controllers, on the same mid-run context of
+// Decision latency of the learned controllers, on the same mid-run context of
 // beijing-line-16 as BM_MpcDecision (300 mpc decisions in). Targets: a pure policy
 // <= 3 us; the residual drl-robust <= mpc's time + 1 us (BM_RobustMpcSameContext). On
 // beijing-line-16 drl-robust's volume gate is closed (q_j = 1: mpc's forces, no correction),

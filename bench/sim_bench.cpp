@@ -33,7 +33,7 @@ void BM_Simulate(benchmark::State& state) {
   simulate_scenario<C>(state, "beijing-line-16");
 }
 
-// Passenger mode (SPEC 9) on the same line: riders drawn, queued, boarded and alighted.
+// Passenger mode (model.md §9) on the same line: riders drawn, queued, boarded and alighted.
 template <class C>
 void BM_SimulateRiders(benchmark::State& state) {
   simulate_scenario<C>(state, "beijing-line-16-passengers");

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The SUMO backend's speed (issue 16, docs/sumo.md): wall seconds per simulated hour and bus
+# The SUMO backend's speed (docs/sumo.md): wall seconds per simulated hour and bus
 # visits per second of `debunch sumo` on the tiny test ring and on beijing-line-16, and the
 # speed-up of seeds run as parallel processes (`evaluate --backend sumo --threads 1` vs 2).
 # Usage: bench/sumo_bench.sh [DEBUNCH]   (default build/debunch; SEEDS=4 for the speed-up;

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Issue 13's ablation of the learner's options, measured and drawn.
+"""The ablation of the learner's options, measured and drawn.
 
 Usage: /usr/bin/python3 figures/learn_ablation.py [--debunch build/debunch] [--episodes N]
        [--seeds S] [--out DIR] [--plot-only]
@@ -109,7 +109,7 @@ def plot(args):
     ax.set_yscale("log")
     ax.set_xticks(np.arange(len(names)), names)
     ax.set_ylabel("total cost / mpc's (log scale)")
-    ax.set_title(f"Learner ablation (issue 13): {args.seeds} seeds per line, common random numbers")
+    ax.set_title(f"Learner ablation: {args.seeds} seeds per line, common random numbers")
     ax.legend(fontsize=8, ncol=2)
     fig.tight_layout()
     fig.savefig(os.path.join(args.out, "ablation.png"), dpi=120)

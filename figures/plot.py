@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Draw the figures of `debunch reproduce` (SPEC 8: the paper's Fig. 3-14) from its CSV files.
+"""Draw the figures of `debunch reproduce` (model.md §8: the paper's Fig. 3-14) from its CSV files.
 
 Usage: /usr/bin/python3 figures/plot.py [--jobs N] DIR
 
@@ -434,7 +434,7 @@ def fig_summary(root, out):
     save(fig, out, "summary_peaks")
 
 
-# ---- Beyond the paper: passengers (SPEC 9) -------------------------------------------
+# ---- Beyond the paper: passengers (model.md §9) -------------------------------------------
 
 PAX_CONTROLLERS = ["none", "schedule", "headway", "backward", "two-way", "mpc", "drl"]
 PAX_TITLE = {"passengers": "unlimited capacity (beijing-line-16-passengers)",
@@ -516,7 +516,7 @@ def jobs_list(root, out):
             ("drl", ["hold", "signal", "cruise"], "fig14_proposed_table4", 14)]:
         jobs.append((fig_single, (root, out, controller, names, stem, number)))
     jobs.append((fig_summary, (root, out)))
-    if os.path.isdir(os.path.join(root, "passengers")):  # beyond the paper (SPEC 9)
+    if os.path.isdir(os.path.join(root, "passengers")):  # beyond the paper (model.md §9)
         jobs += [(fig_passenger_load, (root, out)), (fig_passenger_waits, (root, out))]
     return jobs
 

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Robustness figure (issue 13, deliverable 5): total cost against a shifted condition.
+"""Robustness figure: total cost against a shifted condition.
 
 Usage: /usr/bin/python3 figures/robustness.py [--measure NAME] ROOT
 

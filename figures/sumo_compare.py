@@ -50,7 +50,7 @@ def main():
     ap.add_argument("--title", default="")
     a = ap.parse_args()
     fig, axes = plt.subplots(1, 2, figsize=(9, 4), sharey=True, sharex=True)
-    panel(axes[0], a.abstract, "abstract corridor (SPEC 2)")
+    panel(axes[0], a.abstract, "abstract corridor (model.md §2)")
     panel(axes[1], a.sumo, "SUMO")
     axes[0].set_ylabel("visit (stations passed)")
     if a.title:

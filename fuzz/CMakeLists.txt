@@ -1,4 +1,4 @@
-# libFuzzer targets, one per input format (issue 7). Configured by the top-level
+# libFuzzer targets, one per input format. Configured by the top-level
 # CMakeLists.txt when DEBUNCH_BUILD_FUZZ=ON (preset `fuzz`): debunch_core is then compiled
 # with -fsanitize=fuzzer-no-link,address,undefined; the targets add libFuzzer's main.
 #

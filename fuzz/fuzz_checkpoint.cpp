@@ -1,4 +1,4 @@
-// libFuzzer target: training checkpoint JSON (SPEC 4, `debunch train --resume`), resumed
+// libFuzzer target: training checkpoint JSON (model.md §4, `debunch train --resume`), resumed
 // on the tiny line, and its write/resume round trip.
 // Run: fuzz/run.sh checkpoint SECONDS (builds build-fuzz).
 // Every finding becomes a file in tests/bad_inputs/.

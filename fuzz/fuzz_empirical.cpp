@@ -1,4 +1,4 @@
-// libFuzzer target: empirical delay CSV (SPEC 2.3) for 3 segments, then validated and
+// libFuzzer target: empirical delay CSV (model.md §2.3) for 3 segments, then validated and
 // run as the tiny line's delay source.
 // Run: fuzz/run.sh empirical SECONDS (builds build-fuzz).
 // Every finding becomes a file in tests/bad_inputs/.

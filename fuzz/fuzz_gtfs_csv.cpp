@@ -1,4 +1,4 @@
-// libFuzzer target: the GTFS CSV reader (SPEC 10, robust reading): chunked vs byte-by-byte
+// libFuzzer target: the GTFS CSV reader (model.md §10, robust reading): chunked vs byte-by-byte
 // reading, the time parser, and the write-back round trip (fuzz_support.hpp).
 // Run: fuzz/run.sh gtfs_csv SECONDS (builds build-fuzz).
 // Every finding becomes a file in tests/bad_inputs/ (prefix gtfs-csv-).

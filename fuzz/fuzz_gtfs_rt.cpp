@@ -1,5 +1,5 @@
-// libFuzzer target: GTFS-realtime bodies of `debunch serve` (POST /v1/lines/{line}/gtfs-rt,
-// issue 15) through the Service, on the imported line usf-bullrunner-d (stop ids, route D,
+// libFuzzer target: GTFS-realtime bodies of `debunch serve` (POST /v1/lines/{line}/gtfs-rt)
+// through the Service, on the imported line usf-bullrunner-d (stop ids, route D,
 // t = 0 at 07:00 UTC), with state kept across inputs. Every reply must be JSON with a
 // 200/400 status; a 200 has one entry per entity, each with a known result, and the
 // decisions' numbers are finite; the same body again makes no new decision (a repeated

@@ -1,4 +1,4 @@
-// libFuzzer target: model JSON (SPEC 4), its round trip and its decisions on the tiny
+// libFuzzer target: model JSON (model.md §4), its round trip and its decisions on the tiny
 // line.
 // Run: fuzz/run.sh model SECONDS (builds build-fuzz).
 // Every finding becomes a file in tests/bad_inputs/.

@@ -1,5 +1,5 @@
-// libFuzzer target: request bodies of `debunch serve` (POST /v1/lines/{line}/arrivals,
-// issue 15) through the Service, on the training scenario, with state kept across inputs.
+// libFuzzer target: request bodies of `debunch serve` (POST /v1/lines/{line}/arrivals)
+// through the Service, on the training scenario, with state kept across inputs.
 // Every reply must be JSON with a 2xx/4xx status; an accepted arrival gives finite numbers
 // and forces within their ranges, and the same body again (a retry) the same reply.
 // Run: fuzz/run.sh request SECONDS (builds build-fuzz).

@@ -1,4 +1,4 @@
-// libFuzzer target: scenario TOML (SPEC 5), through parse_scenario and, when it
+// libFuzzer target: scenario TOML (model.md §5), through parse_scenario and, when it
 // validates, a run under each classic controller.
 // Run: fuzz/run.sh scenario SECONDS (builds build-fuzz).
 // Every finding becomes a file in tests/bad_inputs/.

@@ -147,7 +147,7 @@ inline std::string where(int bus, int visit) {
 }
 
 // What every run must satisfy, whatever the controller: finite numbers, forces within the
-// ranges, departure after arrival and dwell, and every move of positive length (SPEC 2.4).
+// ranges, departure after arrival and dwell, and every move of positive length (model.md §2.4).
 inline void check_records(const Schedule& schedule, const Trace& trace,
                           const std::vector<VisitRecord>& records) {
   const Scenario& sc = schedule.scenario();
@@ -157,7 +157,7 @@ inline void check_records(const Schedule& schedule, const Trace& trace,
   constexpr double tol = 1e-6;
   const int capacity = sc.passengers && sc.passengers->capacity > 0 ? sc.passengers->capacity : INT_MAX;
   for (int i = 0; i < sc.buses; ++i) {
-    long long aboard = 0;  // SPEC 9 invariants: load = sum (B - A), 0 <= load <= C, all alight
+    long long aboard = 0;  // model.md §9 invariants: load = sum (B - A), 0 <= load <= C, all alight
     for (int p = 0; p < visits; ++p) {
       const VisitRecord& r = records[static_cast<size_t>(i) * static_cast<size_t>(visits) +
                                      static_cast<size_t>(p)];
@@ -334,7 +334,7 @@ inline void check_model(std::string_view text) {
   check_run(schedule, trace, controller);
 }
 
-// A training checkpoint (SPEC 4, trainer.hpp) of a run on the tiny line. Worker count and
+// A training checkpoint (model.md §4, trainer.hpp) of a run on the tiny line. Worker count and
 // episode total are overridden (1 worker, as stored) so that one input stays cheap; the
 // stored worker count is checked by tests/bad_inputs/checkpoint-huge-workers.json.
 inline void check_checkpoint(std::string_view text, const Scenario& scenario = tiny_scenario()) {
@@ -358,7 +358,7 @@ inline void check_checkpoint(std::string_view text, const Scenario& scenario = t
 
 // One fuzz input through `check`: a Violation is printed and aborts (libFuzzer keeps the
 // input as a finding); a refusal or an accepted input returns 0.
-// GTFS CSV (SPEC 10): every record read in 256 KiB chunks equals the one read a byte at a
+// GTFS CSV (model.md §10): every record read in 256 KiB chunks equals the one read a byte at a
 // time, the time parser accepts or refuses every field without UB, and rows written back
 // (RFC 4180 quoting) read back to the same fields.
 inline std::vector<std::vector<std::string>> read_gtfs_csv(std::unique_ptr<gtfs::ByteSource> src) {

@@ -1,4 +1,4 @@
-// libFuzzer target: disturbance trace CSV (SPEC 2.7) for the fixed 2-bus, 3-station line
+// libFuzzer target: disturbance trace CSV (model.md §2.7) for the fixed 2-bus, 3-station line
 // of fuzz_support.hpp, replayed.
 // Run: fuzz/run.sh trace SECONDS (builds build-fuzz).
 // Every finding becomes a file in tests/bad_inputs/.

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Fuzzes the input parsers with libFuzzer (issue 7).
+# Fuzzes the input parsers with libFuzzer.
 #
 #   fuzz/run.sh [TARGET|all] [SECONDS] [-- LIBFUZZER_ARGS...]
 #

@@ -31,7 +31,7 @@ set(DEBUNCH_PY_DIR ${CMAKE_BINARY_DIR}/python/debunch)
 
 pybind11_add_module(debunch_python MODULE NO_EXTRAS src/debunch_py.cpp)
 target_link_libraries(debunch_python PRIVATE debunch_core)
-# Env(backend="sumo") (issue 16): the SUMO corridor, when the build has it. Its static
+# Env(backend="sumo"): the SUMO corridor, when the build has it. Its static
 # library goes into this shared module, so it is built position-independent.
 if(DEBUNCH_HAVE_SUMO)
   set_target_properties(debunch_sumo PROPERTIES POSITION_INDEPENDENT_CODE ON)

@@ -1,5 +1,5 @@
 #!/usr/bin/python3
-"""Throughput of the Python environments (issue 6): steps per second.
+"""Throughput of the Python environments: steps per second.
 
     PYTHONPATH=build/python /usr/bin/python3 python/bench_env.py [--scenario NAME] [--seconds S]
 

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The quality gates of issue 7, beyond the normal tests (scripts/test.sh):
+# The quality gates, beyond the normal tests (scripts/test.sh):
 #
 #   asan  ASan + UBSan build (preset asan: clang, -O1, assertions on) and the whole test suite
 #   tsan  TSan build (preset tsan) and the multi-threaded tests (evaluation over seeds,

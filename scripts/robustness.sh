@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Robustness (issue 13, deliverable 5): controllers under conditions they were not tuned
+# Robustness: controllers under conditions they were not tuned
 # for, each a `debunch sweep` of one key around the line's nominal value, then
 # figures/robustness.py draws total cost against the shift (OUT/robustness.png).
 # Usage: scripts/robustness.sh [OUT] [-- extra sweep flags, e.g. --model drl=out/M5/model.json]

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Every controller in both worlds (issue 16, docs/sumo.md): the abstract corridor and SUMO,
+# Every controller in both worlds (docs/sumo.md): the abstract corridor and SUMO,
 # on the small ring and on beijing-line-16, side by side; then the table and a figure.
 # Usage: scripts/sumo_validation.sh [OUT] [DEBUNCH]   (default out/sumo-validation, build/debunch)
 #   SEEDS (default 10) seeds per controller in each world; SCENARIOS to choose;

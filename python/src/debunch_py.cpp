@@ -222,14 +222,14 @@ py::array_t<double> readonly(py::array_t<double> a) {
 }
 
 // ---------------------------------------------------------------------------------------
-// The visits table (SPEC 6) as columns
+// The visits table (model.md §6) as columns
 
 const char* const kFloatColumns[14] = {
     "scheduled_arrival", "arrival", "departure", "headway", "schedule_deviation",
     "headway_deviation", "weighted_headway_deviation", "dwell", "hold", "signal", "cruise",
     "delay", "demand_noise", "reward"};
 
-// Passenger mode's columns (SPEC 9).
+// Passenger mode's columns (model.md §9).
 const char* const kRiderColumns[4] = {"boardings", "alightings", "load", "left_behind"};
 
 struct Table {
@@ -294,7 +294,7 @@ py::dict visits_dict(const Schedule& s, const std::vector<VisitRecord>& records)
   return t.to_dict(false);
 }
 
-// SPEC 7's measures, and SPEC 9's in passenger mode.
+// model.md §7's measures, and model.md §9's in passenger mode.
 py::dict measures_dict(const Scenario& s, const Measures& m) {
   py::dict d;
   for (size_t k = 0; k < measure_count(s); ++k) d[py::str(std::string(measure_name(k)))] = m[k];
@@ -524,7 +524,7 @@ py::dict simulate_py(py::object controller, py::object scenario, py::object seed
   std::optional<Trace> trace;
   if (!trace_obj.is_none()) trace = load_trace(fspath(trace_obj, "trace"), schedule->scenario());
   const ControllerSpec spec = to_controller(controller, model, gain);
-  if (trace) trace->rider_seed = seed;  // SPEC 9: the riders follow the seed
+  if (trace) trace->rider_seed = seed;  // model.md §9: the riders follow the seed
   RunResult r = run_seeds(spec, schedule, {seed}, base, 1, true, trace ? &*trace : nullptr);
   return visits_dict(*schedule, r.records[0]);
 }
@@ -553,7 +553,7 @@ struct EnvCore {
   int finals_now = 0;  // final arrivals landed at the last advance
   std::vector<double> final_rewards;
 
-  // The abstract corridor of SPEC 2 (Simulation).
+  // The abstract corridor of model.md §2 (Simulation).
   EnvCore(std::shared_ptr<const Schedule> s, SimulationOptions o, std::shared_ptr<const Trace> f)
       : schedule(std::move(s)), model(*schedule), fixed(std::move(f)),
         sim(std::make_unique<Simulation>(*schedule, o)),
@@ -567,7 +567,7 @@ struct EnvCore {
     seed = sd;
     if (!fixed) {
       model.sample(seed, trace);
-    } else if (schedule->riders().enabled()) {  // SPEC 9: a replay's riders follow the seed
+    } else if (schedule->riders().enabled()) {  // model.md §9: a replay's riders follow the seed
       trace = *fixed;
       trace.rider_seed = seed;
     }
@@ -646,7 +646,7 @@ uint64_t episode_seed(uint64_t base, int k, int n, uint64_t e) {
 }
 
 // ---------------------------------------------------------------------------------------
-// The SUMO backend of Env (issue 16, docs/sumo.md)
+// The SUMO backend of Env (docs/sumo.md)
 
 const char* const kNoSumo =
     "backend='sumo': this debunch was built without SUMO. Install it (Debian 12: apt-get install sumo "
@@ -665,7 +665,7 @@ struct SumoArgs {
 SumoArgs to_sumo_args(const std::string& backend, py::handle dir, py::handle step, py::handle rounds,
                       py::handle seeds) {
   if (backend != "abstract" && backend != "sumo")
-    throw py::value_error("backend must be 'abstract' (the corridor of SPEC 2, default) or 'sumo', not '" +
+    throw py::value_error("backend must be 'abstract' (the corridor of model.md §2, default) or 'sumo', not '" +
                           backend + "'");
   if (backend == "abstract") {
     const char* const names[4] = {"sumo_dir", "sumo_step", "calibration_rounds", "calibration_seeds"};
@@ -1121,7 +1121,7 @@ class PyVecEnv {
                             "process, and libsumo runs one simulation per process; use one "
                             "Env(backend='sumo') per process instead (e.g. multiprocessing)");
     if (backend != "abstract")
-      throw py::value_error("backend must be 'abstract' (the corridor of SPEC 2, default) or 'sumo', not '" +
+      throw py::value_error("backend must be 'abstract' (the corridor of model.md §2, default) or 'sumo', not '" +
                             backend + "'");
     if (n < 1) throw py::value_error("VecEnv needs n >= 1 environments, got " + std::to_string(n));
     schedule_ = to_schedule(scenario);
@@ -1333,13 +1333,13 @@ PYBIND11_MODULE(_core, m) {
   });
 
   m.def("scenarios", &builtin_scenario_names, "Names of the built-in scenarios, sorted.");
-  m.def("controllers", &controller_names, "Names of the built-in controllers (SPEC 3).");
+  m.def("controllers", &controller_names, "Names of the built-in controllers (model.md §3).");
   m.attr("MEASURES") = [] {
     py::list l;
     for (auto n : kMeasureNames) l.append(std::string(n));
     return py::tuple(l);
   }();
-  m.attr("RIDER_MEASURES") = [] {  // SPEC 9: added to the measures in passenger mode
+  m.attr("RIDER_MEASURES") = [] {  // model.md §9: added to the measures in passenger mode
     py::list l;
     for (auto n : kRiderMeasureNames) l.append(std::string(n));
     return py::tuple(l);
@@ -1347,13 +1347,13 @@ PYBIND11_MODULE(_core, m) {
   m.attr("VISITS_HEADER") = std::string(kVisitsHeader);
   m.attr("MAX_VISITS") = kMaxVisits;  // default visit limit of a run (ScenarioLimits)
 #ifdef DEBUNCH_HAVE_SUMO
-  m.attr("HAVE_SUMO") = true;  // Env(backend="sumo") works (issue 16)
+  m.attr("HAVE_SUMO") = true;  // Env(backend="sumo") works
 #else
   m.attr("HAVE_SUMO") = false;
 #endif
 
   py::class_<ScenarioHandle>(m, "Scenario",
-                             "A validated scenario (SPEC 5) and its timetable (SPEC 2.2).")
+                             "A validated scenario (model.md §5) and its timetable (model.md §2.2).")
       .def(py::init([](py::object name_or_path, long long max_visits) {
              if (!is_pathlike(name_or_path))
                throw py::type_error("Scenario() takes a built-in scenario name or a TOML file "
@@ -1430,7 +1430,7 @@ PYBIND11_MODULE(_core, m) {
       });
 
   py::class_<ContextView>(m, "DecisionContext",
-                        "What a controller sees at a decision (SPEC 3). Valid during the call; "
+                        "What a controller sees at a decision (model.md §3). Valid during the call; "
                         "ctx['name'] works like ctx.name.")
       .def_property_readonly("bus", [](const ContextView& c) { return c.c.bus; })
       .def_property_readonly("visit", [](const ContextView& c) { return c.c.visit; })
@@ -1476,7 +1476,7 @@ PYBIND11_MODULE(_core, m) {
       .def("arrivals", [](const ContextView& c) {
         return to_array(c.live().arrivals_at(c.c.visit));
       }, "Arrival times at this station so far, oldest first, this arrival last (the terminal "
-         "keeps first departures and returns apart, SPEC 2.4).")
+         "keeps first departures and returns apart, model.md §2.4).")
       .def("last_visit", [](const ContextView& c, int bus) {
         const CorridorHistory& s = c.live();
         if (bus < 0 || bus >= c.schedule->scenario().buses)

@@ -1,4 +1,4 @@
-"""Passenger mode (SPEC 9) through the Python module: the same runs as the CLI, the rider
+"""Passenger mode (model.md §9) through the Python module: the same runs as the CLI, the rider
 columns and measures, the DecisionContext's load and queue, Env and VecEnv."""
 import json
 

@@ -1,4 +1,4 @@
-"""Env(backend="sumo") (issue 16): the same step interface over a SUMO corridor.
+"""Env(backend="sumo"): the same step interface over a SUMO corridor.
 
 The tiny ring (3 stops, 2 signals, 3 buses, 2 loops: about 11 simulated minutes) driven
 through the Env with a controller's decisions must give exactly the visits that
@@ -120,7 +120,7 @@ if debunch.HAVE_SUMO:
             env.reset()
 
     def test_sumo_env_in_passenger_mode_gives_the_visits_of_debunch_sumo(run_cli, tmp_path):
-        # The tiny ring with riders (SPEC 9) instead of its demand rule; the CLI prepares the
+        # The tiny ring with riders (model.md §9) instead of its demand rule; the CLI prepares the
         # network (one calibration round of one run, enough here), the Env reuses it.
         text = TINY.read_text()
         line = next(l for l in text.splitlines() if l.startswith("demand_rate"))

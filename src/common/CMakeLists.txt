@@ -15,6 +15,6 @@ else()
   set(DEBUNCH_HAVE_MPI OFF PARENT_SCOPE)
   message(STATUS "debunch: no MPI: every command runs in one process")
 endif()
-# The portable samplers (SPEC 2.3) must round every operation on its own: no fused
+# The portable samplers (model.md §2.3) must round every operation on its own: no fused
 # multiply-add, whatever the compiler's default (clang contracts by default).
 set_source_files_properties(random.cpp TARGET_DIRECTORY debunch_core PROPERTIES COMPILE_OPTIONS -ffp-contract=off)

@@ -1,4 +1,4 @@
-// File helpers shared by every writer (SPEC 6: times printed so they read back exactly).
+// File helpers shared by every writer (model.md §6: times printed so they read back exactly).
 #include "debunch/common/io.hpp"
 
 #include <sys/wait.h>

@@ -1,4 +1,4 @@
-// Portable samplers (SPEC 2.3). The independent samplers use IEEE arithmetic, sqrt, and
+// Portable samplers (model.md §2.3). The independent samplers use IEEE arithmetic, sqrt, and
 // libm's log and erfc; the portable_* functions (correlated delays) IEEE arithmetic only.
 // This file is compiled with -ffp-contract=off (src/common/CMakeLists.txt): a fused
 // multiply-add would round differently from the separate operations.

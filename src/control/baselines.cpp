@@ -43,7 +43,7 @@ Follower expected_follower(const DecisionContext& c) {
     const int v = next_service(s, q, c.station);
     if (v < 0) continue;
     const double t = predicted(s, b, q, at[static_cast<size_t>(b)], v);
-    // Earliest expected next arrival; ties to the lower bus index (SPEC 2.4 event order).
+    // Earliest expected next arrival; ties to the lower bus index (model.md §2.4 event order).
     if (best.bus < 0 || t < best.arrival) best = {b, v, t};
   }
   return best;

@@ -3,7 +3,7 @@
 namespace debunch {
 
 Forces ScheduleHolding::decide(const DecisionContext& c) {
-  return {c.scheduled_departure - c.ready, 0.0, 0.0};  // SPEC 3; clipped by the simulator
+  return {c.scheduled_departure - c.ready, 0.0, 0.0};  // model.md §3; clipped by the simulator
 }
 
 Forces HeadwayHolding::decide(const DecisionContext& c) {

@@ -1,10 +1,10 @@
-// Model-predictive control (issue 5). The horizon problem and its solver.
+// Model-predictive control. The horizon problem and its solver.
 //
-// Model (SPEC 2.4 with E[w] for w and 0 for the demand noise): with the leaders frozen,
+// Model (model.md §2.4 with E[w] for w and 0 for the demand noise): with the leaders frozen,
 //   a_{m+1} = dep_m + r_j + E[w_j] + u_k + u_c,  dep_m = y_m + u_b (terminal: max with
 //   the scheduled departure),  y_m = a_m + max(0, beta (a_m - A_m(1))) + layover,
 // so every arrival is affine in the 3n forces except for the two max(.) kinks, and the
-// cost (SPEC 2.6) is a sum of squares of affine functions: a convex box-constrained QP
+// cost (model.md §2.6) is a sum of squares of affine functions: a convex box-constrained QP
 // on each piece.
 //
 // Solver: projected Newton (Bertsekas 1982) with the exact Hessian of the current piece
@@ -228,7 +228,7 @@ int leaders_at(const CorridorHistory& sim, int self, int v, double nominal, doub
     if (b == self) continue;
     const int q = last_visits[static_cast<size_t>(b)];
     int vb = q + 1 + ((j - (q + 1) % n) % n + n) % n;  // next visit to station j
-    if (j == 0 && vb == 0) vb = n;                       // returns are kept apart (SPEC 2.4)
+    if (j == 0 && vb == 0) vb = n;                       // returns are kept apart (model.md §2.4)
     if (vb > last) continue;
     const double t = std::max(now, predicted_arrival(sim, b, vb));
     if (t < nominal) out.push_back(t);

@@ -1,14 +1,14 @@
-// The clairvoyant bound (issue 5(b)).
+// The clairvoyant bound.
 //
 // Problem. Variables: u = (u_b, u_k, u_c) for every move of every bus, in the boxes of
-// SPEC 2.5 (3 M L N variables; 2280 on beijing-line-16). With the bus order at every
-// station frozen to the timetable's, SPEC 2.4 becomes a fixed computation graph over the
+// model.md §2.5 (3 M L N variables; 2280 on beijing-line-16). With the bus order at every
+// station frozen to the timetable's, model.md §2.4 becomes a fixed computation graph over the
 // arrivals a_p^i, walked in scheduled-time order:
 //   h = a - a_pred (the frozen leader, or H + e for the dummy),  D = max(0, beta~ h),
 //   dep = a + D (+ R) + u_b (terminal: max with the scheduled departure),
 //   a_next = dep + r_j + u_k + u_c + w   (w and delta-beta from the trace),
 // so the arrivals are affine in u except for the max(0, .) of the dwell (inactive unless
-// the frozen order is violated) and the terminal max, and the total cost of SPEC 2.6 is
+// the frozen order is violated) and the terminal max, and the total cost of model.md §2.6 is
 // a convex quadratic of u on each of those pieces.
 //
 // Solver. On a piece this is a convex box-constrained QP. In the forces alone it is
@@ -68,7 +68,7 @@ struct Model {
     std::stable_sort(topo.begin(), topo.end(), [&](int x, int y) {
       return key(x) < key(y) || (key(x) == key(y) && x / visits < y / visits);
     });
-    // Previous arrivals per group: station j > 0, first trips at 0, returns at 0 (SPEC 2.4).
+    // Previous arrivals per group: station j > 0, first trips at 0, returns at 0 (model.md §2.4).
     std::vector<std::vector<int>> groups(n + 1);
     pred.assign(nodes * k, -1);
     count.assign(nodes, 0);
@@ -395,12 +395,12 @@ ClairvoyantResult clairvoyant(const Schedule& schedule, const Trace& trace, Simu
 
 double clairvoyant_cost(const Schedule& schedule, const Trace& trace, SimulationOptions options) {
   // The bound plans with the paper's dwell beta~ h; in passenger mode the dwell follows the
-  // queues (SPEC 9), which its optimisation does not model, so it would bound another line.
+  // queues (model.md §9), which its optimisation does not model, so it would bound another line.
   const Scenario& sc = schedule.scenario();
   if (sc.passengers)
     throw Error((sc.source.empty() ? sc.name : sc.source) +
                 ": the clairvoyant bound is not defined in passenger mode ([passengers]): its "
-                "dwell model is the paper's beta~ h, not the riders' (SPEC 9)");
+                "dwell model is the paper's beta~ h, not the riders' (model.md §9)");
   return clairvoyant(schedule, trace, options).cost;
 }
 

@@ -37,7 +37,7 @@ void run_seeds(const Schedule& schedule, const std::vector<NamedController>& con
         if (fixed == nullptr) {
           model.sample(seeds[s], trace);  // one draw per seed, shared by every controller
         } else {
-          trace.rider_seed = seeds[s];  // a replayed trace: the riders still follow the seed (SPEC 9)
+          trace.rider_seed = seeds[s];  // a replayed trace: the riders still follow the seed (model.md §9)
         }
         for (size_t c = 0; c < own.size(); ++c) {
           run(sims[c], trace, *own[c]);

@@ -15,7 +15,7 @@ Measures measure(const Schedule& schedule, const std::vector<VisitRecord>& recor
   double bunched = 0, gaps = 0, arrivals = 0;
   double hold = 0, signal = 0, cruise = 0, reward = 0, cost = 0, moves = 0;
   double trip = 0, trips = 0;
-  // SPEC 9 (all zero in the paper's mode).
+  // model.md §9 (all zero in the paper's mode).
   double boarded = 0, alighted = 0, wait = 0, ride = 0, max_load = 0, load = 0, crowded = 0;
   double denied = 0, first_denied = 0, unserved = 0;
   const int capacity = s.passengers ? s.passengers->capacity : 0;
@@ -43,7 +43,7 @@ Measures measure(const Schedule& schedule, const std::vector<VisitRecord>& recor
         cost += r.cost;
         moves += 1;
       }
-      if (p >= 1) {  // deviations and headways over arrivals p >= 1 (SPEC 7)
+      if (p >= 1) {  // deviations and headways over arrivals p >= 1 (model.md §7)
         const double e = r.schedule_deviation, d = r.headway_deviation, h = r.headway;
         max_e = std::max(max_e, std::fabs(e));
         max_d = std::max(max_d, std::fabs(d));
@@ -120,7 +120,7 @@ std::vector<double> rider_waits(const Schedule& schedule, uint64_t seed, const s
         const VisitRecord& r = records[static_cast<size_t>(i) * static_cast<size_t>(visits) + static_cast<size_t>(p)];
         stops.push_back({r.arrival, i, r.boardings});
       }
-    // Event order: time, ties by bus (SPEC 2.4).
+    // Event order: time, ties by bus (model.md §2.4).
     std::sort(stops.begin(), stops.end(), [](const Stop& x, const Stop& y) {
       return x.arrival < y.arrival || (x.arrival == y.arrival && x.bus < y.bus);
     });

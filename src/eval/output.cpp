@@ -22,8 +22,8 @@ std::string visits_csv(const Schedule& schedule, const std::vector<VisitRecord>&
   std::string out;
   out.reserve(records.size() * 200);
   const bool riders = schedule.scenario().passengers.has_value();
-  // A scenario with stop ids (SPEC 10) gains a last column station_id, after the SPEC 6
-  // columns and the rider columns of SPEC 9, which stay as they are.
+  // A scenario with stop ids (model.md §10) gains a last column station_id, after the model.md §6
+  // columns and the rider columns of model.md §9, which stay as they are.
   const std::vector<std::string>& ids = schedule.scenario().labels.id;
   out += kVisitsHeader;
   if (riders) out += kVisitsRiderColumns;
@@ -53,7 +53,7 @@ std::string visits_csv(const Schedule& schedule, const std::vector<VisitRecord>&
       } else {
         out += ",,,,,,,";
       }
-      if (riders) {  // SPEC 9: numbers on every row, the last visit included
+      if (riders) {  // model.md §9: numbers on every row, the last visit included
         for (int x : {r.boardings, r.alightings, r.load, r.left_behind}) {
           out += ',';
           out += std::to_string(x);

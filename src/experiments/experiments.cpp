@@ -1,4 +1,4 @@
-// The paper's experiments (SPEC 8): what is run, the models it needs, the runs over seeds.
+// The paper's experiments (model.md §8): what is run, the models it needs, the runs over seeds.
 // Output files, figures and the orchestration are in experiments_output.cpp; report.md in
 // experiments_report.cpp.
 #include "debunch/experiments/experiments.hpp"

@@ -65,7 +65,7 @@ struct ReportInput {
   bool figures_drawn = false;
   std::string figures_message;
   std::vector<std::string> figure_files;  // PNGs present, relative to the output directory
-  const std::vector<ExperimentRun>* passengers = nullptr;  // SPEC 9, beyond the paper
+  const std::vector<ExperimentRun>* passengers = nullptr;  // model.md §9, beyond the paper
 };
 
 // Runs one experiment (experiments.cpp): every controller on every seed's draws, seeds

@@ -1,4 +1,4 @@
-// `reproduce` (SPEC 8): the models (trained or reused), the experiments, the CSV files the
+// `reproduce` (model.md §8): the models (trained or reused), the experiments, the CSV files the
 // figures are drawn from, the figures (figures/plot.py) and the report, with timings.
 #include <fmt/format.h>
 #include <sys/resource.h>
@@ -522,11 +522,11 @@ ReproduceResult reproduce(const ReproduceOptions& options, const ReproduceCallba
   detail::write_sensitivity_files(sensitivity, o.out);
   result.timings.push_back(t.done("write CSV files"));
 
-  // Beyond the paper (SPEC 9): every controller on the passenger scenarios, with files of
+  // Beyond the paper (model.md §9): every controller on the passenger scenarios, with files of
   // their own under passengers/ (the paper's files above are unchanged by it).
   t = Stopwatch();
   std::vector<detail::ExperimentRun> riders;
-  report({"passengers", "running the passenger scenarios (SPEC 9, beyond the paper)", 0.0, -1.0, true});
+  report({"passengers", "running the passenger scenarios (model.md §9, beyond the paper)", 0.0, -1.0, true});
   for (const ExperimentSpec& spec : passenger_experiments()) {
     riders.push_back(detail::run_experiment(spec, models, seeds, o.workers, {}));
     const detail::ExperimentRun& r = riders.back();

@@ -1,5 +1,5 @@
-// report.md of `reproduce` (SPEC 8): the setup, the paper's claims beside our measurements
-// (one table per experiment), the measures of SPEC 7, the figures, and where we disagree.
+// report.md of `reproduce` (model.md §8): the setup, the paper's claims beside our measurements
+// (one table per experiment), the measures of model.md §7, the figures, and where we disagree.
 #include <fmt/format.h>
 
 #include <algorithm>
@@ -154,7 +154,7 @@ std::string why(const std::vector<ExperimentRun>& runs, const ExperimentRun& run
   if (id == "4.2" && name == "headway" && fails_e && !fails_d) {
     return out + fmt::format(
         "Daganzo's rule u_b = s_j + g (H - h) regulates headways, not the timetable: with regular headways "
-        "every bus holds about the full slack s_j = {:.0f} s, so the mean delay of a move ({:.1f} s, SPEC 2.3) "
+        "every bus holds about the full slack s_j = {:.0f} s, so the mean delay of a move ({:.1f} s, model.md §2.3) "
         "is never recovered and the whole fleet drifts late by about {:.0f} s a loop (less the {:.0f} s "
         "layover recovered at the terminal), while the headway deviation stays small. The paper's Fig. 6 "
         "shows both deviations below 120 s, so its headway rule or its delays differ; the paper does not "
@@ -166,18 +166,18 @@ std::string why(const std::vector<ExperimentRun>& runs, const ExperimentRun& run
     for (size_t k = 0; k < run.controllers.size(); ++k)
       if (run.controllers[k].name == "schedule") schedule_peak = std::max(median_interval(run.column(k, 0)).mean, median_interval(run.column(k, 1)).mean);
     return out + fmt::format(
-        "Under Table 4 the volume cost (30-100) shifts the mean delay of a move to {:.1f} s (SPEC 2.3, "
+        "Under Table 4 the volume cost (30-100) shifts the mean delay of a move to {:.1f} s (model.md §2.3, "
         "kappa * rho_j; {:.1f} s on the Table 2 line), about the {:.0f} s slack, so nothing is left over "
         "for recovery. Holding can only add time: it keeps early buses back but cannot bring a late one "
         "forward, and a late bus gets later (longer headway, more boarding, longer dwell). Schedule-based "
         "holding does no better here (median peak {:.1f} s), so the gap to the paper is a property of "
         "holding on our Table 4 corridor rather than of the learned policy. The paper gives only the delay "
-        "bounds; we suspect its delays do not grow with the volume as SPEC 2.3 decides.",
+        "bounds; we suspect its delays do not grow with the volume as model.md §2.3 decides.",
         here.mean_delay, train.mean_delay, here.slack, schedule_peak);
   }
   if (id == "4.4" && name == "cruise-only") {
     return out + fmt::format(
-        "The room to speed up, c_save,j = (r_j - l_j / v_max)(1 - rho_j) (SPEC 2.5), averages {:.1f} s a "
+        "The room to speed up, c_save,j = (r_j - l_j / v_max)(1 - rho_j) (model.md §2.5), averages {:.1f} s a "
         "move under Table 4 against {:.1f} s on the training line, so cruise control can hardly bring a "
         "late bus back against a mean delay of {:.1f} s a move; the single-strategy model was trained "
         "where it had the full range and does not see q_j. The paper reports bus 9's cruise force in "
@@ -187,7 +187,7 @@ std::string why(const std::vector<ExperimentRun>& runs, const ExperimentRun& run
   }
   if (learned && (id == "4.3" || id == "4.4")) {
     return out + fmt::format(
-        "Every model is trained on {} (volume cost 1, SPEC 4) and its state [e, d-tilde, D] does not "
+        "Every model is trained on {} (volume cost 1, model.md §4) and its state [e, d-tilde, D] does not "
         "contain the volume cost, so it cannot adapt its forces to q_j. Here the mean delay of a move is "
         "{:.1f} s (training: {:.1f} s) and the room to speed up by cruising {:.1f} s (training: {:.1f} s), "
         "conditions it never saw; and since u = lo + (hi - lo)(tanh(x) + 1) / 2 maps the same policy "
@@ -202,7 +202,7 @@ std::string why(const std::vector<ExperimentRun>& runs, const ExperimentRun& run
   }
   (void)runs;
   (void)fails_d;
-  return out + "we have no explanation beyond the modelling decisions of SPEC 2 (the paper does not give the "
+  return out + "we have no explanation beyond the modelling decisions of model.md §2 (the paper does not give the "
                "mean delay, the cruise bounds or the terminal rule).";
 }
 
@@ -329,7 +329,7 @@ std::string measures_table(const ExperimentRun& run) {
     out += "\n";
   }
   out += fmt::format(
-      "\nMean [95% confidence interval of the mean] over {} seeds (SPEC 7). Noise floor of the RMS schedule "
+      "\nMean [95% confidence interval of the mean] over {} seeds (model.md §7). Noise floor of the RMS schedule "
       "deviation (RMS std of a move's delay): {:.2f} s.\n",
       run.seeds.size(), run.noise_floor);
   return out;
@@ -462,7 +462,7 @@ std::string table4_force_ranges(const ExperimentRun& run) {
 
 }  // namespace
 
-// Observations beyond SPEC 8's bounds: the paper's rankings and narrative against ours.
+// Observations beyond model.md §8's bounds: the paper's rankings and narrative against ours.
 static std::vector<std::string> observations(const std::vector<ExperimentRun>& runs) {
   std::vector<std::string> out;
   auto peak = [](const ExperimentRun& run, size_t c) {
@@ -520,7 +520,7 @@ static std::vector<std::string> observations(const std::vector<ExperimentRun>& r
     if (c < run->controllers.size() && peak(*run, c) < 0.5 * 130) {
       out.push_back(fmt::format(
           "**4.2 schedule-based holding** stays far inside the paper's bound ({:.1f} s against < 130 s, which "
-          "the paper describes as only a moderate reduction): with SPEC 2.3's delays (mean {:.1f} s a move) "
+          "the paper describes as only a moderate reduction): with model.md §2.3's delays (mean {:.1f} s a move) "
           "the {:.0f} s slack absorbs the mean delay and holding removes most of the spread. The paper's "
           "delays must be larger or more skewed than ours; it gives only their bounds.",
           peak(*run, c), corridor(*run->schedule).mean_delay, corridor(*run->schedule).slack));
@@ -547,7 +547,7 @@ std::string report_markdown(const ReportInput& in) {
   // ---- Setup
   out += "## Setup\n\n";
   out += fmt::format(
-      "- **Simulator**: the corridor of SPEC 2 (looped, signalized; truncated-normal delays on [-5, 30] s "
+      "- **Simulator**: the corridor of model.md §2 (looped, signalized; truncated-normal delays on [-5, 30] s "
       "with mean shifted by the volume cost, uniform demand noise on [-0.02, 0.02]).\n"
       "- **Seeds**: {} seeds, {} ... {}. Every controller of an experiment runs on the same draws for a seed "
       "(common random numbers), so differences between controllers are not noise in the draws.\n",
@@ -609,7 +609,7 @@ std::string report_markdown(const ReportInput& in) {
   // ---- Headline
   out += fmt::format("## Headline\n\n{}", headline_table(runs)) +
          "\nMedian [2.5%, 97.5%] over the seeds. Per experiment below: the representative seed, the context "
-         "controllers, and every measure of SPEC 7.\n\n";
+         "controllers, and every measure of model.md §7.\n\n";
   out += figures_of(in, "summary", nullptr);
 
   // ---- Experiments
@@ -636,7 +636,7 @@ std::string report_markdown(const ReportInput& in) {
     out += fmt::format("Representative seed: **{}** (peak deviation of drl: {:.1f} s).\n\n",
                        run->seeds[run->representative], run->peak(run->proposed, run->representative));
     out += fmt::format("### Claims and measurements\n\n{}\n", claims_table(*run));
-    out += fmt::format("### Measures (SPEC 7)\n\n{}\n", measures_table(*run));
+    out += fmt::format("### Measures (model.md §7)\n\n{}\n", measures_table(*run));
     if (std::string(sec.id) == "4.3") {
       out += fmt::format("### Control forces of bus 9\n\n{}\n", table3_force_patterns(*run));
     }
@@ -663,11 +663,11 @@ std::string report_markdown(const ReportInput& in) {
   // ---- Disagreements
   out += "## Where we disagree with the paper, and why\n\n";
   const auto dis = disagreements(runs, o.quick);
-  if (dis.empty()) out += "Every claim of SPEC 8 holds on the median over the seeds.\n\n";
+  if (dis.empty()) out += "Every claim of model.md §8 holds on the median over the seeds.\n\n";
   for (const auto& d : dis) out += fmt::format("- {}\n", d);
   const auto obs = observations(runs);
   if (!obs.empty()) {
-    out += "\nBeyond the bounds of SPEC 8's table:\n\n";
+    out += "\nBeyond the bounds of model.md §8's table:\n\n";
     for (const auto& o2 : obs) out += fmt::format("- {}\n", o2);
   }
   out += "\nAlso note: the paper reports single runs; a bound that holds on one draw can fail on others. The "
@@ -690,9 +690,9 @@ std::string report_markdown(const ReportInput& in) {
       in.workers, std::max(1u, std::thread::hardware_concurrency()));
 
   out += "## Files\n\n"
-         "- `exp-<id>/evaluation.csv`, `evaluation_seeds.csv`, `evaluation.md`: the measures of SPEC 7 per "
+         "- `exp-<id>/evaluation.csv`, `evaluation_seeds.csv`, `evaluation.md`: the measures of model.md §7 per "
          "controller (mean, 95% CI) and per seed.\n"
-         "- `exp-<id>/visits_<controller>.csv`: the representative seed's run (visits.csv format, SPEC 6).\n"
+         "- `exp-<id>/visits_<controller>.csv`: the representative seed's run (visits.csv format, model.md §6).\n"
          "- `exp-<id>/deviation_by_visit.csv`: per visit, quantiles over all buses and seeds of e and d, and of "
          "the per-seed peak over buses.\n"
          "- `exp-4.3/forces_bus9.csv`, `exp-4.4/forces_bus9.csv`: bus 9's forces by visit (representative seed "
@@ -703,11 +703,11 @@ std::string report_markdown(const ReportInput& in) {
   return out;
 }
 
-// Beyond the paper: the rider measures of SPEC 9 for every controller on the passenger
+// Beyond the paper: the rider measures of model.md §9 for every controller on the passenger
 // scenarios, after everything about the paper (whose sections stay as they are).
 std::string passenger_section(const ReportInput& in) {
   std::string out =
-      "\n## Beyond the paper: passengers (SPEC 9)\n\n"
+      "\n## Beyond the paper: passengers (model.md §9)\n\n"
       "> **Not in the paper.** The paper's dwell `beta~ h` stands for riders without modelling them; "
       "its conclusion names bus capacity and boarding and alighting as the next step. Here riders arrive "
       "one by one (Poisson, `lambda_j = beta_j / b`, `b = 2 s`), ride to a destination drawn from the "
@@ -742,7 +742,7 @@ std::string passenger_section(const ReportInput& in) {
     }
     out += "\n";
   }
-  out += "Measures (SPEC 9): wait = boarding bus's arrival - rider's arrival; excess wait = mean wait - H/2; "
+  out += "Measures (model.md §9): wait = boarding bus's arrival - rider's arrival; excess wait = mean wait - H/2; "
          "ride and journey over riders who alighted; load = riders aboard as a bus leaves (mean over moves); "
          "crowded share = moves leaving above 80% of capacity; denied boardings = riders left behind, counted "
          "at each bus that left them; denied share = riders left behind at least once / riders boarded; "

@@ -45,7 +45,7 @@ const std::vector<Factor>& factors() {
   return f;
 }
 
-// Every controller of SPEC 3; the learned ones use reproduce's models (drl: M5).
+// Every controller of model.md §3; the learned ones use reproduce's models (drl: M5).
 std::vector<NamedController> all_controllers(const std::vector<ModelRun>& models) {
   std::vector<NamedController> out;
   for (const std::string& name : controller_names()) {
@@ -126,7 +126,7 @@ std::string sensitivity_markdown(const std::vector<SensitivityRun>& runs, bool f
       "volume cost 1 and the default speeds, so the sweeps also test how they carry over. The same sweep by "
       "hand, for instance: `debunch sweep --scenario {} --set stations.signals=0:3:1 --controllers "
       "none,schedule,headway` (learned controllers with `--model`). Files: "
-      "`sensitivity/<factor>/sweep.csv` (mean and 95% CI per value, controller and SPEC 7 measure) and "
+      "`sensitivity/<factor>/sweep.csv` (mean and 95% CI per value, controller and model.md §7 measure) and "
       "`sweep_seeds.csv`.\n\n"
       "Cells: mean over seeds of the peak headway deviation max |d| (s); the lowest in each row in bold. "
       "\"drl best\" counts the values at which `drl` has the lowest mean RMS headway deviation.\n",

@@ -1,4 +1,4 @@
-// Observed arrivals -> empirical segment delays (SPEC 2.3; format in scenarios/README.md).
+// Observed arrivals -> empirical segment delays (model.md §2.3; format in scenarios/README.md).
 #include "debunch/gtfs/avl.hpp"
 
 #include <algorithm>
@@ -119,7 +119,7 @@ AvlResult import_avl(const std::filesystem::path& log, const Scenario& s, bool f
       const Station& x = s.stations[static_cast<size_t>(j)];
       const double scheduled = x.demand_rate * s.headway + x.slack + x.run_time;  // without the layover R
       double w = (obs[k].t - obs[k - 1].t) - scheduled;
-      // A delay the model cannot run (a move of <= 0 s, SPEC 2.4) or beyond the input limit is clipped.
+      // A delay the model cannot run (a move of <= 0 s, model.md §2.4) or beyond the input limit is clipped.
       const double lo = 1.0 - shortest_move_before_delay(s, j);
       if (w < lo || w > kMaxSeconds) {
         w = std::clamp(w, lo, kMaxSeconds);

@@ -1,4 +1,4 @@
-// Streaming CSV reader for GTFS (SPEC 10, robust reading).
+// Streaming CSV reader for GTFS (model.md §10, robust reading).
 #include "debunch/gtfs/csv.hpp"
 
 #include <algorithm>

@@ -1,4 +1,4 @@
-// GTFS feed access: zip (libzip) or folder, with input limits (SPEC 10).
+// GTFS feed access: zip (libzip) or folder, with input limits (model.md §10).
 #include "debunch/gtfs/feed.hpp"
 
 #include <openssl/evp.h>

@@ -1,4 +1,4 @@
-// `debunch import-gtfs`: one route of a GTFS feed -> a corridor scenario (SPEC 10).
+// `debunch import-gtfs`: one route of a GTFS feed -> a corridor scenario (model.md §10).
 // Only the chosen route's stop_times rows are kept (the file is streamed); every other
 // trip that shares a block with the route keeps two numbers (first departure, last arrival).
 #include "debunch/gtfs/import.hpp"
@@ -27,7 +27,7 @@ namespace fs = std::filesystem;
 
 namespace {
 
-constexpr double kEarthRadius = 6371000.0;  // SPEC 10
+constexpr double kEarthRadius = 6371000.0;  // model.md §10
 
 struct Stop {
   std::string id, name, parent;
@@ -553,7 +553,7 @@ ImportResult import_route(const fs::path& feed_path, const ImportOptions& o) {
   std::string date_text = std::to_string(o.date);
   const std::string window = hhmm(o.from) + "-" + hhmm(o.to);
 
-  // Trips in the window (SPEC 10): first departure in [from, to), or a frequency entry
+  // Trips in the window (model.md §10): first departure in [from, to), or a frequency entry
   // overlapping it.
   std::map<int, std::vector<const Trip*>> by_dir;
   int route_trips_today = 0;
@@ -635,7 +635,7 @@ ImportResult import_route(const fs::path& feed_path, const ImportOptions& o) {
       if (std::isnan(stop(s).lat))
         throw Error("stops.txt: stop " + stop(s).id + " (served by route " + route_label + ") has no coordinates");
 
-  // Same place (SPEC 10): same stop, same parent station, or within the radius.
+  // Same place (model.md §10): same stop, same parent station, or within the radius.
   const auto same_place = [&](int a, int b, std::string& how) {
     const Stop& x = stop(a);
     const Stop& y = stop(b);
@@ -667,7 +667,7 @@ ImportResult import_route(const fs::path& feed_path, const ImportOptions& o) {
       throw Error("route " + route_label + " direction " + std::to_string(dirs[0].id) + " ends at " +
                   stop_label(j.stop_a) + ", not where it starts (" + stop_label(j.stop_b) + ", " + j.how +
                   "): not a loop; try --direction both");
-    // Matching trips (SPEC 10): the same block's previous trip that day, when it is a trip of
+    // Matching trips (model.md §10): the same block's previous trip that day, when it is a trip of
     // this route in the earlier direction.
     const Direction& later = dirs[static_cast<size_t>(j.to_dir)];
     const int earlier_id = dirs[static_cast<size_t>(di)].id;
@@ -712,8 +712,8 @@ ImportResult import_route(const fs::path& feed_path, const ImportOptions& o) {
   const size_t n = st.size();
   if (n < 2) throw Error("route " + route_label + ": the line has " + std::to_string(n) + " station (at least 2 are needed)");
 
-  // Demand (SPEC 10): --demand-rate as beta_j, or --boardings as passenger mode's lambda_j
-  // (SPEC 9; the run-time rule then uses beta_j = lambda_j b).
+  // Demand (model.md §10): --demand-rate as beta_j, or --boardings as passenger mode's lambda_j
+  // (model.md §9; the run-time rule then uses beta_j = lambda_j b).
   std::vector<double> beta(n, o.demand_rate), lambda(n, 0.0);
   std::vector<std::string> no_boardings;
   if (!o.boardings_file.empty()) {
@@ -735,7 +735,7 @@ ImportResult import_route(const fs::path& feed_path, const ImportOptions& o) {
     }
   }
 
-  // Headway (SPEC 10), from the first direction's pattern trips.
+  // Headway (model.md §10), from the first direction's pattern trips.
   const Direction& d0 = dirs[0];
   double headway = 0;
   std::string headway_how;
@@ -949,7 +949,7 @@ ImportResult import_route(const fs::path& feed_path, const ImportOptions& o) {
     run[j] = m - std::min(dwell, m / 2);
   }
 
-  // The scenario, with signals lowered where a move could not stay positive (SPEC 10).
+  // The scenario, with signals lowered where a move could not stay positive (model.md §10).
   Scenario s;
   s.name = o.name.empty() ? "gtfs-" + lower(rt.short_name.empty() ? rt.id : rt.short_name) : o.name;
   s.headway = headway;
@@ -990,7 +990,7 @@ ImportResult import_route(const fs::path& feed_path, const ImportOptions& o) {
     s.labels.lon.push_back(x.lon);
   }
 
-  // What the feed does not say (SPEC 10: the description names the defaults).
+  // What the feed does not say (model.md §10: the description names the defaults).
   std::string dir_text;
   for (const Direction& d : dirs) dir_text += (dir_text.empty() ? "" : ",") + std::to_string(d.id);
   std::string feed_version;
@@ -1009,7 +1009,7 @@ ImportResult import_route(const fs::path& feed_path, const ImportOptions& o) {
                      " of length/run_time");
   if (std::any_of(along.begin(), along.end(), [](const auto& a) { return a.empty(); }))
     defaults.emplace_back("straight-line segment lengths");
-  defaults.emplace_back("disturbance, control and reward of SPEC 5");
+  defaults.emplace_back("disturbance, control and reward of model.md §5");
   std::string defaults_text;
   for (const std::string& d : defaults) defaults_text += (defaults_text.empty() ? "" : ", ") + d;
   s.description = "Route " + route_label + (rt.long_name.empty() ? "" : " " + rt.long_name) + ", direction" +
@@ -1034,7 +1034,7 @@ ImportResult import_route(const fs::path& feed_path, const ImportOptions& o) {
   if (!o.name.empty()) flags += " --name " + o.name;
 
   std::string t;
-  t += "# Imported by `debunch import-gtfs` (SPEC 10); regenerate it with the command in [source].\n";
+  t += "# Imported by `debunch import-gtfs` (model.md §10); regenerate it with the command in [source].\n";
   t += "name = " + toml_string(s.name) + "\n";
   t += "description = " + toml_string(s.description) + "\n\n";
   t += "[service]\nbuses = " + std::to_string(s.buses) + "\nheadway = " + format_double(headway) +
@@ -1060,7 +1060,7 @@ ImportResult import_route(const fs::path& feed_path, const ImportOptions& o) {
   t += toml_array("speed_max", field([](const Station& x) { return x.speed_max; }), num);
   t += toml_array("signals", field([](const Station& x) { return static_cast<double>(x.signals); }), num);
   t += "volume_cost = " + format_double(o.volume_cost) + "\n\n";
-  if (!o.boardings_file.empty()) {  // passenger mode (SPEC 9): riders from the boardings
+  if (!o.boardings_file.empty()) {  // passenger mode (model.md §9): riders from the boardings
     t += "[passengers]\n";
     t += toml_array("arrival_rate", lambda, num);
     t += "alight_share = " + format_double(o.alight_share) + "\nboard_time = " + format_double(o.board_time) + "\n\n";

@@ -1,4 +1,4 @@
-// The models shipped in models/*.json (issue 13: drl-robust), embedded in the binary so
+// The models shipped in models/*.json (drl-robust), embedded in the binary so
 // that their controllers work from any directory.
 #pragma once
 

@@ -1,4 +1,4 @@
-// Antithetic evolution strategies with common random numbers (issue 13), see es.hpp.
+// Antithetic evolution strategies with common random numbers, see es.hpp.
 #include "debunch/learn/es.hpp"
 
 #include <nlohmann/json.hpp>

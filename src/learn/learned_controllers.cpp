@@ -1,5 +1,5 @@
-// The learned controllers by name (SPEC 3): `drl` and the single-strategy models, and
-// `drl-robust`, the model shipped in the binary (issue 13, models/drl-robust.json).
+// The learned controllers by name (model.md §3): `drl` and the single-strategy models, and
+// `drl-robust`, the model shipped in the binary (models/drl-robust.json).
 #include <memory>
 
 #include "learn/builtin_models.hpp"

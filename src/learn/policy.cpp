@@ -89,7 +89,7 @@ Forces GaussianPolicy::to_forces(const Action& x, const SegmentRanges& ranges) c
   double u[kActionSize];
   for (int d = 0; d < kActionSize; ++d) {
     if (!mask_on(mask_, d)) {
-      u[d] = 0.0;  // switched off (SPEC 2.5)
+      u[d] = 0.0;  // switched off (model.md §2.5)
     } else if (!(r[d].lo < r[d].hi)) {
       u[d] = r[d].lo;  // a single feasible value
     } else {
@@ -386,7 +386,7 @@ PolicyModel parse_model(std::string_view text, const std::string& source) {
   }
   if (rd.string(rd.at(j, "squash", ""), "squash") != "tanh") rd.fail("'squash' must be \"tanh\"");
 
-  // Issue 13's optional keys; absent in the paper's models.
+  // The optional keys beyond the paper; absent in the paper's models.
   if (auto it = j.find("observation"); it != j.end())
     m.learning.observation = parse_observation(rd.string(*it, "observation"), source + ": 'observation'");
   if (auto it = j.find("residual"); it != j.end()) {

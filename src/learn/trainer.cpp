@@ -1,4 +1,4 @@
-// Synchronous DPPO (paper Section 3.3; SPEC 4), see trainer.hpp.
+// Synchronous DPPO (paper Section 3.3; model.md §4), see trainer.hpp.
 #include "debunch/learn/trainer.hpp"
 
 #include <type_traits>
@@ -39,7 +39,7 @@ constexpr int kCheckpointVersion = 1;
 // Sub-streams of Stream::Training (the `bus` slot of counter_bits names the purpose).
 enum TrainingStream : uint32_t {
   kDisturbance = 0, kActionNoise = 1, kInitialization = 2, kUpdate = 3,
-  kClone = 4, kCloneShuffle = 5, kValidation = 6  // issue 13
+  kClone = 4, kCloneShuffle = 5, kValidation = 6  // beyond the paper
 };
 
 std::vector<double> to_vector(const Eigen::VectorXd& v) { return {v.data(), v.data() + v.size()}; }
@@ -67,7 +67,7 @@ void check_options(const TrainOptions& o) {
   check_residual_gate_threshold(o.learning.residual_gate_threshold);
 }
 
-// Issue 13's settings, written only when not the paper's (checkpoint and model files of
+// The settings beyond the paper, written only when not the paper's (checkpoint and model files of
 // paper and default runs stay byte for byte as before).
 Json learning_json(const TrainOptions& o) {
   Json j;
@@ -256,7 +256,7 @@ Trainer::Trainer(std::vector<Scenario> scenarios, TrainOptions options) : option
   policy_.initialize(init);
   critic_.initialize_orthogonal(init, std::numbers::sqrt2, 1.0);
   if (options_.learning.residual) {
-    // The correction starts at exactly 0: the untrained residual policy is mpc (issue 13).
+    // The correction starts at exactly 0: the untrained residual policy is mpc.
     const int last = policy_.actor().layers() - 1;
     policy_.actor().weight(last).setZero();
     policy_.actor().bias(last).setZero();
@@ -320,7 +320,7 @@ Trainer::Trainer(std::vector<Scenario> scenarios, std::string_view checkpoint_js
     rd.fail("checkpoint reward log has " + std::to_string(rewards_.size()) + " episodes, its counter says " +
             std::to_string(episode_));
   }
-  if (j.contains("validation")) {  // issue 13: the validation log and the best policy so far
+  if (j.contains("validation")) {  // the validation log and the best policy so far
     const Json& v = rd.at(j, "validation");
     for (const auto& row : rd.at(v, "log")) {
       if (!row.is_array() || row.size() != 2 || !row[0].is_number_integer() || !row[1].is_number())
@@ -406,7 +406,7 @@ void Trainer::run_episode(Worker& w, int64_t episode, EpisodeResult& out) const 
   out.reward = {episode, r.rewards.mean(), r.rewards.minCoeff(), r.rewards.maxCoeff()};
 }
 
-// Behaviour cloning (issue 13): `clone_episodes` runs of mpc on the training scenarios
+// Behaviour cloning: `clone_episodes` runs of mpc on the training scenarios
 // (draws from their own stream), then `clone_epochs` passes of minibatch Adam on the
 // actor's mean against the pre-squash x that maps to mpc's forces,
 // x* = atanh(clamp(2 (u - lo) / (hi - lo) - 1, -0.97, 0.97)), squared error over the
@@ -728,7 +728,7 @@ std::string Trainer::checkpoint_json() const {
   Json rewards = Json::array();
   for (const EpisodeReward& r : rewards_) rewards.push_back({r.episode, r.mean_reward, r.min_reward, r.max_reward});
   j["rewards"] = rewards;
-  if (best_) {  // issue 13, only with validation on
+  if (best_) {  // only with validation on
     Json log = Json::array();
     for (const ValidationRow& v : validations_) log.push_back({v.episode, v.score});
     j["validation"] = {{"log", log}, {"best_score", best_score_}, {"best", Json::parse(format_model(*best_))},

@@ -40,7 +40,7 @@ DisturbanceModel::DisturbanceModel(const Schedule& schedule) : schedule_(&schedu
   const int n = s.station_count();
   mu_.resize(static_cast<size_t>(n));
   for (int j = 0; j < n; ++j) {
-    // SPEC 2.3: mu_j = mu_0 + kappa rho_j.
+    // model.md §2.3: mu_j = mu_0 + kappa rho_j.
     mu_[static_cast<size_t>(j)] = s.delay.mean + s.delay.volume_shift * schedule.rho(j);
   }
 }
@@ -90,7 +90,7 @@ void DisturbanceModel::sample(uint64_t seed, Trace& trace) const {
   trace.rider_seed = seed;
   const int n = s.station_count();
   // phi = 0 (or no key): Q_j(U) directly, not through Phi(Phi^-1(U)), so that the bytes
-  // are those of independent draws (SPEC 2.3).
+  // are those of independent draws (model.md §2.3).
   const double phi = s.delay.correlation;
   const bool chained = phi != 0.0 && s.delay.distribution != DelayDistribution::None;
   for (int i = 0; i < s.buses; ++i) {

@@ -25,12 +25,12 @@ RiderModel::RiderModel(const Scenario& s, const std::vector<double>& bus0_arriva
   start_.resize(rate_.size());
   for (size_t j = 0; j < rate_.size(); ++j) {
     inv_rate_[j] = rate_[j] > 0 ? 1.0 / rate_[j] : std::numeric_limits<double>::infinity();
-    start_[j] = bus0_arrival[j] - s.headway;  // SPEC 9: tau_start,j = t_j^0 - H
+    start_[j] = bus0_arrival[j] - s.headway;  // model.md §9: tau_start,j = t_j^0 - H
   }
 }
 
 // Riders of the terminal ride m = 1 ... N-1, of station j > 0 m = 1 ... N-j: nobody rides
-// through the terminal (SPEC 9).
+// through the terminal (model.md §9).
 int RiderModel::destination(const Keys& keys, int station, uint32_t k) const {
   const double u = to_unit_open(mix64(keys.destination ^ (static_cast<uint64_t>(station) << 32 | k)));
   const int last = station == 0 ? n_ - 1 : n_ - station;
@@ -85,7 +85,7 @@ void RiderQueues::reset(uint64_t seed) {
   std::fill(load_.begin(), load_.end(), 0);
 }
 
-// SPEC 9 steps 1-3 at the arrival of bus i at visit p (station j, time a).
+// model.md §9 steps 1-3 at the arrival of bus i at visit p (station j, time a).
 int RiderQueues::serve(int bus, int visit, double arrival, VisitRecord& r) {
   const int i = bus, p = visit;
   const double a = arrival;

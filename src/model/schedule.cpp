@@ -10,7 +10,7 @@ Schedule::Schedule(Scenario scenario) : scenario_(std::move(scenario)) {
   visits_ = s.visits_per_bus();
   h_ = s.headway;
 
-  // SPEC 2.2: C = sum_j (beta_j H + s_j + r_j); R = max(0, M H - C).
+  // model.md §2.2: C = sum_j (beta_j H + s_j + r_j); R = max(0, M H - C).
   cycle_ = 0.0;
   for (const Station& st : s.stations) cycle_ += st.demand_rate * h_ + st.slack + st.run_time;
   recovery_ = std::max(0.0, s.buses * h_ - cycle_);
@@ -27,9 +27,9 @@ Schedule::Schedule(Scenario scenario) : scenario_(std::move(scenario)) {
     t += stop + st.run_time;
   }
 
-  riders_ = RiderModel(s, t_);  // SPEC 9 (disabled without [passengers])
+  riders_ = RiderModel(s, t_);  // model.md §9 (disabled without [passengers])
 
-  // SPEC 2.5: feasible ranges per segment.
+  // model.md §2.5: feasible ranges per segment.
   ranges_.resize(static_cast<size_t>(n_));
   rho_.resize(static_cast<size_t>(n_));
   for (int j = 0; j < n_; ++j) {

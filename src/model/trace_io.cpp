@@ -1,4 +1,4 @@
-// Disturbance traces (SPEC 2.7) and empirical delay data (SPEC 2.3) as CSV.
+// Disturbance traces (model.md §2.7) and empirical delay data (model.md §2.3) as CSV.
 #include <algorithm>
 #include <charconv>
 #include <cmath>
@@ -45,7 +45,7 @@ class CsvReader {
     return false;
   }
 
-  // The header must be exactly `expected` (SPEC 2.7).
+  // The header must be exactly `expected` (model.md §2.7).
   void header(const std::string& expected) {
     std::vector<std::string_view> fields;
     if (!next(fields)) throw Error(source_ + ": empty file, expected the header " + expected);
@@ -93,7 +93,7 @@ class CsvReader {
 
 }  // namespace
 
-// SPEC 2.3: observed delays per segment, resampled by the "empirical" source.
+// model.md §2.3: observed delays per segment, resampled by the "empirical" source.
 std::vector<std::vector<double>> parse_empirical_delays(std::string_view csv_text, const std::string& source,
                                                         int segments) {
   CsvReader csv(csv_text, source);
@@ -121,7 +121,7 @@ std::vector<std::vector<double>> load_empirical_delays(const std::filesystem::pa
   return parse_empirical_delays(read_file(path), path.string(), segments);
 }
 
-// SPEC 2.7: exactly one row per (bus, visit < L*N), in any order, values used as given.
+// model.md §2.7: exactly one row per (bus, visit < L*N), in any order, values used as given.
 Trace parse_trace(std::string_view csv_text, const std::string& source, const Scenario& scenario) {
   Trace trace(scenario.buses, scenario.loops * scenario.station_count());
   std::vector<int> seen_on(trace.delay.size(), 0);  // line of each row, 0 = not yet seen
@@ -140,7 +140,7 @@ Trace parse_trace(std::string_view csv_text, const std::string& source, const Sc
     if (seen_on[k])
       csv.fail("repeated row for (bus " + std::to_string(bus) + ", visit " + std::to_string(visit) +
                "), first given on line " + std::to_string(seen_on[k]));
-    // Values are used as given (SPEC 2.7), but one that makes the move last no time, or a
+    // Values are used as given (model.md §2.7), but one that makes the move last no time, or a
     // demand rate outside (-1, 1), is out of range.
     const double w = csv.real(f[2], "delay"), db = csv.real(f[3], "demand_noise");
     const int station = static_cast<int>(visit % scenario.station_count());

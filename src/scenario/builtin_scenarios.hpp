@@ -1,5 +1,5 @@
 // The scenarios shipped in scenarios/*.toml, embedded in the binary so that they work
-// from any directory (SPEC 5).
+// from any directory (model.md §5).
 #pragma once
 
 #include <string>

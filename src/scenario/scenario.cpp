@@ -1,4 +1,4 @@
-// Scenario fingerprint and the cross-field validation rules of SPEC 2 and 5.
+// Scenario fingerprint and the cross-field validation rules of model.md §2 and 5.
 #include "debunch/scenario/scenario.hpp"
 
 #include <algorithm>
@@ -17,7 +17,7 @@ namespace {
 // --- scenario_hash ---------------------------------------------------------------------
 
 // A canonical "key=value" line per model field; numbers with %.17g so that every double
-// is represented exactly (SPEC 5: `1` and `1.0` are the same scenario).
+// is represented exactly (model.md §5: `1` and `1.0` are the same scenario).
 class Canon {
  public:
   void num(const char* key, double v) {
@@ -106,7 +106,7 @@ std::string station_key(const char* field, size_t j) {
   return std::string("[stations].") + field + "[" + std::to_string(j) + "]";
 }
 
-// [passengers] (SPEC 9): rates >= 0, shares in [0, 1], times >= 0, capacity >= 0, and
+// [passengers] (model.md §9): rates >= 0, shares in [0, 1], times >= 0, capacity >= 0, and
 // beta_j = lambda_j b < 1 like demand_rate.
 void validate_passengers(const Checker& chk, const Scenario& s) {
   const Passengers& px = *s.passengers;
@@ -176,7 +176,7 @@ std::string scenario_hash(const Scenario& s) {
   c.num("delay.min", d.min);
   c.num("delay.max", d.max);
   c.num("delay.volume_shift", d.volume_shift);
-  // SPEC 2.3: phi = 0 is the independent case, the hash of a file without the key.
+  // model.md §2.3: phi = 0 is the independent case, the hash of a file without the key.
   if (d.correlation != 0) c.num("delay.correlation", d.correlation);
   // The empirical data enter by value, not by file name: moving the file keeps the hash.
   c.num("delay.segments", static_cast<double>(d.samples.size()));
@@ -208,7 +208,7 @@ std::string scenario_hash(const Scenario& s) {
     c.num("signals.cross_saturation_max", sp->cross_saturation_max);
     c.num("signals.saturation_flow", sp->saturation_flow);
   }
-  if (const Passengers* px = s.passengers ? &*s.passengers : nullptr) {  // SPEC 9; absent: hash unchanged
+  if (const Passengers* px = s.passengers ? &*s.passengers : nullptr) {  // model.md §9; absent: hash unchanged
     for (size_t j = 0; j < px->arrival_rate.size(); ++j) {
       c.num("passengers.arrival_rate", px->arrival_rate[j]);
       c.num("passengers.alight_share", px->alight_share[j]);
@@ -227,7 +227,7 @@ std::string scenario_hash(const Scenario& s) {
 double shortest_move_before_delay(const Scenario& s, int station) {
   const Station& st = s.stations[static_cast<size_t>(station)];
   const double rho = std::min(1.0, st.volume_cost / s.control.volume_saturation);
-  const double c_save = (st.run_time - st.length / st.speed_max) * (1 - rho);  // SPEC 2.5
+  const double c_save = (st.run_time - st.length / st.speed_max) * (1 - rho);  // model.md §2.5
   return st.run_time - st.signals * s.control.signal_max - c_save;
 }
 
@@ -237,12 +237,12 @@ void validate(const Scenario& s, const std::string& source, const ScenarioLimits
     throw Error("the visit limit must be in [1, " + std::to_string(kMaxVisitsAllowed) + "], got " +
                 std::to_string(limits.max_visits));
 
-  // [service] (SPEC 2.1, 5)
+  // [service] (model.md §2.1, §5)
   if (s.buses < 1) chk.fail("[service].buses", "must be >= 1, got " + std::to_string(s.buses));
   chk.positive("[service].headway", s.headway);
   if (s.loops < 1) chk.fail("[service].loops", "must be >= 1, got " + std::to_string(s.loops));
 
-  // [stations] (SPEC 2.1)
+  // [stations] (model.md §2.1)
   const size_t n = s.stations.size();
   if (n < 2) chk.fail("[stations]", "a loop needs at least 2 stations, got " + std::to_string(n));
   if (n > static_cast<size_t>(kMaxStations))
@@ -273,7 +273,7 @@ void validate(const Scenario& s, const std::string& source, const ScenarioLimits
     if (st.speed_min > st.speed_max)
       chk.fail(station_key("speed_min", j),
                "must be <= speed_max (" + num(st.speed_max) + "), got " + num(st.speed_min));
-    // SPEC 2.1: v_min <= l / r <= v_max.
+    // model.md §2.1: v_min <= l / r <= v_max.
     const double mean_speed = st.length / st.run_time;
     if (mean_speed < st.speed_min)
       chk.fail(station_key("speed_min", j), "must be <= the mean speed length/run_time = " +
@@ -286,21 +286,21 @@ void validate(const Scenario& s, const std::string& source, const ScenarioLimits
   if (n > 0 && s.stations[0].timepoint)  // model.md §2.4: the terminal keeps [service].terminal
     chk.fail("[stations].timepoint[0]", "station 0 is the terminal, whose rule is [service].terminal; it cannot be a timepoint");
 
-  // Stop labels (SPEC 10): absent, or one per station.
+  // Stop labels (model.md §10): absent, or one per station.
   const StationLabels& lb = s.labels;
   for (const auto& [key, size] : {std::pair{"[stations].id", lb.id.size()}, {"[stations].name", lb.name.size()},
                                   {"[stations].lat", lb.lat.size()}, {"[stations].lon", lb.lon.size()}})
     if (size != 0 && size != n)
       chk.fail(key, "has " + std::to_string(size) + " entries, the line has " + std::to_string(n) + " stations");
 
-  // [control] (SPEC 2.5)
+  // [control] (model.md §2.5)
   chk.non_negative("[control].hold_max", s.control.hold_max);
   chk.non_negative("[control].signal_max", s.control.signal_max);
   chk.bounded("[control].hold_max", s.control.hold_max, kMaxSeconds);
   chk.bounded("[control].signal_max", s.control.signal_max, kMaxSeconds);
   chk.positive("[control].volume_saturation", s.control.volume_saturation);
 
-  // [reward] (SPEC 2.6)
+  // [reward] (model.md §2.6)
   for (const auto& [key, v] : {std::pair{"[reward].schedule", s.reward.schedule}, {"[reward].headway", s.reward.headway},
                                {"[reward].hold", s.reward.hold}, {"[reward].signal", s.reward.signal},
                                {"[reward].cruise", s.reward.cruise}}) {
@@ -308,7 +308,7 @@ void validate(const Scenario& s, const std::string& source, const ScenarioLimits
     chk.bounded(key, v, kMaxWeight, "");
   }
 
-  // [disturbance.delay] (SPEC 2.3); w_min is the lowest delay the source can produce.
+  // [disturbance.delay] (model.md §2.3); w_min is the lowest delay the source can produce.
   const DelayModel& d = s.delay;
   const std::string dk = "[disturbance.delay].";
   chk.finite(dk + "mean", d.mean);
@@ -319,7 +319,7 @@ void validate(const Scenario& s, const std::string& source, const ScenarioLimits
   for (const auto& [key, v] : {std::pair{"mean", d.mean}, {"std", d.std}, {"min", d.min}, {"max", d.max},
                                {"volume_shift", d.volume_shift}})
     chk.bounded(dk + key, v, kMaxSeconds);
-  // SPEC 2.3: 0 <= phi < 1 (phi = 1 would freeze every chain at its first draw).
+  // model.md §2.3: 0 <= phi < 1 (phi = 1 would freeze every chain at its first draw).
   if (!(d.correlation >= 0 && d.correlation < 1))
     chk.fail(dk + "correlation", "must be in [0, 1), got " + num(d.correlation));
   std::vector<double> w_min(n, 0.0);
@@ -356,7 +356,7 @@ void validate(const Scenario& s, const std::string& source, const ScenarioLimits
       break;
   }
 
-  // [disturbance.demand] (SPEC 2.3)
+  // [disturbance.demand] (model.md §2.3)
   const std::string mk = "[disturbance.demand].";
   chk.finite(mk + "min", s.demand.min);
   chk.finite(mk + "max", s.demand.max);
@@ -367,7 +367,7 @@ void validate(const Scenario& s, const std::string& source, const ScenarioLimits
     if (!(s.demand.max < 1)) chk.fail(mk + "max", "must be < 1, got " + num(s.demand.max));
   }
 
-  // SPEC 2.2: with two loops or more the cycle must fit in M*H.
+  // model.md §2.2: with two loops or more the cycle must fit in M*H.
   double cycle = 0.0;
   for (const Station& st : s.stations) cycle += st.demand_rate * s.headway + st.slack + st.run_time;
   const double fleet_time = s.buses * s.headway;
@@ -378,7 +378,7 @@ void validate(const Scenario& s, const std::string& source, const ScenarioLimits
                                     std::to_string(s.buses));
   }
 
-  // SPEC 2.4: the shortest move r_j - n_j g_max - c_save_j + w_min must be > 0.
+  // model.md §2.4: the shortest move r_j - n_j g_max - c_save_j + w_min must be > 0.
   for (size_t j = 0; j < n; ++j) {
     const Station& st = s.stations[j];
     const double rho = std::min(1.0, st.volume_cost / s.control.volume_saturation);

@@ -1,6 +1,6 @@
 // Dotted-key edits of a scenario's TOML (scenarios/README.md "Sweeps"): the value replaces
 // the key's value in the file, then the file is read and validated as usual, so an edited
-// scenario obeys every rule of SPEC 5.
+// scenario obeys every rule of model.md §5.
 #include "scenario/scenario_edit.hpp"
 
 #include <charconv>

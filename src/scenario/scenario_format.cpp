@@ -1,4 +1,4 @@
-// Scenario -> TOML (SPEC 5), the inverse of parse_scenario: every key written out, numbers
+// Scenario -> TOML (model.md §5), the inverse of parse_scenario: every key written out, numbers
 // in their shortest round-trip form, so that the file reads back to an equal Scenario.
 #include <algorithm>
 #include <cmath>
@@ -89,7 +89,7 @@ std::string format_scenario(const Scenario& s) {
   t += kv("volume_shift", d.volume_shift);
   if (d.correlation != 0) t += kv("correlation", d.correlation);  // absent: independent, as before
   if (d.distribution == DelayDistribution::Empirical) t += "file = " + detail::toml_string(d.file) + "\n";
-  if (!s.passengers) {  // SPEC 9: no demand noise in passenger mode
+  if (!s.passengers) {  // model.md §9: no demand noise in passenger mode
     t += "\n[disturbance.demand]\n";
     t += std::string("distribution = \"") +
          (s.demand.distribution == DemandDistribution::Uniform ? "uniform" : "none") + "\"\n";

@@ -1,4 +1,4 @@
-// Scenario files (SPEC 5): TOML text -> Scenario, with errors that name the file, the key
+// Scenario files (model.md §5): TOML text -> Scenario, with errors that name the file, the key
 // and the reason. Cross-field rules live in validate() (scenario.cpp).
 #include "debunch/scenario/scenario_io.hpp"
 
@@ -58,7 +58,7 @@ class Reader {
     fail(key, std::string("expected ") + expected + ", got " + type_name(n.type()), &n.source());
   }
 
-  // Unknown keys and tables are errors (SPEC 5). `label` is "" for the root, else "[t]".
+  // Unknown keys and tables are errors (model.md §5). `label` is "" for the root, else "[t]".
   void check_keys(const toml::table& t, const std::string& label, const std::string& prefix,
                   std::initializer_list<std::string_view> keys,
                   std::initializer_list<std::string_view> tables = {}) const {
@@ -85,13 +85,13 @@ class Reader {
     return n->as_table();
   }
 
-  // Real numbers: integers and floats alike (SPEC 5). Range checks happen in validate().
+  // Real numbers: integers and floats alike (model.md §5). Range checks happen in validate().
   double real(const toml::node& n, const std::string& key) const {
     if (auto i = n.as_integer()) return static_cast<double>(i->get());
     if (auto f = n.as_floating_point()) return f->get();
     wrong_type(key, "a number", n);
   }
-  // Counts: whole numbers, written as `2` or `2.0` but never `2.5` (SPEC 5).
+  // Counts: whole numbers, written as `2` or `2.0` but never `2.5` (model.md §5).
   int count(const toml::node& n, const std::string& key) const {
     double v = 0;
     if (auto i = n.as_integer()) {
@@ -129,7 +129,7 @@ class Reader {
   std::string source_;
 };
 
-// [stations]: each field is an array of N values or one scalar for every station (SPEC 5).
+// [stations]: each field is an array of N values or one scalar for every station (model.md §5).
 class StationFields {
  public:
   StationFields(const Reader& rd, const toml::table& t) : rd_(rd), t_(t) {}
@@ -179,7 +179,7 @@ class StationFields {
     std::string k;
     if (const toml::node* n = at(f, j, k)) out = rd_.count(*n, k);
   }
-  // timepoint (model.md §2.4, 5): an array of N booleans, or the scalar false; never at
+  // timepoint (model.md §2.4, §5): an array of N booleans, or the scalar false; never at
   // the terminal, whose rule is [service].terminal.
   void timepoint(size_t j, bool& out) const {
     std::string k;
@@ -236,7 +236,7 @@ void read_service(const Reader& rd, const toml::table& root, Scenario& s) {
   rd.check_keys(*t, L, "service.", {"buses", "headway", "loops", "terminal"});
   s.buses = rd.count(rd.required(*t, "buses", L), L + ".buses");
   s.headway = rd.real(rd.required(*t, "headway", L), L + ".headway");
-  s.loops = 2;  // SPEC 5 default
+  s.loops = 2;  // model.md §5 default
   rd.opt_count(*t, "loops", L, s.loops);
   if (const toml::node* n = t->get("terminal")) {
     const std::string v = rd.string(*n, L + ".terminal");
@@ -246,7 +246,7 @@ void read_service(const Reader& rd, const toml::table& root, Scenario& s) {
   }
 }
 
-// The optional stop labels of [stations] (SPEC 10): arrays only, one entry per station (the
+// The optional stop labels of [stations] (model.md §10): arrays only, one entry per station (the
 // lengths were checked with the other fields); names and ids are strings, coordinates
 // finite degrees in range.
 void read_labels(const Reader& rd, const toml::table& t, StationLabels& out) {
@@ -284,13 +284,13 @@ void read_stations(const Reader& rd, const toml::table& root, Scenario& s) {
                 {"run_time", "demand_rate", "slack", "volume_cost", "volume_vc", "length", "speed_min",
                  "speed_max", "signals", "timepoint", "id", "name", "lat", "lon"});
   rd.required(*t, "run_time", "[stations]");
-  // SPEC 9: in passenger mode beta_j = lambda_j b; demand_rate is then refused.
+  // model.md §9: in passenger mode beta_j = lambda_j b; demand_rate is then refused.
   const toml::node* riders = root.get("passengers");
   if (!riders) rd.required(*t, "demand_rate", "[stations]");
   if (const toml::node* dr = t->get("demand_rate"); dr && riders)
     rd.fail("[stations].demand_rate",
             "not used in passenger mode: the planned demand rate is [passengers].arrival_rate x "
-            "board_time (SPEC 9); remove it",
+            "board_time (model.md §9); remove it",
             &dr->source());
   const toml::node* vc = t->get("volume_vc");
   if (vc && t->get("volume_cost"))
@@ -308,7 +308,7 @@ void read_stations(const Reader& rd, const toml::table& root, Scenario& s) {
     f.real("slack", j, st.slack);
     f.real("volume_cost", j, st.volume_cost);
     if (vc) st.volume_cost = volume_from_vc(rd, *vc->as_array()->get(j), "[stations].volume_vc[" + std::to_string(j) + "]");
-    st.length = 4.0 * st.run_time;  // SPEC 2.5 default
+    st.length = 4.0 * st.run_time;  // model.md §2.5 default
     f.real("length", j, st.length);
     f.real("speed_min", j, st.speed_min);
     f.real("speed_max", j, st.speed_max);
@@ -318,7 +318,7 @@ void read_stations(const Reader& rd, const toml::table& root, Scenario& s) {
   read_labels(rd, *t, s.labels);
 }
 
-// [source] (SPEC 10): provenance of an imported line, string values only.
+// [source] (model.md §10): provenance of an imported line, string values only.
 void read_source(const Reader& rd, const toml::table& root, Scenario& s) {
   const toml::table* t = rd.table(root, "source", "[source]");
   if (!t) return;
@@ -383,7 +383,7 @@ void read_disturbance(const Reader& rd, const toml::table& root, Scenario& s, co
   }
 }
 
-// [passengers] (SPEC 9): per-station arrays (or one scalar for every station) and the
+// [passengers] (model.md §9): per-station arrays (or one scalar for every station) and the
 // door times. Cross-field rules live in validate().
 void read_passengers(const Reader& rd, const toml::table& root, Scenario& s) {
   const toml::table* t = rd.table(root, "passengers", "[passengers]");
@@ -392,7 +392,7 @@ void read_passengers(const Reader& rd, const toml::table& root, Scenario& s) {
   rd.check_keys(*t, L, "passengers.",
                 {"arrival_rate", "alight_share", "board_time", "alight_time", "dead_time", "doors", "capacity"});
   if (const toml::table* d = rd.table(root, "disturbance", "[disturbance]"); d && d->get("demand"))
-    rd.fail("[disturbance.demand]", "not used in passenger mode: the demand noise is not drawn (SPEC 9); remove it",
+    rd.fail("[disturbance.demand]", "not used in passenger mode: the demand noise is not drawn (model.md §9); remove it",
             &d->get("demand")->source());
   Passengers px;
   const size_t n = s.stations.size();
@@ -423,7 +423,7 @@ void read_passengers(const Reader& rd, const toml::table& root, Scenario& s) {
     else if (v == "serial") px.doors = DoorRule::Serial;
     else rd.fail(L + ".doors", "must be \"parallel\" or \"serial\", got \"" + v + "\"", &node->source());
   }
-  // SPEC 9: beta_j = lambda_j b, and no demand noise.
+  // model.md §9: beta_j = lambda_j b, and no demand noise.
   for (size_t j = 0; j < n; ++j) s.stations[j].demand_rate = px.arrival_rate[j] * px.board_time;
   s.demand.distribution = DemandDistribution::None;
   s.passengers = std::move(px);

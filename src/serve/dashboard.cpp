@@ -1,4 +1,4 @@
-// The dashboard of `debunch serve` (issue 15): one page served from the binary, no files
+// The dashboard of `debunch serve`: one page served from the binary, no files
 // and no CDN. It polls GET /v1/lines, .../events?since=N and .../state once a second and
 // draws the time-space diagram (one trace per bus: visit against time), each bus's
 // current headway against H, and the last decisions. Narrow screens stack the panels.

@@ -1,4 +1,4 @@
-// Decoding a GTFS-realtime FeedMessage (issue 15; proto/gtfs-realtime.proto) into the
+// Decoding a GTFS-realtime FeedMessage (proto/gtfs-realtime.proto) into the
 // protobuf-free Feed of gtfs_rt.hpp.
 #include "debunch/serve/gtfs_rt.hpp"
 

@@ -30,7 +30,7 @@ struct Planned {
 };
 
 // One line's day: its offline records and the requests in event order (time, ties by
-// bus: the simulator's order, SPEC 2.4).
+// bus: the simulator's order, model.md §2.4).
 struct Day {
   std::string line;
   std::vector<VisitRecord> records;

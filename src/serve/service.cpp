@@ -521,7 +521,7 @@ Reply unavailable() {
 Service::Accepted Service::accept(Line& line, const std::string& event_id, const ArrivalEvent& event,
                                   const VehicleBinding* vehicle, const ServiceDay* day) {
   const int stations = line.schedule.stations();
-  // A retry gets the stored decision, whatever the state is now (issue 15); the same
+  // A retry gets the stored decision, whatever the state is now; the same
   // event_id with another arrival is a conflict.
   if (const auto it = line.by_id.find(event_id); it != line.by_id.end()) {
     const StoredEvent& stored = line.events[it->second];
@@ -580,7 +580,7 @@ Service::Accepted Service::accept(Line& line, const std::string& event_id, const
   ev.dwell = event.dwell;
   ev.decision = decision_json(line.name, event_id, ev.seq, d);
   try {
-    store_->append(line.name, ev, vehicle, day);  // durable before the reply (issue 15)
+    store_->append(line.name, ev, vehicle, day);  // durable before the reply
   } catch (const Error& e) {
     line.broken = true;
     write_failed_ = true;

@@ -107,7 +107,7 @@ void Store::open(bool durable) {
     }
     sqlite3_busy_timeout(db_, 5000);
     // WAL with synchronous = FULL: a committed event survives a crash of the process or
-    // of the machine (issue 15: nothing acknowledged is lost).
+    // of the machine (nothing acknowledged is lost).
     exec("PRAGMA journal_mode=WAL");
     exec(durable ? "PRAGMA synchronous=FULL" : "PRAGMA synchronous=OFF");
     exec("CREATE TABLE IF NOT EXISTS lines (line TEXT PRIMARY KEY, scenario_hash TEXT NOT NULL, "

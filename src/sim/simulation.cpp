@@ -11,12 +11,12 @@
 namespace debunch {
 
 namespace {
-// Min-heap order: earlier time first, ties by lower bus index (SPEC 2.4).
+// Min-heap order: earlier time first, ties by lower bus index (model.md §2.4).
 bool later(const auto& x, const auto& y) {
   return x.time > y.time || (x.time == y.time && x.bus > y.bus);
 }
 
-// The clock passed kMaxClock: the dwell beta~ h (SPEC 2.4) fed the headway without bound.
+// The clock passed kMaxClock: the dwell beta~ h (model.md §2.4) fed the headway without bound.
 [[noreturn]] void diverged(const Scenario& s, int bus, int visit, double time) {
   double load = 0.0;  // sum_j beta_j: seconds of dwell per second of headway, per loop
   for (const Station& st : s.stations) load += st.demand_rate;

@@ -1,4 +1,4 @@
-// The SUMO network of a scenario (issue 16; the choices are written down in docs/sumo.md).
+// The SUMO network of a scenario (the choices are written down in docs/sumo.md).
 #include "debunch/sumo/network.hpp"
 
 #include <fmt/format.h>
@@ -238,7 +238,7 @@ std::string routes_xml(const Schedule& schedule, const Network& net, double end)
                        "departSpeed=\"max\">\n    <route edges=\"{0}_xin {0}_xout\"/>\n  </flow>\n",
                        sg.id, num(end), num(std::min(1.0, sg.cross_flow / 3600.0)));
   }
-  // Buses in dispatch order, one stop per visit p = 0 ... L N (SPEC 2.1), visit 0 at the
+  // Buses in dispatch order, one stop per visit p = 0 ... L N (model.md §2.1), visit 0 at the
   // depot's stop; inserted there at SUMO's i H, a bus has reached it one step later (the
   // corridor's i H). The durations are placeholders, each replaced by the decision at the
   // arrival.

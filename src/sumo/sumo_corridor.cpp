@@ -1,4 +1,4 @@
-// The corridor in SUMO through libsumo (issue 16; sumo_corridor.hpp, docs/sumo.md).
+// The corridor in SUMO through libsumo (sumo_corridor.hpp, docs/sumo.md).
 #include "debunch/sumo/sumo_corridor.hpp"
 
 #include <fmt/format.h>
@@ -275,7 +275,7 @@ bool SumoCorridor::apply_priority(int si, double saving, double eta) {
   return true;
 }
 
-// The bus held at signal `si` (u_k > 0, SPEC 2.5) by at most `hold` s, for a bus `eta` s
+// The bus held at signal `si` (u_k > 0, model.md §2.5) by at most `hold` s, for a bus `eta` s
 // away: red extension when it would meet red, the next corridor green giving the time back
 // (never below min_green), so the offset is kept. A bus that would meet green is not held
 // (green truncation would hold it a whole cross phase, far past its share): settled, not

@@ -1,4 +1,4 @@
-// The bad-input suite (issue 7): every malformed file in tests/bad_inputs/ goes through the
+// The bad-input suite: every malformed file in tests/bad_inputs/ goes through the
 // real `debunch` executable, which must
 //   - exit with status 2 (a debunch::Error: not 0, not 3 "internal error", not a signal,
 //     not a sanitizer report, not a hang),
@@ -54,7 +54,7 @@ void PrintTo(const Case& c, std::ostream* os) { *os << c.file; }
 // What each error must name. A case that fails here while the others pass usually means a
 // missing check or limit in the parser (see the comment on the row).
 const std::vector<Case> kCases = {
-    // --- scenario TOML (SPEC 5) ---
+    // --- scenario TOML (model.md §5) ---
     {"scenario-empty.toml", Kind::Scenario, {"[service]", "missing"}},
     {"scenario-binary-junk.toml", Kind::Scenario, {":1:"}},
     {"scenario-truncated.toml", Kind::Scenario, {":7:"}},
@@ -94,13 +94,13 @@ const std::vector<Case> kCases = {
     // toml++ 3.3.0 reaches __builtin_unreachable() on U+00A1-U+0499 where it expects
     // whitespace (undefined behaviour in the library); the error must name the line.
     {"scenario-latin1-after-number.toml", Kind::Scenario, {":8:"}},
-    // Limits (issue 7, item 4; scenario.hpp): times beyond kMaxSeconds lose every digit of
+    // Limits (scenario.hpp): times beyond kMaxSeconds lose every digit of
     // a second in the clock (the fuzzer's first finding); at most kMaxVisits visits per run
     // and kMaxStations stations.
     {"scenario-huge-run-time.toml", Kind::Scenario, {"[stations].run_time[1]"}},
     {"scenario-too-many-visits.toml", Kind::Scenario, {"[service]", "visits"}},
     {"scenario-huge-array.toml", Kind::Scenario, {"[stations]", "stations"}},
-    // --- [passengers] (SPEC 9) ---
+    // --- [passengers] (model.md §9) ---
     {"scenario-passengers-wrong-length.toml", Kind::Scenario, {"[passengers].arrival_rate", "2 entries"}, true},
     {"scenario-passengers-share-above-one.toml", Kind::Scenario, {"[passengers].alight_share[1]", "[0, 1]"}},
     {"scenario-passengers-nan-share.toml", Kind::Scenario, {"[passengers].alight_share[1]", "finite"}},
@@ -116,7 +116,7 @@ const std::vector<Case> kCases = {
     {"scenario-signals-green-too-long.toml", Kind::Scenario, {"[signals].green[1]", "min_green"}},
     {"scenario-signals-unknown-key.toml", Kind::Scenario, {"[signals].cycles", "unknown key"}},
 
-    // --- empirical delay CSV (SPEC 2.3), read through a scenario ---
+    // --- empirical delay CSV (model.md §2.3), read through a scenario ---
     {"empirical-empty.csv", Kind::Empirical, {"[disturbance.delay].file", "empty"}},
     {"empirical-bad-header.csv", Kind::Empirical, {":1:", "header"}},
     {"empirical-nan.csv", Kind::Empirical, {":3:", "delay"}},
@@ -130,7 +130,7 @@ const std::vector<Case> kCases = {
     // Delays are bounded like every time (fuzz finding: 7.9e20 s made a move of length 0).
     {"empirical-huge-delay.csv", Kind::Empirical, {":3:", "delay"}},
 
-    // --- disturbance trace CSV (SPEC 2.7) for valid/tiny.toml ---
+    // --- disturbance trace CSV (model.md §2.7) for valid/tiny.toml ---
     {"trace-empty.csv", Kind::Trace, {"empty"}},
     {"trace-header-only.csv", Kind::Trace, {"missing row", "(bus 0, visit 0)"}},
     {"trace-bad-header.csv", Kind::Trace, {":1:", "header"}},
@@ -145,14 +145,14 @@ const std::vector<Case> kCases = {
     {"trace-truncated.csv", Kind::Trace, {":7:", "columns"}},
     {"trace-extra-column.csv", Kind::Trace, {":4:", "columns"}},
     {"trace-binary.csv", Kind::Trace, {":2:"}},
-    // "Out-of-range row" (SPEC 2.7): values that make a move of zero or negative length, or
+    // "Out-of-range row" (model.md §2.7): values that make a move of zero or negative length, or
     // a demand rate outside (-1, 1), are refused on their line like a bad number (fuzz
     // findings: demand noise 9.2e19 and delay 1e308 were replayed into a broken run).
     {"trace-negative-move.csv", Kind::Trace, {":3:", "delay"}},
     {"trace-huge-delay.csv", Kind::Trace, {":3:", "delay"}},
     {"trace-huge-demand-noise.csv", Kind::Trace, {":3:", "demand_noise"}},
 
-    // --- model JSON (SPEC 4) ---
+    // --- model JSON (model.md §4) ---
     {"model-empty.json", Kind::Model, {"empty"}},
     {"model-truncated.json", Kind::Model, {"truncated"}},
     {"model-binary.json", Kind::Model, {"not valid JSON"}},
@@ -175,7 +175,7 @@ const std::vector<Case> kCases = {
     // checked (100 such layers in a 1 kB file: 13 GB); now a parameter-count limit.
     {"model-huge-network.json", Kind::Model, {"actor.sizes"}},
 
-    // --- training checkpoint JSON (SPEC 4, train --resume) ---
+    // --- training checkpoint JSON (model.md §4, train --resume) ---
     {"checkpoint-truncated.json", Kind::Checkpoint, {"truncated"}},
     {"checkpoint-wrong-version.json", Kind::Checkpoint, {"version 7"}},
     {"checkpoint-wrong-sizes.json", Kind::Checkpoint, {"wrong sizes"}},

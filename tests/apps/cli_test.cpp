@@ -1,4 +1,4 @@
-// The debunch command as a user runs it (SPEC 6): files, bytes, errors.
+// The debunch command as a user runs it (model.md §6): files, bytes, errors.
 #include <gtest/gtest.h>
 #include <gmock/gmock.h>
 

@@ -1,4 +1,4 @@
-// The IEEE-only exp, log, erfc, Phi and Phi^-1 of random.hpp (correlated delays, SPEC 2.3)
+// The IEEE-only exp, log, erfc, Phi and Phi^-1 of random.hpp (correlated delays, model.md §2.3)
 // against libm (a second implementation, ~1 ulp) and against values from Python's math.
 #include <gtest/gtest.h>
 

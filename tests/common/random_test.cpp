@@ -1,4 +1,4 @@
-// Portable random numbers (SPEC 2.3) against values computed independently in Python
+// Portable random numbers (model.md §2.3) against values computed independently in Python
 // (the same SplitMix64 counter in integer arithmetic, statistics.NormalDist for Phi).
 #include "debunch/common/random.hpp"
 
@@ -88,7 +88,7 @@ TEST(Disturbance, TruncatedNormalMomentsClosedFormAndSample) {
 }
 
 TEST(Disturbance, PaperDefaultsAverageAboutFiveSeconds) {
-  // SPEC 2.3: with mu_0 = 0, sigma = 10, [-5, 30] the truncated delay averages about 5 s.
+  // model.md §2.3: with mu_0 = 0, sigma = 10, [-5, 30] the truncated delay averages about 5 s.
   EXPECT_NEAR(truncated_normal_mean(0.0, 10.0, -5.0, 30.0), 5.1, 0.1);
 }
 

@@ -1,4 +1,4 @@
-// The cooperative baselines (issue 5): backward-headway holding (Bartholdi & Eisenstein
+// The cooperative baselines: backward-headway holding (Bartholdi & Eisenstein
 // 2012) and two-way cruise control (Daganzo & Pilachowski 2011) on hand-worked cases, and
 // the causal follower estimate they share.
 #include "debunch/control/baselines.hpp"

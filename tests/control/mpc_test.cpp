@@ -1,4 +1,4 @@
-// Model-predictive control (issue 5): the solver on hand-solved problems, the one-step
+// Model-predictive control: the solver on hand-solved problems, the one-step
 // deviation-cancelling rule it reduces to, the model against the simulator, and the
 // feasible ranges it must never leave.
 #include "debunch/control/mpc.hpp"
@@ -115,7 +115,7 @@ TEST(Mpc, HorizonOneWithoutControlCostsCancelsTheExpectedDeviation) {
 }
 
 TEST(Mpc, ModelPredictsTheArrivalWhenDelaysAreAtTheirMean) {
-  // With w = E[w] and no demand noise the SPEC 2 model is exact for the first move.
+  // With w = E[w] and no demand noise the model.md §2 model is exact for the first move.
   Schedule schedule(testing::beijing(6, 1));
   const DisturbanceModel model(schedule);
   std::vector<double> mean;

@@ -1,4 +1,4 @@
-// The limits of issue 5: the noise floor against a million draws, and the clairvoyant
+// The limits of the noise floor against a million draws, and the clairvoyant
 // bound against hand-solved cases and every causal controller on the same trace.
 #include "debunch/eval/bounds.hpp"
 

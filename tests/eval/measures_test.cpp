@@ -1,4 +1,4 @@
-// Measures of SPEC 7 on the hand-worked run of simulation_test.cpp, and the confidence
+// Measures of model.md §7 on the hand-worked run of simulation_test.cpp, and the confidence
 // interval against Student t tables.
 #include "debunch/eval/measures.hpp"
 

@@ -1,4 +1,4 @@
-// `debunch reproduce` (SPEC 8): the rules it is built on, its bad-input errors, and one
+// `debunch reproduce` (model.md §8): the rules it is built on, its bad-input errors, and one
 // `--quick` run through the CLI whose figures, tables and report must agree with its CSVs.
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
@@ -56,7 +56,7 @@ TEST(Experiments, ClaimsAreReadAsSpec8WritesThem) {
   for (const auto& e : experiments)
     for (const auto& c : e.entries)
       if (!c.claim.text.empty()) claims[e.id + " " + c.name] = c.claim;
-  ASSERT_EQ(claims.size(), 9u);  // the nine rows of SPEC 8's table
+  ASSERT_EQ(claims.size(), 9u);  // the nine rows of model.md §8's table
   EXPECT_TRUE(claims["4.2 none"].holds(250, 201));
   EXPECT_FALSE(claims["4.2 none"].holds(250, 150));
   EXPECT_TRUE(claims["4.2 drl"].holds(34.9, 20));
@@ -282,7 +282,7 @@ TEST(ReproduceCli, QuickRunProducesEveryFigureAndTableConsistentWithItsCsvs) {
   EXPECT_LT(std::count(r.output.begin(), r.output.end(), '\n'), 40) << r.output;
   const std::string report = read_file(out / "report.md");
 
-  // Figures: every row of SPEC 8's table (Fig. 3-14), PNG and SVG, non-empty, embedded.
+  // Figures: every row of model.md §8's table (Fig. 3-14), PNG and SVG, non-empty, embedded.
   const std::vector<std::string> stems = {
       "fig03_rewards",      "fig04_none",         "fig05_schedule",          "fig06_headway",
       "fig07_drl",          "fig08_volume_cost",  "fig09_forces_bus9",       "fig10_deviations_table3",
@@ -380,7 +380,7 @@ TEST(ReproduceCli, QuickRunProducesEveryFigureAndTableConsistentWithItsCsvs) {
       }
       EXPECT_DOUBLE_EQ(max_e, m.at("max_abs_schedule_deviation").at(rep));
     }
-    // SPEC 7 measures: mean [95% CI], from the same CSV.
+    // model.md §7 measures: mean [95% CI], from the same CSV.
     if (spec.id != "k") {
       for (const auto& name : kMeasureNames) {
         std::vector<std::string> cells;

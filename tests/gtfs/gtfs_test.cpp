@@ -1,4 +1,4 @@
-// GTFS import (SPEC 10), the CSV reader, import-avl and the stop labels of a scenario.
+// GTFS import (model.md §10), the CSV reader, import-avl and the stop labels of a scenario.
 // Every expected number is worked out by hand in the comments from the tiny feeds below.
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
@@ -603,7 +603,7 @@ TEST(GtfsImport, BoardingsGiveDemandRates) {
   EXPECT_EQ(run_times(s), (std::vector<double>{288, 276, 300, 360}));
   EXPECT_THAT(r.summary, HasSubstr("no boardings given for stops B, Y"));
   EXPECT_THAT(r.toml, HasSubstr("--boardings boardings.csv"));
-  // Passenger mode (SPEC 9): lambda_j written as [passengers].arrival_rate, no demand_rate.
+  // Passenger mode (model.md §9): lambda_j written as [passengers].arrival_rate, no demand_rate.
   ASSERT_TRUE(s.passengers.has_value());
   EXPECT_DOUBLE_EQ(s.passengers->arrival_rate[0], 0.01);
   EXPECT_DOUBLE_EQ(s.passengers->arrival_rate[1], 0.02);

@@ -1,4 +1,4 @@
-// The shipped drl-robust model (issue 13, models/drl-robust.json): embedded in the binary
+// The shipped drl-robust model (models/drl-robust.json): embedded in the binary
 // byte for byte, its SHA-256 as recorded in models/drl-robust.sha256 (also in
 // docs/learning.md), its own parameter checksum accepted, and its total cost on a few seeds as
 // recorded in models/drl-robust.scores.csv when it was trained. CI does not retrain it;

@@ -1,4 +1,4 @@
-// Issue 13's learner options: the extended observation on a hand-worked context, the cost
+// The learner's options beyond the paper: the extended observation on a hand-worked context, the cost
 // reward's slope where exp(-c) is flat, the residual policy that starts as mpc exactly,
 // training over several lines, behaviour cloning and validated model selection. Every
 // check is exact or a paired comparison on seeded, deterministic runs.

@@ -1,4 +1,4 @@
-// Correlated delays (SPEC 2.3, docs/model.md 2.3): every delay keeps its marginal, the
+// Correlated delays (model.md §2.3, docs/model.md 2.3): every delay keeps its marginal, the
 // normal scores of a segment's chain have lag-1 correlation phi, short chains equal a
 // second computation in Python (tests/model/correlated_delays_golden.py), and phi = 0 or
 // no key leaves every output and the scenario hash as they were.

@@ -1,4 +1,4 @@
-// Passenger mode (SPEC 9): parsing, the rider streams, the invariants, dwell by hand, the
+// Passenger mode (model.md §9): parsing, the rider streams, the invariants, dwell by hand, the
 // destination law, and the long-run limits (mean wait H/2, mean dwell beta_j H).
 #include "debunch/model/passengers.hpp"
 
@@ -50,7 +50,7 @@ size_t at(const Schedule& s, int bus, int visit) {
 TEST(Passengers, ParseSetsPlannedDemandAndNoNoise) {
   const Scenario s = parse(kTiny);
   ASSERT_TRUE(s.passengers.has_value());
-  // SPEC 9: beta_j = lambda_j b = 0.05 x 2.5, 0.02 x 2.5, 0.01 x 2.5.
+  // model.md §9: beta_j = lambda_j b = 0.05 x 2.5, 0.02 x 2.5, 0.01 x 2.5.
   EXPECT_DOUBLE_EQ(s.stations[0].demand_rate, 0.125);
   EXPECT_DOUBLE_EQ(s.stations[1].demand_rate, 0.05);
   EXPECT_DOUBLE_EQ(s.stations[2].demand_rate, 0.025);
@@ -59,7 +59,7 @@ TEST(Passengers, ParseSetsPlannedDemandAndNoNoise) {
   EXPECT_EQ(s.passengers->doors, DoorRule::Serial);
   EXPECT_EQ(s.passengers->capacity, 4);
   EXPECT_EQ(measure_count(s), kMeasureNames.size() + kRiderMeasureNames.size());
-  // Defaults of SPEC 9.
+  // Defaults of model.md §9.
   const Scenario d = parse(R"(
 [service]
 buses = 2
@@ -129,14 +129,14 @@ TEST(Passengers, SimulatedDwellFollowsTheDoorRule) {
       const double expect = (r.boardings + r.alightings > 0 ? 3.0 : 0.0) +
                             (std::string(doors) == "serial" ? b + a : std::max(b, a));
       EXPECT_DOUBLE_EQ(r.dwell, expect) << doors;
-      EXPECT_EQ(r.demand_noise, 0.0);  // SPEC 9: not drawn
+      EXPECT_EQ(r.demand_noise, 0.0);  // model.md §9: not drawn
       busy += r.boardings > 0 && r.alightings > 0;
     }
     EXPECT_GT(busy, 0) << "the run should exercise both boarding and alighting at once";
   }
 }
 
-// SPEC 9 invariants on the crowded Beijing line under several controllers.
+// model.md §9 invariants on the crowded Beijing line under several controllers.
 TEST(Passengers, InvariantsLoadCapacityEveryoneAlights) {
   const Schedule sch(load_scenario("beijing-line-16-crowded"));
   const int C = sch.scenario().passengers->capacity;
@@ -163,7 +163,7 @@ TEST(Passengers, InvariantsLoadCapacityEveryoneAlights) {
         alighted += r.alightings;
         left += r.left_behind;
       }
-      // The last visit: everyone aboard alights, nobody boards (SPEC 9 details fixed).
+      // The last visit: everyone aboard alights, nobody boards (model.md §9 details fixed).
       const VisitRecord& last = rec[at(sch, i, sch.visits_per_bus() - 1)];
       EXPECT_EQ(last.load, 0);
       EXPECT_EQ(last.boardings, 0);
@@ -319,7 +319,7 @@ TEST(Passengers, GapsAreExponential) {
   EXPECT_NEAR(var * 0.055 * 0.055, 1.0, 0.05);
 }
 
-// SPEC 9's limit: no delays, schedule holding with room enough that every headway stays H,
+// model.md §9's limit: no delays, schedule holding with room enough that every headway stays H,
 // dead_time = 0 and alight_time = 0 (dwell b B): mean wait -> H/2, mean dwell at j ->
 // beta_j H. 23 buses x 10 loops: about 43,000 boardings (wait: std H / sqrt(12) = 87 s,
 // standard error 0.4 s; tolerance 3 s) and 230 visits per station (dwell std 2 sqrt(12)
@@ -388,7 +388,7 @@ TEST(Passengers, FirstVisitQueueAndLeftBehind) {
   EXPECT_DOUBLE_EQ(c->dwell, 3.0 + 2.5 * 4);  // serial, A = 0
 }
 
-// Without [passengers] the visits.csv header and the summary keys are SPEC 6/7's alone;
+// Without [passengers] the visits.csv header and the summary keys are model.md §6/7's alone;
 // with it, the four columns and eleven measures follow.
 TEST(Passengers, OutputsOnlyInPassengerMode) {
   for (const char* name : {"beijing-line-16", "beijing-line-16-passengers"}) {

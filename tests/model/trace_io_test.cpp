@@ -1,4 +1,4 @@
-// Disturbance traces (SPEC 2.7), empirical delay CSV (SPEC 2.3) and the file helpers.
+// Disturbance traces (model.md §2.7), empirical delay CSV (model.md §2.3) and the file helpers.
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 #include <unistd.h>
@@ -80,7 +80,7 @@ TEST(TraceIo, ParsesRowsInAnyOrder) {
 
 TEST(TraceIo, RoundTripIsExact) {
   Trace t(2, 3);
-  // Delays, then demand noise: awkward doubles within the trace's ranges (SPEC 2.7).
+  // Delays, then demand noise: awkward doubles within the trace's ranges (model.md §2.7).
   const double values[] = {0.1, 1.0 / 3.0, -0.0, 1e-300, 12345.678901234567, -5.0,
                            std::nextafter(0.03, 1.0), 2.0 / 70.0, -1e-22, 4.9e-324, 0.02, -0.019999999999999997};
   for (size_t k = 0; k < t.delay.size(); ++k) {

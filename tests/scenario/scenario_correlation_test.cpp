@@ -1,4 +1,4 @@
-// [disturbance.delay].correlation (SPEC 2.3, 5): read, validated with the key named,
+// [disturbance.delay].correlation (model.md §2.3, §5): read, validated with the key named,
 // hashed and written only when non-zero, set by `scenario random --correlation`, swept as
 // disturbance.delay.correlation, and reported as not applied when a trace is replayed.
 #include <gmock/gmock.h>
@@ -138,7 +138,7 @@ TEST(ScenarioCorrelation, SummarySaysAReplayedTraceIgnoresIt) {
   EXPECT_THAT(j, HasSubstr("\"correlation_applied\": false"));
 }
 
-// The CSV of a trace (SPEC 2.7).
+// The CSV of a trace (model.md §2.7).
 std::string trace_csv(const Trace& t) {
   std::string out = "bus,visit,delay,demand_noise\n";
   for (int i = 0; i < t.buses; ++i)

@@ -1,4 +1,4 @@
-// Scenario files (SPEC 5), their validation (SPEC 2) and the scenario hash.
+// Scenario files (model.md §5), their validation (model.md §2) and the scenario hash.
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 #include <unistd.h>
@@ -97,7 +97,7 @@ TEST(ScenarioIo, BeijingLine16MatchesTable2) {
 TEST(ScenarioIo, OtherBuiltins) {
   const Scenario train = debunch::load_scenario("beijing-line-16-train");
   EXPECT_EQ(train.buses, 6);
-  EXPECT_EQ(train.loops, 1);  // M*H = 1800 < C, valid as a one-loop line (SPEC 2.2)
+  EXPECT_EQ(train.loops, 1);  // M*H = 1800 < C, valid as a one-loop line (model.md §2.2)
   EXPECT_EQ(train.station_count(), 20);
 
   const Scenario vol = debunch::load_scenario("beijing-line-16-volume");
@@ -159,7 +159,7 @@ TEST(ScenarioIo, Defaults) {
   const Scenario s = debunch::parse_scenario(tiny(), "lines/tiny.toml");
   EXPECT_EQ(s.name, "tiny");  // the file stem
   EXPECT_EQ(s.description, "");
-  EXPECT_EQ(s.loops, 2);      // SPEC 5 default
+  EXPECT_EQ(s.loops, 2);      // model.md §5 default
   EXPECT_EQ(s.terminal, debunch::TerminalRule::Schedule);
   ASSERT_EQ(s.station_count(), 3);
   for (const auto& st : s.stations) {
@@ -445,7 +445,7 @@ TEST(ScenarioIo, EmpiricalFileRelativeToScenario) {
               HasSubstr("[disturbance.delay].file: only used with distribution = \"empirical\""));
 }
 
-// [stations].timepoint (model.md §2.4, 5): an array of N booleans or the scalar false.
+// [stations].timepoint (model.md §2.4, §5): an array of N booleans or the scalar false.
 TEST(ScenarioIo, TimepointsAreAnArrayOfBooleansOrTheScalarFalse) {
   const Scenario none = parse(tiny());
   const Scenario off = parse(tiny("", "timepoint = false"));

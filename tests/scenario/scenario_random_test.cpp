@@ -1,4 +1,4 @@
-// The scenario generator (issue 13) and format_scenario: every generated line validates
+// The scenario generator and format_scenario: every generated line validates
 // and runs, its fields stay in the documented ranges, and a scenario written as TOML reads
 // back to an equal Scenario.
 #include "debunch/scenario/scenario_random.hpp"
@@ -114,7 +114,7 @@ TEST(ScenarioRandom, ManySeedsValidateAndStayInTheDocumentedRanges) {
       hi = std::max(hi, st.run_time);
     }
     if (hi > 1.2 * lo) ++uneven;
-    // SPEC 2.2: a line that loops twice or more has the fleet to cover its cycle.
+    // model.md §2.2: a line that loops twice or more has the fleet to cover its cycle.
     double cycle = 0;
     for (const Station& st : s.stations) cycle += st.demand_rate * s.headway + st.slack + st.run_time;
     if (s.loops >= 2) {

@@ -1,4 +1,4 @@
-// GTFS-realtime in (issue 15): POST /v1/lines/{line}/gtfs-rt with FeedMessages built with
+// GTFS-realtime in: POST /v1/lines/{line}/gtfs-rt with FeedMessages built with
 // the generated classes. The decisions equal those of the JSON arrivals endpoint for the
 // same arrivals; the mapping rules (stop_id -> station, vehicle -> bus, timestamp -> s of
 // the service day) are checked against values worked out here; repeated feeds are retries;

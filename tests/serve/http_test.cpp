@@ -1,4 +1,4 @@
-// `debunch serve` over HTTP on 127.0.0.1 (issue 15): the service as a child process, the
+// `debunch serve` over HTTP on 127.0.0.1: the service as a child process, the
 // replay equality, status codes on the wire, 413 without a reset, SIGTERM, and the crash
 // test (kill -9 under load, restart, the client retries: the same decisions and state as
 // an uninterrupted run). All traffic goes to 127.0.0.1, bounded in count and time.

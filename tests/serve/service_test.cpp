@@ -1,4 +1,4 @@
-// The rules of `debunch serve` without the network (issue 15): auth, bad input, retries,
+// The rules of `debunch serve` without the network: auth, bad input, retries,
 // stale events, durability across a restart, /metrics.
 #include "debunch/serve/service.hpp"
 
@@ -78,7 +78,7 @@ TEST(ServeAuth, WritesNeedTheTokenReadsAreOpenUnlessPrivate) {
   EXPECT_EQ(s.healthz().status, 200);
 }
 
-// The first arrival of the day against the dummy bus (SPEC 2.4): h = H = 300 s, e = 0;
+// The first arrival of the day against the dummy bus (model.md §2.4): h = H = 300 s, e = 0;
 // dwell beta_0 h = 0.08 * 300 = 24 s; headway holding u_b = s + g (H - h) = 10 s; the
 // departure 0 + 24 + 10 = 34 s is also the scheduled one (t + beta H + s, R = 0 on one loop).
 TEST(ServeArrivals, DecisionFieldsOfTheFirstArrival) {

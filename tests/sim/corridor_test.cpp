@@ -1,4 +1,4 @@
-// The step interface (corridor.hpp; ARCHITECTURE "Backends"): a run driven only through
+// The step interface (corridor.hpp; docs/architecture.md): a run driven only through
 // Corridor& -- reset(trace), next(), act(), landed(), records() -- as the trainer's
 // rollouts and the Python Env drive it, is the run of simulate() (the Simulation& path),
 // and a reset through the interface starts the next run from scratch.

@@ -1,4 +1,4 @@
-// The live corridor of `debunch serve` decides as the simulator does (issue 15): fed the
+// The live corridor of `debunch serve` decides as the simulator does: fed the
 // arrivals of a simulated run in time order, it takes every decision of that run.
 #include "debunch/sim/live_corridor.hpp"
 
@@ -24,7 +24,7 @@ struct Visit {
   double time;
 };
 
-// The order in which the simulator processed the arrivals: by time, ties by bus (SPEC 2.4).
+// The order in which the simulator processed the arrivals: by time, ties by bus (model.md §2.4).
 std::vector<Visit> event_order(const std::vector<VisitRecord>& records, int buses, int visits) {
   std::vector<Visit> out;
   for (int i = 0; i < buses; ++i)

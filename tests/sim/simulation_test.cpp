@@ -1,4 +1,4 @@
-// The corridor model of SPEC 2 against hand-worked examples and a second, brute-force
+// The corridor model of model.md §2 against hand-worked examples and a second, brute-force
 // computation of the headway rules.
 #include "debunch/sim/simulation.hpp"
 
@@ -41,7 +41,7 @@ TEST(Schedule, Equation1OnTheTinyLine) {
 }
 
 TEST(Schedule, BeijingRecoveryIs41Seconds) {
-  // SPEC 2.2: C = 5659 s and M H = 5700 s with Table 2, so R = 41 s; the layover makes
+  // model.md §2.2: C = 5659 s and M H = 5700 s with Table 2, so R = 41 s; the layover makes
   // every scheduled arrival headway exactly H, across loops too.
   Schedule s(testing::beijing());
   EXPECT_NEAR(s.cycle_time(), 5659.0, 1e-9);
@@ -207,7 +207,7 @@ TEST(Simulation, TerminalModes) {
   EXPECT_NEAR(rec[static_cast<size_t>(3 * 41 + 20)].departure, schedule.departure(3, 20), 1e-9);
 }
 
-// Brute-force SPEC 2.4 from the records alone: sort all arrivals by (time, bus), walk
+// Brute-force model.md §2.4 from the records alone: sort all arrivals by (time, bus), walk
 // them in order and recompute h, d and d~ with the dummy and fewer-than-k rules.
 void check_headway_rules(const Schedule& schedule, const std::vector<VisitRecord>& rec, int k) {
   const int n = schedule.stations(), v = schedule.visits_per_bus();
@@ -316,7 +316,7 @@ TEST(Simulation, StepApiReportsLandedRewards) {
   EXPECT_THROW(sim.act({}), std::logic_error);
 }
 
-// SPEC 2.4: controllers are causal. The context offers only a CorridorHistory (arrivals
+// model.md §2.4: controllers are causal. The context offers only a CorridorHistory (arrivals
 // so far): no whole Simulation, no records, no trace.
 template <class C>
 concept ExposesSimulation = requires(const C& c) { c.simulation; };
@@ -392,7 +392,7 @@ TEST(Simulation, TiesAtEqualTimesGoToTheLowerBusIndex) {
   Simulation sim(schedule);
   run(sim, trace, rec);
   ASSERT_GE(rec.order.size(), 4U);
-  // Decisions: (0, bus 0), (100, bus 1), then both at 175: bus 0 first (SPEC 2.4).
+  // Decisions: (0, bus 0), (100, bus 1), then both at 175: bus 0 first (model.md §2.4).
   EXPECT_EQ(rec.order[2], std::make_pair(175.0, 0));
   EXPECT_EQ(rec.order[3], std::make_pair(175.0, 1));
   // So bus 0 meets nobody at station 1 (dummy: h = H + e, e = 175 - 65 = 110) and bus 1
@@ -403,7 +403,7 @@ TEST(Simulation, TiesAtEqualTimesGoToTheLowerBusIndex) {
 }
 
 TEST(Simulation, RhoIsOneOnceTheVolumeReachesSaturation) {
-  // rho_j = min(1, q_j / q_sat) (SPEC 2.5) with q_sat = 100: q = 100, 250, 50.
+  // rho_j = min(1, q_j / q_sat) (model.md §2.5) with q_sat = 100: q = 100, 250, 50.
   Scenario sc = testing::tiny_line();
   sc.stations[0].volume_cost = 100.0;
   sc.stations[1].volume_cost = 250.0;
@@ -412,7 +412,7 @@ TEST(Simulation, RhoIsOneOnceTheVolumeReachesSaturation) {
   EXPECT_DOUBLE_EQ(s.rho(0), 1.0);
   EXPECT_DOUBLE_EQ(s.rho(1), 1.0);
   EXPECT_DOUBLE_EQ(s.rho(2), 0.5);
-  // The truncated normal's mean moves by kappa rho_j (SPEC 2.3): 0 + 10 * rho before
+  // The truncated normal's mean moves by kappa rho_j (model.md §2.3): 0 + 10 * rho before
   // truncation, so saturated segments have the same delay mean.
   const DisturbanceModel model(s);
   EXPECT_DOUBLE_EQ(model.delay_mean(0), model.delay_mean(1));
@@ -462,7 +462,7 @@ TEST(Simulation, ControllersSeeTheSameDraws) {
 TEST(Simulation, DivergingDwellIsAnErrorNotInfinity) {
   // One bus, one loop of 60 stops: r = 50 s, beta = 0.5, no slack, H = 100 s, and demand
   // noise +0.4 at every stop, so the dwell is 0.9 h. A lone bus's headway is H + e (the
-  // dummy bus on schedule, SPEC 2.4), so with no delay
+  // dummy bus on schedule, model.md §2.4), so with no delay
   //   e_{p+1} = e_p + 0.9 (H + e_p) - 0.5 H = 1.9 e_p + 40,  e_0 = 0
   // (visit 0 leaves at 90 s, after its scheduled departure 50 s), i.e.
   //   e_p = 40 (1.9^p - 1) / 0.9,  and the scheduled arrival is t_p = 100 p.

@@ -1,4 +1,4 @@
-// The SUMO network of a scenario (issue 16, docs/sumo.md) and the optional [signals]
+// The SUMO network of a scenario (docs/sumo.md) and the optional [signals]
 // table: plain data and XML text, no SUMO needed.
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>

@@ -1,4 +1,4 @@
-// `debunch reproduce --sumo` (issue 16): the report's SUMO section, checked against the two
+// `debunch reproduce --sumo`: the report's SUMO section, checked against the two
 // worlds measured separately — `debunch evaluate` in the abstract corridor and each SUMO
 // run's own summary.json.
 #include <fmt/format.h>

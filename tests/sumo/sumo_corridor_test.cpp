@@ -1,4 +1,4 @@
-// The SUMO backend on the tiny ring (issue 16): 3 stops, 2 signals, 3 buses, 2 loops.
+// The SUMO backend on the tiny ring: 3 stops, 2 signals, 3 buses, 2 loops.
 // ctest runs every test in its own process (libsumo: one simulation per process).
 #include <gtest/gtest.h>
 #include <libsumo/libsumo.h>
@@ -102,7 +102,7 @@ TEST(SumoCorridor, DepartureIsArrivalPlusDwellPlusHoldWithinOneStep) {
     for (int p = 0; p < t.schedule.visits_per_bus() - 1; ++p) {
       const VisitRecord& r = corridor.record(i, p);
       EXPECT_DOUBLE_EQ(r.u.hold, 7.0);
-      // Dwell by the demand rule of SPEC 2.4 with the trace's noise.
+      // Dwell by the demand rule of model.md §2.4 with the trace's noise.
       const double beta = s.stations[static_cast<size_t>(p % 3)].demand_rate + t.trace.demand_noise[t.trace.index(i, p)];
       EXPECT_DOUBLE_EQ(r.dwell, std::max(0.0, beta * r.headway));
       double planned = r.arrival + r.dwell + 7.0;
@@ -262,7 +262,7 @@ TEST(SumoCorridor, ControllersSeeTheSameDecisionContextAsInTheAbstractWorld) {
   while (const DecisionContext* c = corridor.next()) {
     const int group = arrival_group(c->visit, 3);
     const std::vector<double>& prev = at_station[group];
-    // The SPEC 2.4 rules, worked out here from the arrivals seen.
+    // The model.md §2.4 rules, worked out here from the arrivals seen.
     const double t_sched = t.schedule.arrival(c->bus, c->visit);
     EXPECT_EQ(c->station, c->visit % 3);
     EXPECT_EQ(c->trip, c->visit / 3);
@@ -308,7 +308,7 @@ TEST(SumoCorridor, BusesEnterAtTheirScheduledDispatch) {
   }
 }
 
-// --- passenger mode (SPEC 9) ------------------------------------------------------------
+// --- passenger mode (model.md §9) ------------------------------------------------------------
 
 // The tiny ring with riders instead of its demand rule: b = 2 s, b_a = 1.5 s, 2 s of dead
 // time; lambda_j H = 4, 4.8, 2.4 riders per headway, so a capacity of 5 binds now and then.
@@ -342,7 +342,7 @@ struct TinyRiders {
   }
 };
 
-// Every record's dwell is SPEC 9's from its own B and A (by hand: 2 + max(2 B, 1.5 A), or
+// Every record's dwell is model.md §9's from its own B and A (by hand: 2 + max(2 B, 1.5 A), or
 // 2 + 2 B + 1.5 A), no demand noise, and the bus leaves a + D + u_b later within one step.
 TEST(SumoPassengers, DwellFollowsTheDoorRuleAndDepartureIsArrivalPlusDwellPlusHold) {
   for (const std::string doors : {"parallel", "serial"}) {
@@ -461,14 +461,14 @@ TEST(SumoPassengers, RidersAreThoseOfAnIndependentCountAtTheSumoArrivalTimes) {
     EXPECT_EQ(got, want.unserved[static_cast<size_t>(j)]) << "station " << j;
     unserved += got;
   }
-  // The measures (SPEC 9) from these records.
+  // The measures (model.md §9) from these records.
   const Measures m = measure(t.schedule, rec);
   EXPECT_EQ(m[kMeasureNames.size() + 0], boarded);   // passengers_boarded
   EXPECT_EQ(m[kMeasureNames.size() + 10], unserved);  // passengers_unserved
 }
 
 // debunch sumo and evaluate --backend sumo report the passenger measures as the abstract
-// world does: the rider columns in visits.csv, SPEC 9's measures in summary.json, and
+// world does: the rider columns in visits.csv, model.md §9's measures in summary.json, and
 // in evaluation.csv the mean of the runs' own figures.
 TEST(SumoCli, PassengerModeReportsTheRiderColumnsAndMeasures) {
   const fs::path root = debunch::testing::process_temp_root();
@@ -575,7 +575,7 @@ TEST(Calibration, UpdateRuleFindsTheDriveTimeOfASyntheticRunTime) {
 }
 
 // E[w] of the tiny ring's delays, worked out here from the closed form of a normal
-// N(mu, 10^2) truncated to [-5, 30] (SPEC 2.3 defaults): mu + s (phi(a) - phi(b)) / (Phi(b) - Phi(a)),
+// N(mu, 10^2) truncated to [-5, 30] (model.md §2.3 defaults): mu + s (phi(a) - phi(b)) / (Phi(b) - Phi(a)),
 // mu_j = kappa rho_j = 10 min(1, q_j / 100).
 double tiny_expected_delay(double q) {
   const double mu = 10.0 * std::min(1.0, q / 100.0), sd = 10.0;

@@ -1,4 +1,4 @@
-// An independent count of the riders of SPEC 9 for tests: given the arrival (and
+// An independent count of the riders of model.md §9 for tests: given the arrival (and
 // departure) times a run recorded, replay the rider streams straight from RiderModel's
 // draws (gap, destination) with plain per-rider bookkeeping, and say what every visit's
 // queue, boardings, alightings, load, left behind, first denials and waits must be, and
@@ -56,7 +56,7 @@ inline RiderCount count_riders(const Schedule& sch, uint64_t seed, const std::ve
       tau[static_cast<size_t>(j)].push_back(t);
     }
   }
-  // Visits in event order: time, ties by bus (SPEC 2.4).
+  // Visits in event order: time, ties by bus (model.md §2.4).
   std::vector<std::tuple<double, int, int>> order;
   for (int i = 0; i < buses; ++i)
     for (int p = 0; p < visits; ++p) order.emplace_back(rec[static_cast<size_t>(i * visits + p)].arrival, i, p);

@@ -1,4 +1,4 @@
-// Portable, counter-based random numbers (SPEC 2.3). A draw is a pure function of
+// Portable, counter-based random numbers (model.md §2.3). A draw is a pure function of
 // (seed, stream, bus, visit, index), so every controller sees the same numbers for a seed
 // (common random numbers) and the bytes are the same on every machine and compiler:
 // integer hashing plus samplers written here, never std::*_distribution.
@@ -43,7 +43,7 @@ double normal_pdf(double x);
 
 // The same functions built from IEEE arithmetic only (+, -, *, /, sqrt, and exact scaling
 // by powers of two): no libm approximation, so the result is the same double on every
-// machine and compiler. Correlated delays (SPEC 2.3) use them; the independent samplers
+// machine and compiler. Correlated delays (model.md §2.3) use them; the independent samplers
 // above keep their libm calls, so that their outputs stay as they were.
 // exp and log to within about 1 ulp (fdlibm's reductions and polynomials, written here).
 double portable_exp(double x);

@@ -1,4 +1,4 @@
-// Classic cooperative baselines beyond the paper's (SPEC 3, issue 5): Bartholdi &
+// Classic cooperative baselines beyond the paper's (model.md §3): Bartholdi &
 // Eisenstein (2012) backward-headway holding and Daganzo & Pilachowski (2011) two-way
 // cruise-speed control; and the causal predictions of other buses that they (and `mpc`)
 // share. Everything here uses only the history a DecisionContext exposes: each bus's
@@ -12,7 +12,7 @@
 namespace debunch {
 
 // Bus `bus`'s arrival at `visit` predicted causally from its last known arrival q
-// (SPEC 2.4 history) with the scheduled stop and running times: it keeps its current
+// (model.md §2.4 history) with the scheduled stop and running times: it keeps its current
 // schedule deviation, a_q + (t_visit - t_q). Before its first arrival it is on schedule.
 // Requires visit > last_visit(bus).
 double predicted_arrival(const CorridorHistory& history, int bus, int visit);
@@ -31,7 +31,7 @@ struct Follower {
 Follower expected_follower(const DecisionContext& c);
 
 // Backward headway b = (expected follower arrival) - a, at least 0. Without a follower,
-// a dummy on schedule one headway behind (the mirror of SPEC 2.4's dummy): b = H - e.
+// a dummy on schedule one headway behind (the mirror of model.md §2.4's dummy): b = H - e.
 double backward_headway(const DecisionContext& c);
 
 // Bartholdi & Eisenstein (2012), "A self-coordinating bus route to resist bus bunching":
@@ -39,7 +39,7 @@ double backward_headway(const DecisionContext& c);
 // is waited for. Their rule holds alpha * b with no timetable; here the mean hold
 // alpha * H is replaced by the scheduled slack s_j (it must fit b_max = 20 s, where
 // alpha H = 150 s at alpha = 0.5 does not), and the gain acts on the backward deviation:
-//   u_b = s_j + g (b - H), clipped to [0, b_max] (SPEC 2.5).
+//   u_b = s_j + g (b - H), clipped to [0, b_max] (model.md §2.5).
 class BackwardHolding final : public Controller {
  public:
   explicit BackwardHolding(double gain = 0.5) : gain_(gain) {}
@@ -53,10 +53,10 @@ class BackwardHolding final : public Controller {
 
 // Daganzo & Pilachowski (2011), "Reducing bunching with bus-to-bus cooperation": the
 // cruise speed responds to the forward and backward spacings, speeding up when the gap
-// ahead exceeds the gap behind. In time units (u_c > 0 is slower, SPEC 2.4):
+// ahead exceeds the gap behind. In time units (u_c > 0 is slower, model.md §2.4):
 //   u_c = g (b - h) / 2,  h = forward headway, b = backward headway,
 // so g = 1 recentres the bus between its neighbours in one move; computed within the
-// cruise range [-c_save, c_relax] of SPEC 2.5. Speed only: no holding, no signal.
+// cruise range [-c_save, c_relax] of model.md §2.5. Speed only: no holding, no signal.
 class TwoWayCruise final : public Controller {
  public:
   explicit TwoWayCruise(double gain = 1.0) : gain_(gain) {}

@@ -1,4 +1,4 @@
-// A controller is a pure decision: the context in, three forces out (SPEC 3). It sees
+// A controller is a pure decision: the context in, three forces out (model.md §3). It sees
 // only the past; the simulator clips what it returns to the feasible ranges.
 #pragma once
 
@@ -23,7 +23,7 @@ class Controller {
   virtual void reset() {}
 };
 
-// Built-in classic controllers (SPEC 3).
+// Built-in classic controllers (model.md §3).
 class NoControl final : public Controller {
  public:
   Forces decide(const DecisionContext&) override { return {}; }

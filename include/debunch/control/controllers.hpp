@@ -1,4 +1,4 @@
-// The controllers selectable by name on the command line (SPEC 3).
+// The controllers selectable by name on the command line (model.md §3).
 #pragma once
 
 #include <map>
@@ -18,8 +18,8 @@ struct ControllerOptions {
   std::map<std::string, std::string> models;
 };
 
-// Every name, in the order of SPEC 3. make_controller also takes "drl-robust", the model
-// shipped in the binary (issue 13); it is not listed here, so the paper's experiments that
+// Every name, in the order of model.md §3. make_controller also takes "drl-robust", the model
+// shipped in the binary; it is not listed here, so the paper's experiments that
 // run every controller stay as they were.
 std::vector<std::string> controller_names();
 bool is_learned(const std::string& name);

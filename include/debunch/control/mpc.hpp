@@ -1,7 +1,7 @@
-// Model-predictive control of all three forces (issue 5): at each decision, plan this
-// bus's (u_b, u_k, u_c) over its next n moves on the model of SPEC 2 with expected
-// disturbances, minimize the reward's cost c (SPEC 2.6) under the feasible ranges
-// (SPEC 2.5), apply the first move and re-plan at the next stop.
+// Model-predictive control of all three forces: at each decision, plan this
+// bus's (u_b, u_k, u_c) over its next n moves on the model of model.md §2 with expected
+// disturbances, minimize the reward's cost c (model.md §2.6) under the feasible ranges
+// (model.md §2.5), apply the first move and re-plan at the next stop.
 #pragma once
 
 #include <string>
@@ -35,7 +35,7 @@ struct MpcStage {
 struct MpcProblem {
   std::vector<MpcStage> stages;  // n' = min(n, moves left)
   double headway = 0.0;          // H
-  RewardWeights alpha;           // SPEC 2.6 weights
+  RewardWeights alpha;           // model.md §2.6 weights
 };
 
 struct MpcOptions {

@@ -1,4 +1,4 @@
-// The benchmark of controllers (issue 13, deliverable 4): every controller on many lines
+// The benchmark of controllers: every controller on many lines
 // (built-in, files, generated), each over the same seeds with common random numbers as in
 // evaluate(), and the clairvoyant bound (bounds.hpp) on the first few of those seeds; one
 // table of total cost and RMS deviations over the noise floor per line and controller.
@@ -19,7 +19,7 @@
 
 namespace debunch {
 
-// The held-out generated lines (issue 13): generator seeds 1000001 ... 1000020 of
+// The held-out generated lines: generator seeds 1000001 ... 1000020 of
 // random_scenario (scenario_random.hpp), never used for training (training draws its
 // lines from small seeds; docs/benchmark.md lists these).
 inline constexpr uint64_t kHeldOutFirstSeed = 1000001;
@@ -57,7 +57,7 @@ struct BenchmarkCell {
   bool generated = false;
   std::string controller;
   size_t seeds = 0;             // seeds averaged (the bound: bound_seeds)
-  Interval total_cost;          // mean and 95% CI over seeds (SPEC 7 total_cost)
+  Interval total_cost;          // mean and 95% CI over seeds (model.md §7 total_cost)
   double rms_schedule_deviation = 0.0;  // mean over seeds of the run's RMS e (s)
   double rms_headway_deviation = 0.0;   // mean over seeds of the run's RMS d (s)
   double noise_floor = 0.0;     // of the line (evaluation.hpp)

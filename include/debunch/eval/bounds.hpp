@@ -1,7 +1,7 @@
-// How far a controller is from the limit (issue 5(b)): the clairvoyant bound. The noise
+// How far a controller is from the limit: the clairvoyant bound. The noise
 // floor of 5(a) is debunch::noise_floor in evaluation.hpp.
 //
-// For one trace, the least total cost (SPEC 7 `total_cost`, Sum c of SPEC 2.6 with the
+// For one trace, the least total cost (model.md §7 `total_cost`, Sum c of model.md §2.6 with the
 // run's k) that a controller knowing every delay and demand noise in advance could reach,
 // optimizing the forces of all buses on all moves together. The bus order at every
 // station is frozen to the timetable's (bus i - 1 before bus i, loop by loop), so every
@@ -43,7 +43,7 @@ ClairvoyantResult clairvoyant(const Schedule& schedule, const Trace& trace,
 // Its replayed total cost.
 double clairvoyant_cost(const Schedule& schedule, const Trace& trace, SimulationOptions options = {});
 
-// The comparison of `debunch bound`: each causal controller's total cost (SPEC 2.6) on
+// The comparison of `debunch bound`: each causal controller's total cost (model.md §2.6) on
 // `trace`, in the order given, then the clairvoyant bound (controller "clairvoyant").
 struct BoundRow {
   std::string controller;

@@ -1,4 +1,4 @@
-// Evaluation over seeds (SPEC 6-7): every controller on the same draws for each seed
+// Evaluation over seeds (model.md §6-7): every controller on the same draws for each seed
 // (common random numbers), measures per seed, and their mean with a 95% confidence
 // interval. Seeds run in parallel threads; results do not depend on the thread count.
 #pragma once
@@ -26,14 +26,14 @@ struct Evaluation {
   std::vector<std::string> controllers;
   std::vector<uint64_t> seeds;
   std::vector<std::vector<Measures>> measures;  // [controller][seed index]
-  // The noise floor of SPEC-issue 5(a): the RMS of the per-move delay std (s). With
+  // The noise floor of model.md §7: the RMS of the per-move delay std (s). With
   // independent delays, no causal controller brings its pooled RMS schedule deviation
   // below it in expectation, where pooled means over all arrivals of all seeds,
   // sqrt(mean over seeds of the run's mean e^2). One seed's RMS, or the mean of per-seed
   // RMS values (what evaluation_markdown's "/ noise floor" rows print now), can fall
   // below it (Jensen). RMS e and d together: the finite-chain frontier of docs/frontier.md.
   double noise_floor = 0.0;
-  // Measures reported: SPEC 7's, plus SPEC 9's in passenger mode (measure_count()).
+  // Measures reported: model.md §7's, plus model.md §9's in passenger mode (measure_count()).
   size_t measure_count = kMeasureNames.size();
 };
 
@@ -74,7 +74,7 @@ void unpack_measures(const std::vector<double>& flat, size_t controllers,
 // mean: docs/frontier.md).
 double noise_floor(const Schedule& schedule);
 
-// evaluation.csv: controller,measure,mean,ci_low,ci_high (SPEC 7).
+// evaluation.csv: controller,measure,mean,ci_low,ci_high (model.md §7).
 std::string evaluation_csv(const Evaluation& e);
 // evaluation_seeds.csv: controller,seed,measure,value.
 std::string evaluation_seeds_csv(const Evaluation& e);

@@ -1,4 +1,4 @@
-// Performance measures of one run, computed from visit records (SPEC 7), never inside the
+// Performance measures of one run, computed from visit records (model.md §7), never inside the
 // simulator's loop; and their summary over seeds (mean, 95% confidence interval).
 #pragma once
 
@@ -13,7 +13,7 @@
 
 namespace debunch {
 
-// The machine-readable names of SPEC 7, in its order.
+// The machine-readable names of model.md §7, in its order.
 inline constexpr std::array<std::string_view, 14> kMeasureNames = {
     "max_abs_schedule_deviation", "max_abs_headway_deviation", "rms_schedule_deviation",
     "rms_headway_deviation",      "headway_cv",                "excess_wait_time",
@@ -21,7 +21,7 @@ inline constexpr std::array<std::string_view, 14> kMeasureNames = {
     "mean_abs_signal",            "mean_abs_cruise",           "mean_reward",
     "total_cost",                 "mean_trip_time"};
 
-// The rider measures of passenger mode (SPEC 9), in its order; reported after SPEC 7's,
+// The rider measures of passenger mode (model.md §9), in its order; reported after model.md §7's,
 // and only in passenger mode.
 inline constexpr std::array<std::string_view, 11> kRiderMeasureNames = {
     "passengers_boarded", "mean_wait",     "excess_wait_pax", "mean_ride",
@@ -34,7 +34,7 @@ using Measures = std::array<double, kMeasureNames.size() + kRiderMeasureNames.si
 // Slots of Measures: the stride of a flat array of many runs' measures.
 inline constexpr size_t kMeasureSlots = std::tuple_size_v<Measures>;
 
-// How many of a run's measures are reported: SPEC 7's, plus SPEC 9's in passenger mode.
+// How many of a run's measures are reported: model.md §7's, plus model.md §9's in passenger mode.
 inline size_t measure_count(const Scenario& s) {
   return kMeasureNames.size() + (s.passengers ? kRiderMeasureNames.size() : 0);
 }
@@ -56,7 +56,7 @@ consteval size_t measure_index(std::string_view name) {
 // all moves; trip time from a terminal departure to the next terminal arrival.
 Measures measure(const Schedule& schedule, const std::vector<VisitRecord>& records);
 
-// Passenger mode (SPEC 9): every boarded rider's wait (boarding bus's arrival - tau), by
+// Passenger mode (model.md §9): every boarded rider's wait (boarding bus's arrival - tau), by
 // station then boarding order, rebuilt from the records and the rider streams of `seed`
 // (riders board first come first served, so the boarders at a station are riders k, k+1,
 // ... in arrival order). Empty in the paper's mode.

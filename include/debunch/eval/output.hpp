@@ -1,4 +1,4 @@
-// The per-run files of SPEC 6: visits.csv and summary.json.
+// The per-run files of model.md §6: visits.csv and summary.json.
 #pragma once
 
 #include <cstdint>
@@ -9,12 +9,12 @@
 
 namespace debunch {
 
-// The exact column list of visits.csv (SPEC 6).
+// The exact column list of visits.csv (model.md §6).
 inline constexpr const char* kVisitsHeader =
     "bus,visit,trip,station,scheduled_arrival,arrival,departure,headway,schedule_deviation,"
     "headway_deviation,weighted_headway_deviation,dwell,hold,signal,cruise,delay,"
     "demand_noise,reward";
-// Passenger mode appends these (SPEC 9).
+// Passenger mode appends these (model.md §9).
 inline constexpr const char* kVisitsRiderColumns = ",boardings,alightings,load,left_behind";
 
 // A CSV field, quoted (RFC 4180) when it holds a comma, a quote or a line break.
@@ -30,9 +30,9 @@ struct RunInfo {
   std::string controller;
   uint64_t seed = 0;
   int downstream = 5;
-  bool passengers = false;  // passenger mode: add the rider measures of SPEC 9
+  bool passengers = false;  // passenger mode: add the rider measures of model.md §9
   // A replayed trace on a scenario with [disturbance.delay].correlation = phi > 0: phi,
-  // which the trace's own delays ignore; the summary then says so (SPEC 2.3, 6).
+  // which the trace's own delays ignore; the summary then says so (model.md §2.3, §6).
   double correlation_not_applied = 0.0;
 };
 std::string summary_json(const RunInfo& info, const Measures& measures);

@@ -1,6 +1,6 @@
 // Sensitivity sweeps (`debunch sweep`): a scenario edited at dotted keys over a Cartesian
 // grid of values, every point evaluated over seeds like `evaluate` (every controller on
-// the same draws, SPEC 6-7), with finished points kept on disk so that an interrupted
+// the same draws, model.md §6-7), with finished points kept on disk so that an interrupted
 // sweep continues where it stopped. Under MPI the (point, seed) pairs are spread over the
 // ranks (parallel.hpp); the results do not depend on the number of ranks or threads.
 #pragma once

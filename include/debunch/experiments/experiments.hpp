@@ -1,4 +1,4 @@
-// Reproducing the paper (SPEC 8): `debunch reproduce` trains (or reuses) the models,
+// Reproducing the paper (model.md §8): `debunch reproduce` trains (or reuses) the models,
 // runs Sections 4.2, 4.3 and 4.4 on many seeds with every controller on the same draws,
 // writes the CSV files the figures are drawn from, draws the figures (figures/plot.py,
 // matplotlib) and writes report.md with the paper's claims beside our measurements.
@@ -29,7 +29,7 @@
 
 namespace debunch {
 
-// The scenario every model is trained on (SPEC 4).
+// The scenario every model is trained on (model.md §4).
 inline constexpr const char* kTrainingScenario = "beijing-line-16-train";
 // The paper's "bus 9" (buses numbered from 1 in the paper) is bus index 8 here.
 inline constexpr int kForcesBus = 8;
@@ -50,14 +50,14 @@ std::vector<ModelSpec> reproduce_models();
 void check_model(const PolicyModel& model, const ModelSpec& spec, const std::string& training_hash,
                  const std::string& source);
 
-// A claim of the paper about the peak deviations of one controller (SPEC 8's table),
+// A claim of the paper about the peak deviations of one controller (model.md §8's table),
 // as bounds on the peak |e| (schedule) and peak |d| (headway) of a run.
 struct Claim {
   enum class Kind { Above, Below, UpTo, About };
   Kind kind = Kind::Below;
   double schedule = 0.0;  // bound on max |e|, s
   double headway = 0.0;   // bound on max |d|, s
-  std::string text;       // as SPEC 8 writes it
+  std::string text;       // as model.md §8 writes it
   // Above: both > bound; Below: both < bound; UpTo: both <= bound; About: both within
   // +-30% of the value (our reading of "about").
   bool holds(double peak_schedule, double peak_headway) const {
@@ -83,7 +83,7 @@ struct ExperimentSpec {
   std::string dir() const { return "exp-" + id; }
 };
 std::vector<ExperimentSpec> reproduce_experiments();
-// Beyond the paper (SPEC 9): every controller, M5 included, on the two passenger
+// Beyond the paper (model.md §9): every controller, M5 included, on the two passenger
 // scenarios; written to passengers/<id>/ and a report section of its own.
 std::vector<ExperimentSpec> passenger_experiments();
 

@@ -1,5 +1,5 @@
 // `debunch import-avl`: a stop-level arrival log -> the empirical delay file of an imported
-// scenario (SPEC 2.3 "empirical", columns segment,delay). scenarios/README.md documents
+// scenario (model.md §2.3 "empirical", columns segment,delay). scenarios/README.md documents
 // the log format for agencies.
 #pragma once
 
@@ -20,7 +20,7 @@ struct AvlResult {
 // the rows of one (date, vehicle_id) or, without vehicle ids, one (date, trip_id), in time
 // order; each consecutive pair of its rows whose stops are the ids of stations j and j+1
 // gives one delay of segment j: observed arrival-to-arrival time minus the scheduled one,
-// beta_j H + s_j + r_j (SPEC 2.2 without the terminal layover R: a trip's first row is its
+// beta_j H + s_j + r_j (model.md §2.2 without the terminal layover R: a trip's first row is its
 // departure from the terminal). The scenario needs [stations].id. Segments without any
 // observation are an error unless `fill_missing` (then one delay 0 s each).
 AvlResult import_avl(const std::filesystem::path& log, const Scenario& scenario, bool fill_missing = false,

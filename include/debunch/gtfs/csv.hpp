@@ -1,4 +1,4 @@
-// A streaming CSV reader for GTFS files (SPEC 10): RFC 4180 quoting, CRLF or LF, a UTF-8
+// A streaming CSV reader for GTFS files (model.md §10): RFC 4180 quoting, CRLF or LF, a UTF-8
 // byte order mark, no final newline, blank lines skipped, header names trimmed. Reads in
 // chunks, so memory is one record plus one chunk whatever the file's size. Errors name the
 // file, the line and the column.

@@ -1,4 +1,4 @@
-// A GTFS feed on disk: a .zip (read with libzip) or a folder of .txt files (SPEC 10).
+// A GTFS feed on disk: a .zip (read with libzip) or a folder of .txt files (model.md §10).
 // Files are streamed, never loaded whole; sizes are checked against limits, and a zip
 // entry that inflates far beyond its compressed size (a zip bomb) is refused.
 #pragma once

@@ -1,4 +1,4 @@
-// `debunch import-gtfs`: one route of a GTFS static feed -> a scenario file (SPEC 10).
+// `debunch import-gtfs`: one route of a GTFS static feed -> a scenario file (model.md §10).
 #pragma once
 
 #include <filesystem>
@@ -57,7 +57,7 @@ int parse_clock(const std::string& text, const std::string& what);
 // "YYYYMMDD" -> the number; an Error naming `what` when malformed or not a calendar date.
 int parse_date(const std::string& text, const std::string& what);
 
-// Great-circle distance on a sphere of radius 6 371 000 m (SPEC 10).
+// Great-circle distance on a sphere of radius 6 371 000 m (model.md §10).
 double great_circle_m(double lat1, double lon1, double lat2, double lon2);
 
 }  // namespace debunch::gtfs

@@ -1,5 +1,5 @@
 // Antithetic evolution strategies with common random numbers for the residual policy on
-// `mpc` (issue 13; `debunch train --algorithm es`, docs/learning.md "Evolution strategies").
+// `mpc` (`debunch train --algorithm es`, docs/learning.md "Evolution strategies").
 //
 // The parameters theta are the actor's (the residual policy of observation.hpp, whose
 // output layer starts at zero, so theta_0 decides exactly as mpc). An update draws P

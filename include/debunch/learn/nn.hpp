@@ -1,4 +1,4 @@
-// Small dense networks for the learner (SPEC 4): a multilayer perceptron on Eigen with a
+// Small dense networks for the learner (model.md §4): a multilayer perceptron on Eigen with a
 // hand-derived backward pass, orthogonal initialization and Adam. Double precision;
 // a batch is a matrix whose columns are samples.
 //

@@ -1,5 +1,5 @@
-// What the learner sees and earns beyond the paper (issue 13), each a switch recorded in the
-// model file (SPEC 4, additive keys): the extended observation, the cost reward and the
+// What the learner sees and earns beyond the paper, each a switch recorded in the
+// model file (model.md §4, additive keys): the extended observation, the cost reward and the
 // residual policy on top of `mpc`. The paper's choices (state [e, d-tilde, D] / 60, 60, 30 s,
 // reward exp(-c), forces from the policy alone) stay the defaults.
 //
@@ -20,7 +20,7 @@
 // each active force d, m = `mpc`'s decision; the actor's output layer starts at zero, so
 // the untrained policy's mean (x = 0) decides exactly as `mpc`.
 // With the volume gate the correction is scaled by g(rho_j) = clamp((rho_j - rho0) /
-// (1 - rho0), 0, 1), rho_j = min(1, q_j / q_sat) (SPEC 2.3): where the volume cost is small
+// (1 - rho0), 0, 1), rho_j = min(1, q_j / q_sat) (model.md §2.3): where the volume cost is small
 // (g = 0) the correction is skipped and the forces are mpc's exactly.
 //
 // Cost reward: r = -c / c_H with c_H = (alpha_1 + alpha_2) (0.1 H)^2, the cost of a move

@@ -1,4 +1,4 @@
-// The learned multi-strategy policy (SPEC 3, 4; paper Section 3.2): a Gaussian on the
+// The learned multi-strategy policy (model.md §3, §4; paper Section 3.2): a Gaussian on the
 // normalized state, squashed into each force's feasible range, and its model file.
 //
 // State (Section 3.2.1): s = [e / scale_e, d-tilde / scale_d, D / scale_D]. Default scales
@@ -9,7 +9,7 @@
 // Action (Section 3.2.2): three dimensions (hold, signal, cruise). The actor network gives
 // the mean mu(s); the log standard deviations are learned parameters independent of the
 // state. A pre-squash sample x ~ N(mu(s), diag(sigma^2)) maps into the segment's range
-// [lo, hi] of each force (SegmentRanges, SPEC 2.5) by
+// [lo, hi] of each force (SegmentRanges, model.md §2.5) by
 //     u = lo + (hi - lo) (tanh(x) + 1) / 2,
 // so every sample is feasible and the simulator's clipping never binds. By the change of
 // variables,
@@ -144,7 +144,7 @@ inline double squash(double x, const Range& r) {
   return r.lo + (r.hi - r.lo) * 0.5 * (std::tanh(x) + 1.0);
 }
 
-// The model file (SPEC 4): JSON with
+// The model file (model.md §4): JSON with
 //   "format": "debunch-model", "version": 1,
 //   "downstream": k, "strategies": ["hold", ...],
 //   "state_scaling": {"schedule_deviation", "weighted_headway_deviation", "dwell"},
@@ -155,7 +155,7 @@ inline double squash(double x, const Range& r) {
 //   "critic": {"sizes": [3, 64, 64, 1], ...},
 //   "scenario": {"name", "hash"}, "seed", "episodes", "hyperparameters": {...},
 //   "checksum": 16 hex digits over the bits of every parameter.
-// Issue 13 adds, only when not the paper's (so older files and paper models are unchanged):
+// Beyond the paper, added, only when not the paper's (so older files and paper models are unchanged):
 //   "observation": "extended" (absent: the paper's [e, d-tilde, D]; the networks' input
 //   sizes follow, observation.hpp), "residual": {"base": "mpc", "scale": s, "horizon": n}.
 // Weight rows are a layer's outputs. Numbers are written so that they read back exactly.
@@ -170,7 +170,7 @@ struct PolicyModel {
   uint64_t seed = 0;
   int64_t episodes = 0;
   std::string hyperparameters = "{}";  // a JSON object, as written by the trainer
-  LearnSettings learning;  // observation and residual (issue 13); the paper's by default
+  LearnSettings learning;  // observation and residual; the paper's by default
 };
 
 std::string format_model(const PolicyModel& model);

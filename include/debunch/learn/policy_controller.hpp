@@ -1,4 +1,4 @@
-// The learned multi-strategy controller (SPEC 3: `drl`, and the single-strategy
+// The learned multi-strategy controller (model.md §3: `drl`, and the single-strategy
 // `holding-only`, `cruise-only`, `signal-only` of Section 4.4): a trained policy's mean
 // action, u = squash(mu(s)) on the state [e, d-tilde, D] (policy.hpp), with the model's own
 // k and strategy mask. Deterministic. A model trained with the extended observation or as
@@ -35,7 +35,7 @@ class PolicyController final : public Controller {
   PolicyModel model_;
   std::string name_;
   Mlp::Workspace workspace_;
-  // Issue 13: the residual policy's underlying mpc and the observation buffer.
+  // Beyond the paper: the residual policy's underlying mpc and the observation buffer.
   ModelPredictive mpc_;
   std::vector<double> observation_;
 };

@@ -1,4 +1,4 @@
-// Proximal policy optimization (paper Section 3.3, Eq. 23-26; SPEC 4), written to be read
+// Proximal policy optimization (paper Section 3.3, Eq. 23-26; model.md §4), written to be read
 // top to bottom: a batch of complete trajectories -> values and old log-probabilities ->
 // returns and advantages -> epochs of minibatch Adam steps on the clipped actor objective
 // and the critic's squared error. Actor and critic are separate networks with separate

@@ -1,4 +1,4 @@
-// Synchronous distributed PPO (DPPO, paper Section 3.3; SPEC 4).
+// Synchronous distributed PPO (DPPO, paper Section 3.3; model.md §4).
 //
 // One global policy, shared by every bus (parameter sharing); each bus's moves in an
 // episode form its own trajectory, ending at its last visit. An iteration collects
@@ -52,7 +52,7 @@ struct TrainOptions {
   uint64_t seed = 1;
   int64_t checkpoint_every = 0;           // episodes between checkpoints; 0: none
   std::filesystem::path checkpoint_file;  // where they go (empty: none)
-  // Issue 13 (all off by default: the paper's learner). Recorded in the checkpoint and
+  // Beyond the paper (all off by default: the paper's learner). Recorded in the checkpoint and
   // in the model's hyperparameters only when set, so paper and default runs are unchanged.
   LearnSettings learning;               // --observation, --residual (observation.hpp)
   RewardKind reward = RewardKind::Exp;  // --reward
@@ -65,7 +65,7 @@ struct TrainOptions {
   }
 };
 
-// --preset robust (issue 13; README "drl-robust"): the default PPO preset with these
+// --preset robust (README "drl-robust"): the default PPO preset with these
 // changes: actor lr 1e-4, initial log-std -1, 16 episodes per update; a residual on mpc
 // (scale 0.25) on the extended observation, cost reward, hidden 32,32, validation every
 // update on 8 seeds per line (the best validated policy is kept). The scenarios and the
@@ -106,7 +106,7 @@ class Trainer {
  public:
   // A fresh run: networks initialized from the seed.
   Trainer(const Scenario& scenario, TrainOptions options);
-  // Training over several scenarios (issue 13): episode e runs on scenarios[(e - 1) mod K].
+  // Training over several scenarios: episode e runs on scenarios[(e - 1) mod K].
   Trainer(std::vector<Scenario> scenarios, TrainOptions options);
   // Continues from a checkpoint (text of checkpoint.json; `source` names it in errors).
   // `scenario` must hash to the checkpoint's scenario. `workers` (> 0) replaces the

@@ -1,4 +1,4 @@
-// Disturbances (SPEC 2.3, 2.7): the delay w on each move and the demand noise delta-beta
+// Disturbances (model.md §2.3, §2.7): the delay w on each move and the demand noise delta-beta
 // at each visit. A random disturbance is sampled into a Trace by (seed, bus, visit) only,
 // so a replayed trace and a sampled one go through the same simulator code.
 #pragma once
@@ -17,7 +17,7 @@ struct Trace {
   int moves = 0;  // per bus: L*N
   std::vector<double> delay;         // w_p^i at [bus * moves + visit]
   std::vector<double> demand_noise;  // delta-beta_p^i at [bus * moves + visit]
-  // Passenger mode (SPEC 9): the seed of the rider streams. sample() sets it to its seed;
+  // Passenger mode (model.md §9): the seed of the rider streams. sample() sets it to its seed;
   // a replayed trace takes the run's seed.
   uint64_t rider_seed = 0;
 
@@ -38,7 +38,7 @@ double truncated_normal(double mu, double sigma, double lo, double hi, double u)
 double truncated_normal_mean(double mu, double sigma, double lo, double hi);
 double truncated_normal_std(double mu, double sigma, double lo, double hi);
 
-// Correlated delays (SPEC 2.3): the uniforms Phi(z_k) of one segment's chain, from the
+// Correlated delays (model.md §2.3): the uniforms Phi(z_k) of one segment's chain, from the
 // uniforms U_k of its links in chain order (k = loop * M + bus):
 // eps_k = Phi^-1(U_k), z_0 = eps_0, z_k = phi z_{k-1} + sqrt(1 - phi^2) eps_k, with the
 // portable Phi and Phi^-1 of random.hpp. In place: u[k] = U_k on entry, Phi(z_k) on exit.
@@ -53,11 +53,11 @@ class DisturbanceModel {
   // Fills `trace` (resized as needed) with the draws of `seed`. Draw order is irrelevant:
   // w_p^i uses counter (seed, Delay, i, p), delta-beta_p^i uses (seed, Demand, i, p).
   // With [disturbance.delay].correlation = phi > 0 the delays of each segment form a
-  // chain (SPEC 2.3): see correlate_uniforms().
+  // chain (model.md §2.3): see correlate_uniforms().
   void sample(uint64_t seed, Trace& trace) const;
   Trace sample(uint64_t seed) const;
 
-  // Delay draw for segment j from a uniform u in (0, 1) (SPEC 2.3): Q_j(u).
+  // Delay draw for segment j from a uniform u in (0, 1) (model.md §2.3): Q_j(u).
   double delay(int segment, double u) const;
   // The correlation phi of the scenario's delays (0: independent).
   double correlation() const;

@@ -1,4 +1,4 @@
-// Passenger mode (SPEC 9): the per-scenario constants of the rider streams and the
+// Passenger mode (model.md §9): the per-scenario constants of the rider streams and the
 // samplers that make every rider a pure function of (seed, station, k) (RiderModel,
 // immutable and shared), and the mutable state of one run with the rules of an arrival
 // (RiderQueues), which every corridor uses so that the worlds cannot disagree.
@@ -15,12 +15,12 @@ namespace debunch {
 
 struct VisitRecord;  // simulation.hpp
 
-// Rider draws (SPEC 9). Counter layout: counter_bits(seed, Stream::Riders, station, k,
+// Rider draws (model.md §9). Counter layout: counter_bits(seed, Stream::Riders, station, k,
 // index) with index 0 for the gap X_{j,k} ~ Exp(lambda_j) before rider k and index 1 for
 // rider k's destination. Stream::Riders is its own stream id, so these counters never
-// meet the (seed, Delay|Demand, bus, visit) ones of SPEC 2.3.
+// meet the (seed, Delay|Demand, bus, visit) ones of model.md §2.3.
 // Samplers: X = -ln(u) / lambda_j (inversion, u in (0, 1)); the destination by inversion
-// of P(m) (SPEC 9), walking m = 1, 2, ... and accumulating a_{j+m} prod (1 - a_{j+l})
+// of P(m) (model.md §9), walking m = 1, 2, ... and accumulating a_{j+m} prod (1 - a_{j+l})
 // until the running sum passes u; the rest of the mass goes to the last allowed m.
 class RiderModel {
  public:
@@ -52,7 +52,7 @@ class RiderModel {
   // The station where rider k of station j gets off: (j + m) mod N.
   int destination(const Keys& keys, int station, uint32_t k) const;
   int destination(uint64_t seed, int station, uint32_t k) const { return destination(keys(seed), station, k); }
-  // P(m) of SPEC 9 at index m for a rider of `station` (m = 1 ... last; 0 elsewhere).
+  // P(m) of model.md §9 at index m for a rider of `station` (m = 1 ... last; 0 elsewhere).
   std::vector<double> destination_pmf(int station) const;
   // D = dead_time [A + B > 0] + max(b B, b_a A) (parallel) or + b B + b_a A (serial).
   double dwell(int boardings, int alightings) const {
@@ -72,7 +72,7 @@ class RiderModel {
   std::vector<double> rate_, inv_rate_, start_, share_;
 };
 
-// The riders of one run (SPEC 9): every station's queue, the riders aboard every bus by
+// The riders of one run (model.md §9): every station's queue, the riders aboard every bus by
 // destination and the loads, with the rules of an arrival (steps 1-3) and of
 // passengers_unserved. Simulation and SumoCorridor both serve their riders through it.
 // Reused across runs: once warm, a run allocates nothing.
@@ -90,7 +90,7 @@ class RiderQueues {
   // first come first served up to the capacity, left behind. Sets r's alightings,
   // boardings, load, left_behind, first_denied and wait; returns the queue the bus found
   // (riders with tau <= arrival not yet boarded; 0 at the last visit L N). A station's
-  // arrivals must come in event order (time, ties by bus: SPEC 2.4).
+  // arrivals must come in event order (time, ties by bus: model.md §2.4).
   int serve(int bus, int visit, double arrival, VisitRecord& r);
   // A departure from `station` at `departure`, recorded in records[record]: the last one
   // bounds passengers_unserved there.

@@ -1,5 +1,5 @@
-// The timetable derived once from a scenario (SPEC 2.2, Eq. 1) and the feasible range of
-// each control force on each segment (SPEC 2.5). Immutable; shared by every simulation.
+// The timetable derived once from a scenario (model.md §2.2, Eq. 1) and the feasible range of
+// each control force on each segment (model.md §2.5). Immutable; shared by every simulation.
 #pragma once
 
 #include <vector>
@@ -23,14 +23,14 @@ struct Forces {
   double cruise = 0.0;  // u_c, s by cruise speed (negative: faster)
 };
 
-// Which forces a controller may use; a switched-off force is forced to 0 (SPEC 2.5).
+// Which forces a controller may use; a switched-off force is forced to 0 (model.md §2.5).
 struct StrategyMask {
   bool hold = true;
   bool signal = true;
   bool cruise = true;
 };
 
-struct SegmentRanges {  // SPEC 2.5, Eq. 17-21 as decided there
+struct SegmentRanges {  // model.md §2.5, Eq. 17-21 as decided there
   Range hold;
   Range signal;
   Range cruise;
@@ -46,7 +46,7 @@ class Schedule {
   int stations() const { return n_; }
   int visits_per_bus() const { return visits_; }   // L*N + 1
 
-  // t_p^i (Eq. 1 with the terminal recovery of SPEC 2.2).
+  // t_p^i (Eq. 1 with the terminal recovery of model.md §2.2).
   double arrival(int bus, int visit) const { return t_[static_cast<size_t>(visit)] + bus * h_; }
   // Scheduled departure at visit p: t_p + beta_j H + s_j + R [j = 0].
   double departure(int bus, int visit) const { return dep_[static_cast<size_t>(visit)] + bus * h_; }
@@ -54,7 +54,7 @@ class Schedule {
 
   const SegmentRanges& ranges(int station) const { return ranges_[static_cast<size_t>(station)]; }
   double rho(int station) const { return rho_[static_cast<size_t>(station)]; }  // min(1, q/q_sat)
-  // Passenger mode (SPEC 9): the rider streams' constants; riders().enabled() is false in
+  // Passenger mode (model.md §9): the rider streams' constants; riders().enabled() is false in
   // the paper's mode.
   const RiderModel& riders() const { return riders_; }
 
@@ -68,7 +68,7 @@ class Schedule {
   RiderModel riders_;
 };
 
-// Clips u to the segment's ranges and zeroes the switched-off forces (SPEC 2.5).
+// Clips u to the segment's ranges and zeroes the switched-off forces (model.md §2.5).
 Forces clip_forces(const Forces& u, const SegmentRanges& ranges, const StrategyMask& mask);
 
 }  // namespace debunch

@@ -1,5 +1,5 @@
 // The corridor scenario: everything a run needs to know about the line, as read from a
-// scenario file (SPEC 5) and validated once. Immutable after validation.
+// scenario file (model.md §5) and validated once. Immutable after validation.
 #pragma once
 
 #include <cstdint>
@@ -9,7 +9,7 @@
 
 namespace debunch {
 
-// One station j and the segment j -> (j+1) mod N that leaves it (SPEC 2.1).
+// One station j and the segment j -> (j+1) mod N that leaves it (model.md §2.1).
 struct Station {
   double run_time = 0.0;     // r_j, s: mean running time of segment j
   double demand_rate = 0.0;  // beta_j: seconds of dwell per second of headway
@@ -22,12 +22,12 @@ struct Station {
   bool timepoint = false;    // model.md §2.4: the bus does not leave before its time (j != 0)
 };
 
-enum class TerminalRule { Schedule, Layover };  // SPEC 2.4
+enum class TerminalRule { Schedule, Layover };  // model.md §2.4
 
 enum class DelayDistribution { TruncatedNormal, Uniform, None, Empirical };
 enum class DemandDistribution { Uniform, None };
 
-// Delay w on a move (SPEC 2.3).
+// Delay w on a move (model.md §2.3).
 struct DelayModel {
   DelayDistribution distribution = DelayDistribution::TruncatedNormal;
   double mean = 0.0;           // mu_0: mean of the normal before truncation
@@ -35,7 +35,7 @@ struct DelayModel {
   double min = -5.0;           // w_min (also the uniform's lower bound)
   double max = 30.0;           // w_max
   double volume_shift = 10.0;  // kappa
-  // phi in [0, 1): correlation of consecutive buses' delays on a segment (SPEC 2.3,
+  // phi in [0, 1): correlation of consecutive buses' delays on a segment (model.md §2.3,
   // "Correlated delays"); 0 = independent draws, the paper.
   double correlation = 0.0;
   std::string file;            // empirical: CSV with columns segment,delay
@@ -43,20 +43,20 @@ struct DelayModel {
   std::vector<std::vector<double>> samples;
 };
 
-// Demand noise delta-beta per visit (SPEC 2.3).
+// Demand noise delta-beta per visit (model.md §2.3).
 struct DemandModel {
   DemandDistribution distribution = DemandDistribution::Uniform;
   double min = -0.02;
   double max = 0.02;
 };
 
-struct ControlLimits {  // SPEC 2.5
+struct ControlLimits {  // model.md §2.5
   double hold_max = 20.0;            // b_max, s
   double signal_max = 20.0;          // g_max, s per signal
   double volume_saturation = 100.0;  // q_sat
 };
 
-struct RewardWeights {  // SPEC 2.6, alpha_1, alpha_2, alpha_b, alpha_k, alpha_c
+struct RewardWeights {  // model.md §2.6, alpha_1, alpha_2, alpha_b, alpha_k, alpha_c
   double schedule = 0.01;
   double headway = 0.01;
   double hold = 0.01;
@@ -64,7 +64,7 @@ struct RewardWeights {  // SPEC 2.6, alpha_1, alpha_2, alpha_b, alpha_k, alpha_c
   double cruise = 0.01;
 };
 
-// Passenger mode (SPEC 9): riders one by one instead of the paper's dwell beta~ h.
+// Passenger mode (model.md §9): riders one by one instead of the paper's dwell beta~ h.
 enum class DoorRule { Parallel, Serial };
 
 struct Passengers {
@@ -77,7 +77,7 @@ struct Passengers {
   int capacity = 0;                  // C, riders aboard at most; 0: unlimited
 };
 
-// Where the stations are, for a line imported from a real feed (SPEC 10): optional
+// Where the stations are, for a line imported from a real feed (model.md §10): optional
 // `[stations]` arrays `id`, `name`, `lat`, `lon` (each empty when absent, else one entry
 // per station). Not part of the model: they label outputs and figures, never change a run.
 struct StationLabels {
@@ -87,7 +87,7 @@ struct StationLabels {
   std::vector<double> lon;
 };
 
-// The `[source]` table of an imported scenario (SPEC 10): string keys and values in file
+// The `[source]` table of an imported scenario (model.md §10): string keys and values in file
 // order (feed, sha256, route, date, window, importer flags, ...). Provenance only.
 struct SourceEntry {
   std::string key;
@@ -96,7 +96,7 @@ struct SourceEntry {
 
 // The optional `[signals]` table (docs/sumo.md): the fixed-time plan of every signalized
 // intersection and the background traffic when a scenario runs in SUMO. The abstract
-// corridor of SPEC 2 never reads it. Two phases per intersection, each followed by
+// corridor of model.md §2 never reads it. Two phases per intersection, each followed by
 // `yellow`: the corridor's green, then the cross street's (cycle - green - 2 yellow).
 // Per-segment fields hold one entry per station (segment j) once read.
 struct SignalPlan {
@@ -124,15 +124,15 @@ struct Scenario {
   DemandModel demand;
   ControlLimits control;
   RewardWeights reward;
-  // Set in passenger mode (SPEC 9). Then stations[j].demand_rate holds the planned
+  // Set in passenger mode (model.md §9). Then stations[j].demand_rate holds the planned
   // beta_j = lambda_j b and the demand noise is not drawn (demand.distribution = None).
   std::optional<Passengers> passengers;
-  StationLabels labels;               // optional (SPEC 10)
+  StationLabels labels;               // optional (model.md §10)
   std::optional<SignalPlan> signal_plan;  // optional [signals] (SUMO backend only)
-  std::vector<SourceEntry> provenance;  // the [source] table, optional (SPEC 10)
+  std::vector<SourceEntry> provenance;  // the [source] table, optional (model.md §10)
 
   int station_count() const { return static_cast<int>(stations.size()); }
-  // Visits per bus: p = 0 ... L*N (SPEC 2.1).
+  // Visits per bus: p = 0 ... L*N (model.md §2.1).
   int visits_per_bus() const { return loops * station_count() + 1; }
 };
 
@@ -146,7 +146,7 @@ inline constexpr long long kMaxVisitsAllowed = 100000000;  // what --max-visits 
 inline constexpr double kMaxWeight = 1e6;       // reward weights alpha and volume costs q_j
 // A run whose clock passes this has diverged: everything but the dwell adds at most a few
 // kMaxSeconds per visit (< 10^12 s over kMaxVisits), so only dwell feeding on headway
-// (beta~ h, SPEC 2.4) gets there in a run of the default size; 10^12 s is 31,700 years of
+// (beta~ h, model.md §2.4) gets there in a run of the default size; 10^12 s is 31,700 years of
 // service, and a double still resolves 0.1 ms there. Simulation reports it as an error
 // instead of writing infinities.
 inline constexpr double kMaxClock = 1e12;       // s
@@ -156,7 +156,7 @@ inline constexpr double kMaxClock = 1e12;       // s
 inline constexpr double kMaxRiders = 1e7;
 
 // r_j - n_j g_max - c_save_j: the least time the move from station j can take before its
-// delay is added (SPEC 2.4, 2.5); a move with delay w takes at least this + w.
+// delay is added (model.md §2.4, §2.5); a move with delay w takes at least this + w.
 double shortest_move_before_delay(const Scenario& s, int station);
 
 // A stable 64-bit fingerprint of every field that changes the model (not name or
@@ -169,7 +169,7 @@ struct ScenarioLimits {
   long long max_visits = kMaxVisits;  // in [1, kMaxVisitsAllowed]
 };
 
-// Checks the cross-field rules of SPEC 2 and 5 that a parsed scenario must satisfy
+// Checks the cross-field rules of model.md §2 and 5 that a parsed scenario must satisfy
 // (positive times, ordered bounds, moves of positive length, enough buses for the loop).
 // Throws debunch::Error naming `source` and the offending key.
 void validate(const Scenario& s, const std::string& source, const ScenarioLimits& limits = {});

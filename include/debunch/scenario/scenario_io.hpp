@@ -1,5 +1,5 @@
-// Reading scenario files (SPEC 5), disturbance traces (SPEC 2.7) and empirical delay data
-// (SPEC 2.3). I/O lives here, at the edge: the core types know nothing of files.
+// Reading scenario files (model.md §5), disturbance traces (model.md §2.7) and empirical delay data
+// (model.md §2.3). I/O lives here, at the edge: the core types know nothing of files.
 // Every error is a debunch::Error naming the file, the key or line, and what is wrong.
 #pragma once
 
@@ -35,7 +35,7 @@ Scenario parse_scenario(std::string_view toml_text, const std::string& source,
 Scenario load_scenario(const std::string& name_or_path, const ScenarioLimits& limits = {},
                        const std::vector<KeyEdit>& edits = {});
 
-// The scenario as a TOML scenario file (SPEC 5) with every key written out: parse_scenario
+// The scenario as a TOML scenario file (model.md §5) with every key written out: parse_scenario
 // reads it back to an equal Scenario (every field but `source`). An empirical delay model
 // keeps its `file` key (the samples stay in that file, relative to the TOML's directory).
 std::string format_scenario(const Scenario& scenario);
@@ -51,7 +51,7 @@ std::vector<std::vector<double>> parse_empirical_delays(std::string_view csv_tex
                                                         const std::string& source,
                                                         int segments);
 
-// A disturbance trace for `schedule`'s scenario (SPEC 2.7): header
+// A disturbance trace for `schedule`'s scenario (model.md §2.7): header
 // `bus,visit,delay,demand_noise`, one row per (bus, visit < L*N), any order.
 Trace load_trace(const std::filesystem::path& path, const Scenario& scenario);
 Trace parse_trace(std::string_view csv_text, const std::string& source, const Scenario& scenario);

@@ -1,4 +1,4 @@
-// Random scenarios (issue 13): valid, varied lines drawn from a seed, for training a
+// Random scenarios: valid, varied lines drawn from a seed, for training a
 // policy that fits many lines and for testing it on lines it never saw. The ranges are
 // listed in docs/scenario-random.md. Draws use only debunch::Rng's uniform numbers and
 // exact arithmetic, rounded to coarse grids, so a seed gives the same line on any machine.

@@ -1,4 +1,4 @@
-// GTFS-realtime in (issue 15): a binary FeedMessage (proto/gtfs-realtime.proto) decoded
+// GTFS-realtime in: a binary FeedMessage (proto/gtfs-realtime.proto) decoded
 // into what `debunch serve` reads from it, without protobuf types, so that the service's
 // headers do not need the generated code.
 #pragma once

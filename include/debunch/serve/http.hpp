@@ -1,4 +1,4 @@
-// The HTTP/1.1 face of `debunch serve` (issue 15), on cpp-httplib: routes to Service, a
+// The HTTP/1.1 face of `debunch serve`, on cpp-httplib: routes to Service, a
 // sized thread pool (one connection per thread), read/write and keep-alive timeouts,
 // bodies over kMaxRequestBody refused with 413, TLS when given a certificate, and a clean
 // drain on SIGTERM or SIGINT.

@@ -1,4 +1,4 @@
-// `debunch replay` (issue 15): simulates a day of a line offline, sends its arrivals to a
+// `debunch replay`: simulates a day of a line offline, sends its arrivals to a
 // running `debunch serve` in time order and checks that every answer is the decision the
 // offline run took (same controller, same draws) to 1e-9; measures throughput and latency.
 #pragma once

@@ -1,4 +1,4 @@
-// `debunch serve` without the network (issue 15): the requests of the HTTP API as plain
+// `debunch serve` without the network: the requests of the HTTP API as plain
 // calls, so the rules (auth, validation, idempotency, durability) are tested and fuzzed
 // without sockets. http.hpp puts it behind cpp-httplib.
 //

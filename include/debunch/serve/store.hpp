@@ -1,4 +1,4 @@
-// The durable state of `debunch serve` (issue 15): every accepted arrival in SQLite (WAL,
+// The durable state of `debunch serve`: every accepted arrival in SQLite (WAL,
 // synchronous = FULL), committed before its reply is sent. A restart on the same file
 // replays the events through the line's controller and so resumes its state.
 #pragma once

@@ -59,7 +59,7 @@ inline double demand_dwell(double demand_rate, double demand_noise, double headw
 }
 
 // The rest R a bus takes at a visit to `station` before it is ready: the terminal recovery
-// at station 0 under terminal = "layover", else 0 (model.md §2.2, 2.4).
+// at station 0 under terminal = "layover", else 0 (model.md §2.2, §2.4).
 double layover(const Schedule& schedule, int station);
 
 // Whether a departure from `station` waits for its scheduled time whatever the controller:

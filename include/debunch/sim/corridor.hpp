@@ -1,14 +1,14 @@
-// The corridor seen from the controllers (SPEC 2.4, 3; ARCHITECTURE "Backends").
+// The corridor seen from the controllers (model.md §2.4, §3; docs/architecture.md).
 //
 // CorridorHistory is the read-only, causal view a controller gets through
 // DecisionContext::history: the arrivals processed so far and nothing else. No delay,
 // demand draw or record of a move that has not happened can be reached through it
-// (SPEC 2.4: "controllers are causal").
+// (model.md §2.4: "controllers are causal").
 //
 // Corridor is the step interface behind run(), evaluation, the trainer's rollouts and
 // the Python Env: reset(trace), next() -> DecisionContext, act(forces), landed(), the
 // history, and the run's records for its owner.
-// Simulation (the abstract corridor of SPEC 2) is its first implementation; a SUMO
+// Simulation (the abstract corridor of model.md §2) is its first implementation; a SUMO
 // corridor or a live line implement the same. Simulation is `final`, so code that holds
 // a Simulation& calls it without virtual dispatch.
 #pragma once
@@ -41,7 +41,7 @@ class CorridorHistory {
   // (0 <= visit <= last_visit(bus)).
   virtual double arrival(int bus, int visit) const = 0;
   // Arrival times at the station of `visit` so far, oldest first (kept apart at the
-  // terminal for visit 0 and returns, SPEC 2.4).
+  // terminal for visit 0 and returns, model.md §2.4).
   virtual const std::vector<double>& arrivals_at(int visit) const = 0;
 
   // The last visit bus `bus` has arrived at (-1 before its first arrival).
@@ -68,7 +68,7 @@ class Corridor : public CorridorHistory {
   // Moves whose rewards landed during the last next().
   virtual const std::vector<LandedMove>& landed() const = 0;
   virtual bool finished() const = 0;
-  // The records of the run so far (bus-major, L*N + 1 per bus; SPEC 6), for whoever runs
+  // The records of the run so far (bus-major, L*N + 1 per bus; model.md §6), for whoever runs
   // the corridor (measures, visits.csv) and not for controllers: they get the history.
   virtual const std::vector<VisitRecord>& records() const = 0;
 };

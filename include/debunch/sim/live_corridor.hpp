@@ -1,10 +1,10 @@
-// A running line seen by `debunch serve` (issue 15; ARCHITECTURE "Backends"): the
+// A running line seen by `debunch serve` (docs/architecture.md): the
 // corridor behind the same step interface, fed by arrival events instead of a trace.
 //
-// Each arrival is measured with the simulator's rules (SPEC 2.4: headway against the
+// Each arrival is measured with the simulator's rules (model.md §2.4: headway against the
 // previous arrivals at the station, terminal lists kept apart, e, d, d-tilde), its dwell
 // is the observed one or the planned beta_j h, and the line's controller decides with the
-// same DecisionContext; the forces are clipped to the ranges (SPEC 2.5). The history the
+// same DecisionContext; the forces are clipped to the ranges (model.md §2.5). The history the
 // controller sees is the arrivals received so far (CorridorHistory), so feeding the
 // arrivals of a simulation in time order gives the simulation's decisions.
 #pragma once
@@ -42,8 +42,8 @@ struct LiveDecision {
   double headway_deviation = 0.0;
   double weighted_headway_deviation = 0.0;
   double dwell = 0.0;
-  Forces u;               // clipped (SPEC 2.5)
-  double depart_at = 0.0;  // y + u_b, terminal rule included (SPEC 2.4)
+  Forces u;               // clipped (model.md §2.5)
+  double depart_at = 0.0;  // y + u_b, terminal rule included (model.md §2.4)
   double speed_advice = 0.0;  // m/s on the next segment: l_j / (r_j + u_c); 0 when final
 };
 

@@ -1,4 +1,4 @@
-// What a corridor records and tells (model.md §2.4, 3, 6): the record of each visit, the
+// What a corridor records and tells (model.md §2.4, §3, §6): the record of each visit, the
 // context a controller decides in, a move whose reward landed, and a run's options. Shared
 // by every world (Simulation, SumoCorridor, LiveCorridor) and everything that reads runs.
 #pragma once
@@ -9,7 +9,7 @@ namespace debunch {
 
 class CorridorHistory;
 
-// What is recorded at visit p of a bus. Row p of visits.csv (SPEC 6): the arrival at p,
+// What is recorded at visit p of a bus. Row p of visits.csv (model.md §6): the arrival at p,
 // the decision taken at p and the reward of the move p -> p+1.
 struct VisitRecord {
   double scheduled_arrival = 0.0;           // t_p^i
@@ -26,7 +26,7 @@ struct VisitRecord {
   double cost = 0.0;                        // c of the move p -> p+1 (Eq. 13)
   double reward = 0.0;                      // exp(-c) (Eq. 11)
   bool has_move = false;                    // false at the last visit L*N
-  // Passenger mode (SPEC 9); all 0 in the paper's mode.
+  // Passenger mode (model.md §9); all 0 in the paper's mode.
   int boardings = 0;    // B
   int alightings = 0;   // A
   int load = 0;         // riders aboard when the bus leaves (0 at the last visit)
@@ -37,7 +37,7 @@ struct VisitRecord {
   double wait = 0.0;    // sum over the B boarders of (a - tau)
 };
 
-// Everything a controller may see at a decision (SPEC 3): this bus's arrival, the
+// Everything a controller may see at a decision (model.md §3): this bus's arrival, the
 // deviations, the feasible ranges, and what is known of the other buses so far.
 struct DecisionContext {
   int bus = 0;
@@ -55,7 +55,7 @@ struct DecisionContext {
   double headway_deviation = 0.0;     // d
   double weighted_headway_deviation = 0.0;  // d-tilde for the run's k
   double dwell = 0.0;                 // D
-  // Passenger mode (SPEC 9); 0 in the paper's mode.
+  // Passenger mode (model.md §9); 0 in the paper's mode.
   int queue = 0;       // riders waiting when the bus arrived (tau <= a), before boarding
   int boardings = 0;   // B: of them, the riders who boarded
   int alightings = 0;  // A

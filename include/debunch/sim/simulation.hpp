@@ -1,4 +1,4 @@
-// The discrete-event corridor simulator (SPEC 2.4): arrivals in time order (ties by bus
+// The discrete-event corridor simulator (model.md §2.4): arrivals in time order (ties by bus
 // index), headways against the previous arrivals at the station, dwell, control, move.
 // Driven one decision at a time (the step API); run() is built on the same API, so
 // evaluation and training can never disagree.

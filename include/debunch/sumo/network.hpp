@@ -1,4 +1,4 @@
-// A scenario as a SUMO network (issue 16, docs/sumo.md): the corridor as a one-way ring of
+// A scenario as a SUMO network (docs/sumo.md): the corridor as a one-way ring of
 // two-lane edges with the segment lengths l_j, a bus stop per station, n_j fixed-time
 // signals per segment with a one-way cross street each, background traffic along and
 // across derived from the volume cost q_j, and the buses dispatched as the schedule says.

@@ -1,16 +1,16 @@
-// The corridor in SUMO through libsumo (issue 16, docs/sumo.md): the step interface of
+// The corridor in SUMO through libsumo (docs/sumo.md): the step interface of
 // corridor.hpp over a microscopic simulation, so every controller runs unchanged.
 //
 // - Arrivals: the buses' stop starts, one visit each, handled in time order (ties by bus).
 // - Dwell: the scenario's demand rule D = max(0, (beta_j + delta-beta) h) with the demand
 //   noise of the run's trace (the same draws as the abstract world for the seed). In
-//   passenger mode (SPEC 9) the riders of the trace's rider_seed, served at the bus's SUMO
+//   passenger mode (model.md §9) the riders of the trace's rider_seed, served at the bus's SUMO
 //   arrival by the abstract world's own rules (RiderQueues), and D = RiderModel::dwell(B, A).
 // - Holding: the stop's duration is set at the arrival (departure = a + D + u_b, and the
-//   terminal rule of SPEC 2.4).
+//   terminal rule of model.md §2.4).
 // - Signal control: u_k spread evenly over the segment's signals; about 30 s before a
 //   signal, for u_k < 0 (priority) green extension or early green by at most that share,
-//   for u_k > 0 (the bus held at the signal, SPEC 2.5) red extension when the bus would
+//   for u_k > 0 (the bus held at the signal, model.md §2.5) red extension when the bus would
 //   meet red; clipped so neither street gets less than [signals].min_green; the next
 //   phases of the other street absorb it so the signal's offset is back within a cycle.
 // - Cruise: the bus's maximum speed on segment j is l_j / (l_j / v_j + u_c), v_j the
@@ -158,14 +158,14 @@ class SumoCorridor final : public Corridor {
 
 // Free bus speeds per segment so that the mean uncontrolled run time matches the abstract
 // corridor's, r_j + E[w_j] (Eq. 3 with u = 0; E[w_j] = DisturbanceModel::delay_mean)
-// (issue 16; calibration.json, docs/sumo.md). Each round runs the uncontrolled (`none`)
+// (calibration.json, docs/sumo.md). Each round runs the uncontrolled (`none`)
 // runs of seeds 0 ... seeds-1 (the same seeds every round), `jobs` of them at a time as
 // forked child processes (libsumo: one simulation per process); then every segment's drive
 // time l_j / v_j takes one step of next_drive_time. It stops once the worst segment is
 // within `tolerance` of its target, or after `rounds`; the best round's speeds are kept. It
 // starts from `start` (m/s per segment) when given, else from min(1.15 l_j / T*_j, 13.89 m/s).
 inline constexpr double kCalibrationTolerance = 0.015;  // where the rounds stop
-inline constexpr double kCalibrationTarget = 0.03;      // issue 16: within 3%
+inline constexpr double kCalibrationTarget = 0.03;      // within 3%
 struct Calibration {
   std::vector<double> speed;      // m/s per segment
   std::vector<double> target;     // s, T*_j = r_j + E[w_j]: the abstract corridor's mean run time

@@ -11,7 +11,7 @@ draws depend on ``(seed, bus, visit)`` only).
   (:data:`HAVE_SUMO` says whether this build has it).
 - :class:`VecEnv` -- ``n`` simulators stepped in C++ threads by one batched call.
 - :func:`evaluate` -- a controller (built-in name, model file, or Python callable) over
-  many seeds: the per-visit table and the SPEC 7 measures (and SPEC 9's rider measures in passenger mode).
+  many seeds: the per-visit table and the model.md §7 measures (and model.md §9's rider measures in passenger mode).
 - :func:`simulate` -- the per-visit table of one run (the ``debunch simulate`` visits.csv).
 - :class:`Scenario`, :func:`scenarios`, :func:`controllers`, :data:`MEASURES`,
   :data:`VISITS_COLUMNS`, :func:`format_table`.
@@ -40,18 +40,18 @@ __all__ = [
 
 __version__ = "0.1.0"
 
-#: The SPEC 7 measure names, in order (keys of every measures dict).
+#: The model.md §7 measure names, in order (keys of every measures dict).
 MEASURES: Tuple[str, ...] = tuple(_core.MEASURES)
-#: Passenger mode (SPEC 9): the rider measures, added to every measures dict of a
+#: Passenger mode (model.md §9): the rider measures, added to every measures dict of a
 #: scenario with a ``[passengers]`` table (after the MEASURES).
 RIDER_MEASURES: Tuple[str, ...] = tuple(_core.RIDER_MEASURES)
 #: Passenger mode: the visits-table columns added after VISITS_COLUMNS.
 RIDER_COLUMNS: Tuple[str, ...] = ("boardings", "alightings", "load", "left_behind")
-#: The SPEC 6 visits.csv columns, in order (keys of every visits table).
+#: The model.md §6 visits.csv columns, in order (keys of every visits table).
 VISITS_COLUMNS: Tuple[str, ...] = tuple(_core.VISITS_HEADER.split(","))
 #: The three control forces, in action order.
 STRATEGIES: Tuple[str, ...] = ("hold", "signal", "cruise")
-#: Whether this build has the SUMO backend (``Env(..., backend="sumo")``, issue 16).
+#: Whether this build has the SUMO backend (``Env(..., backend="sumo")``).
 HAVE_SUMO: bool = bool(_core.HAVE_SUMO)
 
 ScenarioLike = Union[str, "os.PathLike[str]", Scenario]
@@ -64,12 +64,12 @@ def scenarios() -> list:
 
 
 def controllers() -> list:
-    """Names of the built-in controllers (SPEC 3); the learned ones need a model file."""
+    """Names of the built-in controllers (model.md §3); the learned ones need a model file."""
     return _core.controllers()
 
 
 def load_scenario(name_or_path: Union[str, "os.PathLike[str]"], max_visits: int = _core.MAX_VISITS) -> Scenario:
-    """A built-in scenario by name, or a TOML scenario file (SPEC 5), validated.
+    """A built-in scenario by name, or a TOML scenario file (model.md §5), validated.
 
     ``max_visits`` is the largest run accepted, ``buses * (loops * stations + 1)`` visits
     (the CLI's ``--max-visits``; at most 10**8).
@@ -139,10 +139,10 @@ class Env(_core.Env):
       :class:`Scenario`.
     - ``seed``: the draws of the first episode; episode ``e`` after ``reset(seed=s)`` uses
       seed ``s + e`` (``info["seed"]`` at reset says which). ``trace``: a disturbance
-      trace CSV (SPEC 2.7) replayed in every episode instead of drawing from the seed.
+      trace CSV (model.md §2.7) replayed in every episode instead of drawing from the seed.
     - ``downstream``: ``k`` of the weighted headway deviation (Eq. 7-10).
     - ``strategies``: the forces the agent may use; the others are forced to 0.
-    - ``backend``: ``"abstract"`` (default) is the corridor of SPEC 2. ``"sumo"`` steps the
+    - ``backend``: ``"abstract"`` (default) is the corridor of model.md §2. ``"sumo"`` steps the
       same line in the microscopic simulator SUMO through the same step interface, with
       every convention below unchanged (see "SUMO backend").
 
@@ -176,9 +176,9 @@ class Env(_core.Env):
 
     **Episode.** It terminates when every bus has made its last arrival: then the
     observation is zeros, ``info["bus"] == -1``, ``info["final_rewards"]`` and
-    ``info["measures"]`` (SPEC 7) are given, and ``truncated`` is always False. An episode
+    ``info["measures"]`` (model.md §7) are given, and ``truncated`` is always False. An episode
     has exactly ``steps_per_episode == buses * moves_per_bus`` steps. ``visits()`` and
-    ``measures()`` give the episode's SPEC 6 table and SPEC 7 measures once it is over.
+    ``measures()`` give the episode's model.md §6 table and model.md §7 measures once it is over.
 
     **info** at a decision: ``bus``, ``visit``, ``station``, ``trip``, ``time`` (arrival,
     s), ``headway`` (h, s), ``terminal_visit`` (a terminal visit followed by a move),
@@ -290,10 +290,10 @@ class EvaluationResult:
     """What :func:`evaluate` returns.
 
     - ``controller``, ``scenario``, ``scenario_hash``; ``seeds`` (array).
-    - ``measures``: SPEC 7 measure (and SPEC 9 rider measure in passenger mode) -> mean over seeds; ``ci_low``/``ci_high``: the 95%
+    - ``measures``: model.md §7 measure (and model.md §9 rider measure in passenger mode) -> mean over seeds; ``ci_low``/``ci_high``: the 95%
       Student-t confidence interval of that mean (as ``debunch evaluate``);
       ``per_seed``: measure -> array of one value per seed, in ``seeds`` order.
-    - ``visits``: the per-visit table of every run, a dict of numpy arrays with the SPEC 6
+    - ``visits``: the per-visit table of every run, a dict of numpy arrays with the model.md §6
       visits.csv columns plus a leading ``seed`` column (rows by seed, bus, visit; empty
       cells of a bus's last visit are NaN); None with ``visits=False``.
     - ``noise_floor``: the least RMS schedule deviation a causal controller can reach.
@@ -338,7 +338,7 @@ def evaluate(controller: Controller, scenario: ScenarioLike = "beijing-line-16",
              strategies: Optional[Iterable[str]] = None, model: Optional[str] = None,
              headway_gain: float = 0.5, threads: int = 0, visits: bool = True
              ) -> EvaluationResult:
-    """Runs ``controller`` on ``scenario`` for every seed and measures each run (SPEC 7).
+    """Runs ``controller`` on ``scenario`` for every seed and measures each run (model.md §7).
 
     ``controller`` is one of
 
