@@ -14,6 +14,7 @@
 #include "debunch/common/error.hpp"
 #include "debunch/eval/evaluation.hpp"
 #include "debunch/common/io.hpp"
+#include "debunch/common/parallel_for.hpp"
 #include "debunch/eval/output.hpp"
 #ifdef DEBUNCH_HAVE_SUMO
 #include "debunch/sumo/sumo_corridor.hpp"
@@ -193,21 +194,15 @@ SumoEvaluation run_sumo_evaluation(const Common& c, const std::vector<std::strin
   };
   const int workers = std::max(1, std::min<int>(threads > 0 ? threads : static_cast<int>(std::thread::hardware_concurrency()),
                                                 static_cast<int>(jobs.size())));
-  std::atomic<size_t> next{0};
   std::mutex failed_mutex;
   std::string failed;
-  std::vector<std::thread> pool;
-  for (int w = 0; w < workers; ++w)
-    pool.emplace_back([&] {
-      for (size_t k = next++; k < jobs.size(); k = next++) {
-        fs::create_directories(jobs[k].out.parent_path());
-        if (run_command(command(jobs[k])) != 0) {
-          const std::lock_guard<std::mutex> lock(failed_mutex);
-          if (failed.empty()) failed = jobs[k].out.string() + ".log";
-        }
-      }
-    });
-  for (auto& t : pool) t.join();
+  parallel_for(jobs.size(), workers, [&](size_t k, int) {
+    fs::create_directories(jobs[k].out.parent_path());
+    if (run_command(command(jobs[k])) != 0) {
+      const std::lock_guard<std::mutex> lock(failed_mutex);
+      if (failed.empty()) failed = jobs[k].out.string() + ".log";
+    }
+  });
   if (!failed.empty()) throw Error("a SUMO run failed; see " + failed);
   SumoEvaluation out;
   out.calibration_max_error = prep.calibration.max_relative_error;

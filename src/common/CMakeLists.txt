@@ -1,6 +1,7 @@
 # common: errors, atomic files and number formatting, strict JSON, TOML writing, counter-based
-# random numbers, and the work spread over processes (MPI when found, else one process).
-target_sources(debunch_core PRIVATE io.cpp random.cpp strict_json.cpp)
+# random numbers, the work spread over threads (parallel_for over one pool) and over processes
+# (MPI when found, else one process).
+target_sources(debunch_core PRIVATE io.cpp parallel_for.cpp random.cpp strict_json.cpp)
 if(DEBUNCH_MPI)
   set(MPI_CXX_SKIP_MPICXX ON)  # the C API only, not the removed C++ bindings
   find_package(MPI COMPONENTS CXX GLOBAL)

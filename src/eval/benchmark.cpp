@@ -4,22 +4,19 @@
 #include <fmt/format.h>
 
 #include <algorithm>
-#include <atomic>
 #include <charconv>
 #include <chrono>
 #include <cmath>
-#include <exception>
 #include <limits>
 #include <memory>
-#include <mutex>
 #include <system_error>
-#include <thread>
 
 #include "debunch/eval/bounds.hpp"
 #include "debunch/control/controller.hpp"
 #include "debunch/common/error.hpp"
 #include "debunch/common/io.hpp"
 #include "debunch/common/parallel.hpp"
+#include "debunch/common/parallel_for.hpp"
 #include "debunch/scenario/scenario_random.hpp"
 #include "debunch/model/schedule.hpp"
 
@@ -73,27 +70,10 @@ std::vector<Measures> run_bounds(const std::vector<std::unique_ptr<Schedule>>& s
   const std::pair<size_t, size_t> block = parallel::share(jobs.size());
   const size_t begin = block.first;  // a plain variable: lambdas may not capture bindings (clang)
   std::vector<Measures> mine(block.second - begin);
-  std::atomic<size_t> next{0};
-  std::mutex error_mutex;
-  std::exception_ptr error;
-  auto worker = [&] {
-    try {
-      for (size_t i = next++; i < mine.size(); i = next++) {
-        const auto& [line, seed] = jobs[begin + i];
-        mine[i] = bound_measures(*schedules[line], seed, base);
-      }
-    } catch (...) {
-      const std::lock_guard<std::mutex> lock(error_mutex);
-      if (!error) error = std::current_exception();
-      next = mine.size();
-    }
-  };
-  const int n = std::max(1, std::min<int>(threads, static_cast<int>(std::max<size_t>(1, mine.size()))));
-  std::vector<std::thread> pool;
-  for (int t = 1; t < n; ++t) pool.emplace_back(worker);
-  worker();
-  for (auto& t : pool) t.join();
-  if (error) std::rethrow_exception(error);
+  parallel_for(mine.size(), threads, [&](size_t i, int) {
+    const auto& [line, seed] = jobs[begin + i];
+    mine[i] = bound_measures(*schedules[line], seed, base);
+  });
   if (parallel::size() == 1) return mine;
   std::vector<std::vector<Measures>> rows{mine};
   const auto all = parallel::all_gather(pack_measures(rows));

@@ -3,14 +3,13 @@
 #include <fmt/format.h>
 
 #include <algorithm>
-#include <atomic>
 #include <cmath>
-#include <exception>
-#include <mutex>
+#include <memory>
 #include <thread>
 
 #include "debunch/common/io.hpp"
 #include "debunch/common/parallel.hpp"
+#include "debunch/common/parallel_for.hpp"
 
 namespace debunch {
 
@@ -20,41 +19,37 @@ void run_seeds(const Schedule& schedule, const std::vector<NamedController>& con
   if (threads <= 0) threads = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   threads = std::min<int>(threads, static_cast<int>(std::max<size_t>(1, seeds.size())));
   const DisturbanceModel model(schedule);
-  std::atomic<size_t> next{0};
-  std::mutex error_mutex;
-  std::exception_ptr error;
-  auto worker = [&]() {
-    try {
-      std::vector<std::unique_ptr<Controller>> own;
-      std::vector<Simulation> sims;
-      for (const auto& c : controllers) {
-        own.push_back(c.make());
-        sims.emplace_back(schedule, options_for(*own.back(), base));
-      }
-      Trace trace;
-      if (fixed != nullptr) trace = *fixed;
-      for (size_t s = next++; s < seeds.size(); s = next++) {
-        if (fixed == nullptr) {
-          model.sample(seeds[s], trace);  // one draw per seed, shared by every controller
-        } else {
-          trace.rider_seed = seeds[s];  // a replayed trace: the riders still follow the seed (SPEC 9)
-        }
-        for (size_t c = 0; c < own.size(); ++c) {
-          run(sims[c], trace, *own[c]);
-          each(c, s, sims[c]);
-        }
-      }
-    } catch (...) {
-      const std::lock_guard<std::mutex> lock(error_mutex);
-      if (!error) error = std::current_exception();
-      next = seeds.size();
-    }
+  // Per worker: its own controllers, simulators and trace, reused seed after seed.
+  struct Own {
+    std::vector<std::unique_ptr<Controller>> controllers;
+    std::vector<Simulation> sims;
+    Trace trace;
   };
-  std::vector<std::thread> pool;
-  for (int t = 1; t < threads; ++t) pool.emplace_back(worker);
-  worker();
-  for (auto& t : pool) t.join();
-  if (error) std::rethrow_exception(error);
+  auto make_own = [&] {
+    auto own = std::make_unique<Own>();
+    for (const auto& c : controllers) {
+      own->controllers.push_back(c.make());
+      own->sims.emplace_back(schedule, options_for(*own->controllers.back(), base));
+    }
+    if (fixed != nullptr) own->trace = *fixed;
+    return own;
+  };
+  std::vector<std::unique_ptr<Own>> owns(static_cast<size_t>(parallel_workers(seeds.size(), threads)));
+  owns[0] = make_own();  // here, so that a controller that cannot be made fails even without seeds
+  parallel_for(seeds.size(), threads, [&](size_t s, int w) {
+    auto& own = owns[static_cast<size_t>(w)];
+    if (!own) own = make_own();
+    Trace& trace = own->trace;
+    if (fixed == nullptr) {
+      model.sample(seeds[s], trace);  // one draw per seed, shared by every controller
+    } else {
+      trace.rider_seed = seeds[s];  // a replayed trace: the riders still follow the seed (SPEC 9)
+    }
+    for (size_t c = 0; c < own->controllers.size(); ++c) {
+      run(own->sims[c], trace, *own->controllers[c]);
+      each(c, s, own->sims[c]);
+    }
+  });
 }
 
 std::vector<std::vector<Measures>> evaluate_here(const Schedule& schedule,

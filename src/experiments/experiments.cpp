@@ -6,17 +6,15 @@
 #include <fmt/format.h>
 
 #include <algorithm>
-#include <atomic>
 #include <cmath>
-#include <exception>
-#include <mutex>
+#include <memory>
 #include <numeric>
-#include <thread>
 #include <tuple>
 
 #include "debunch/control/controllers.hpp"
 #include "debunch/model/disturbance.hpp"
 #include "debunch/common/error.hpp"
+#include "debunch/common/parallel_for.hpp"
 #include "debunch/eval/evaluation.hpp"
 #include "debunch/learn/policy_controller.hpp"
 #include "debunch/scenario/scenario_io.hpp"
@@ -203,52 +201,49 @@ ExperimentRun run_experiment(const ExperimentSpec& spec, const std::vector<Model
   const int buses = scenario.buses;
   const int visits = schedule.visits_per_bus();
   const DisturbanceModel draws(schedule);
-  std::atomic<size_t> next{0};
-  std::vector<std::exception_ptr> errors(static_cast<size_t>(std::max(1, threads)));
-  auto worker = [&](int w) {
-    try {
-      std::vector<std::unique_ptr<Controller>> own;
-      std::vector<Simulation> sims;
-      for (const auto& f : factories) {
-        own.push_back(f.make());
-        sims.emplace_back(schedule, options_for(*own.back()));
-      }
-      Trace trace;
-      for (size_t s = next++; s < seeds.size(); s = next++) {
-        draws.sample(seeds[s], trace);  // one draw per seed, shared by every controller
-        for (size_t c = 0; c < own.size(); ++c) {
-          debunch::run(sims[c], trace, *own[c]);
-          const std::vector<VisitRecord>& rec = sims[c].records();
-          ControllerRun& out = run.controllers[c];
-          out.measures[s] = measure(schedule, rec);
-          auto& e = out.schedule_deviation[s];
-          auto& d = out.headway_deviation[s];
-          e.resize(rec.size());
-          d.resize(rec.size());
-          for (size_t i = 0; i < rec.size(); ++i) {
-            e[i] = rec[i].schedule_deviation;
-            d[i] = rec[i].headway_deviation;
-          }
-          if (spec.forces && kForcesBus < buses) {
-            auto& f = out.bus_forces[s];
-            f.resize(static_cast<size_t>(visits - 1));
-            for (int p = 0; p + 1 < visits; ++p)
-              f[static_cast<size_t>(p)] = rec[static_cast<size_t>(kForcesBus) * static_cast<size_t>(visits) + static_cast<size_t>(p)].u;
-          }
-        }
-        if (tick) tick();
-      }
-    } catch (...) {
-      errors[static_cast<size_t>(w)] = std::current_exception();
-      next.store(seeds.size());
-    }
+  // Per worker: its own controllers and simulators, reused seed after seed.
+  struct Own {
+    std::vector<std::unique_ptr<Controller>> controllers;
+    std::vector<Simulation> sims;
+    Trace trace;
   };
-  std::vector<std::thread> pool;
-  for (int t = 1; t < threads; ++t) pool.emplace_back(worker, t);
-  worker(0);
-  for (auto& t : pool) t.join();
-  for (auto& e : errors)
-    if (e) std::rethrow_exception(e);
+  auto make_own = [&] {
+    auto own = std::make_unique<Own>();
+    for (const auto& f : factories) {
+      own->controllers.push_back(f.make());
+      own->sims.emplace_back(schedule, options_for(*own->controllers.back()));
+    }
+    return own;
+  };
+  std::vector<std::unique_ptr<Own>> owns(static_cast<size_t>(parallel_workers(seeds.size(), threads)));
+  owns[0] = make_own();  // here, so that a controller that cannot be made fails even without seeds
+  parallel_for(seeds.size(), threads, [&](size_t s, int w) {
+    auto& own = owns[static_cast<size_t>(w)];
+    if (!own) own = make_own();
+    Trace& trace = own->trace;
+    draws.sample(seeds[s], trace);  // one draw per seed, shared by every controller
+    for (size_t c = 0; c < own->controllers.size(); ++c) {
+      debunch::run(own->sims[c], trace, *own->controllers[c]);
+      const std::vector<VisitRecord>& rec = own->sims[c].records();
+      ControllerRun& out = run.controllers[c];
+      out.measures[s] = measure(schedule, rec);
+      auto& e = out.schedule_deviation[s];
+      auto& d = out.headway_deviation[s];
+      e.resize(rec.size());
+      d.resize(rec.size());
+      for (size_t i = 0; i < rec.size(); ++i) {
+        e[i] = rec[i].schedule_deviation;
+        d[i] = rec[i].headway_deviation;
+      }
+      if (spec.forces && kForcesBus < buses) {
+        auto& f = out.bus_forces[s];
+        f.resize(static_cast<size_t>(visits - 1));
+        for (int p = 0; p + 1 < visits; ++p)
+          f[static_cast<size_t>(p)] = rec[static_cast<size_t>(kForcesBus) * static_cast<size_t>(visits) + static_cast<size_t>(p)].u;
+      }
+    }
+    if (tick) tick();
+  });
 
   std::vector<double> peaks;
   for (size_t s = 0; s < seeds.size(); ++s) peaks.push_back(run.peak(run.proposed, s));

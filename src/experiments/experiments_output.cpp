@@ -12,16 +12,15 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
-#include <exception>
 #include <mutex>
 #include <sstream>
-#include <thread>
 
 #include "debunch/common/error.hpp"
 #include "debunch/experiments/experiments.hpp"
 #include "debunch/eval/evaluation.hpp"
 #include "debunch/common/io.hpp"
 #include "debunch/common/parallel.hpp"
+#include "debunch/common/parallel_for.hpp"
 #include "debunch/eval/output.hpp"
 #include "debunch/scenario/scenario_io.hpp"
 #include "debunch/learn/trainer.hpp"
@@ -186,56 +185,41 @@ std::vector<detail::ModelRun> train_models(const Scenario& scenario, int64_t epi
   report({"models", fmt::format("training {} models ({} episodes each, {} at a time) on {}", specs.size(), episodes,
                                 concurrent, kTrainingScenario),
           0.0, -1.0, true});
-  std::atomic<size_t> next{0};
-  std::vector<std::exception_ptr> errors(static_cast<size_t>(concurrent));
-  auto worker = [&](int w) {
-    try {
-      for (size_t i = next++; i < specs.size(); i = next++) {
-        const ModelSpec& spec = specs[i];
-        TrainOptions o;
-        o.scenario_source = kTrainingScenario;
-        o.downstream = spec.downstream;
-        o.episodes = episodes;
-        o.workers = per;
-        o.strategies = spec.strategies;
-        o.seed = seed;
-        const auto t0 = Clock::now();
-        const double c0 = thread_cpu_now();
-        Trainer trainer(scenario, o);
-        int64_t seen = 0;
-        trainer.train([&](const TrainProgress& p) {
-          const int64_t now = done += p.episode - seen;
-          seen = p.episode;
-          const double f = static_cast<double>(now) / static_cast<double>(total);
-          const double elapsed = since(start);
-          const bool milestone = static_cast<int>(f * 4.0) > quarter.load() && f < 1.0;
-          if (milestone) quarter = static_cast<int>(f * 4.0);
-          report({"models",
-                  fmt::format("training: {} of {} models done; {} at episode {}/{}, mean reward {:.3f}",
-                              finished.load(), specs.size(), spec.name, p.episode, p.episodes, p.mean_reward),
-                  f, f > 0 ? elapsed / f * (1.0 - f) : -1.0, milestone});
-        });
-        detail::ModelRun& run = runs[i];
-        run.spec = spec;
-        run.model = trainer.model();
-        run.rewards = trainer.rewards();
-        run.trained = true;
-        run.seconds = since(t0);
-        run.cpu_seconds = per == 1 ? thread_cpu_now() - c0 : -1.0;
-        trainer.write_outputs(out / "models" / spec.name);
-        ++finished;
-      }
-    } catch (...) {
-      errors[static_cast<size_t>(w)] = std::current_exception();
-      next.store(specs.size());
-    }
-  };
-  std::vector<std::thread> pool;
-  for (int t = 1; t < concurrent; ++t) pool.emplace_back(worker, t);
-  worker(0);
-  for (auto& t : pool) t.join();
-  for (auto& e : errors)
-    if (e) std::rethrow_exception(e);
+  parallel_for(specs.size(), concurrent, [&](size_t i, int) {
+    const ModelSpec& spec = specs[i];
+    TrainOptions o;
+    o.scenario_source = kTrainingScenario;
+    o.downstream = spec.downstream;
+    o.episodes = episodes;
+    o.workers = per;
+    o.strategies = spec.strategies;
+    o.seed = seed;
+    const auto t0 = Clock::now();
+    const double c0 = thread_cpu_now();
+    Trainer trainer(scenario, o);
+    int64_t seen = 0;
+    trainer.train([&](const TrainProgress& p) {
+      const int64_t now = done += p.episode - seen;
+      seen = p.episode;
+      const double f = static_cast<double>(now) / static_cast<double>(total);
+      const double elapsed = since(start);
+      const bool milestone = static_cast<int>(f * 4.0) > quarter.load() && f < 1.0;
+      if (milestone) quarter = static_cast<int>(f * 4.0);
+      report({"models",
+              fmt::format("training: {} of {} models done; {} at episode {}/{}, mean reward {:.3f}",
+                          finished.load(), specs.size(), spec.name, p.episode, p.episodes, p.mean_reward),
+              f, f > 0 ? elapsed / f * (1.0 - f) : -1.0, milestone});
+    });
+    detail::ModelRun& run = runs[i];
+    run.spec = spec;
+    run.model = trainer.model();
+    run.rewards = trainer.rewards();
+    run.trained = true;
+    run.seconds = since(t0);
+    run.cpu_seconds = per == 1 ? thread_cpu_now() - c0 : -1.0;
+    trainer.write_outputs(out / "models" / spec.name);
+    ++finished;
+  });
   report({"models", fmt::format("trained {} models in {:.1f} s", specs.size(), since(start)), 1.0, 0.0, true});
   return runs;
 }

@@ -7,14 +7,11 @@
 #include "common/strict_json.hpp"
 
 #include <algorithm>
-#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
-#include <exception>
 #include <numbers>
 #include <numeric>
-#include <thread>
 #include <tuple>
 #include <type_traits>
 #include <utility>
@@ -25,6 +22,7 @@
 #include "debunch/eval/measures.hpp"
 #include "debunch/control/mpc.hpp"
 #include "debunch/common/parallel.hpp"
+#include "debunch/common/parallel_for.hpp"
 #include "debunch/learn/policy_controller.hpp"
 #include "debunch/common/random.hpp"
 #include "debunch/sim/simulation.hpp"
@@ -443,45 +441,29 @@ std::vector<double> EsTrainer::run_tasks(const std::vector<Eigen::VectorXd>& the
   for (const Eigen::VectorXd& t : thetas) models.push_back(model_at(t));
   MpcOptions mo;
   mo.horizon = options_.learning.mpc_horizon;
-  std::atomic<size_t> next{0};
-  const int threads = std::max(1, std::min<int>(options_.workers, static_cast<int>(tasks)));
-  std::vector<std::exception_ptr> errors(static_cast<size_t>(threads));
-  auto work = [&](int wi) {
+  parallel_for(tasks, options_.workers, [&](size_t t, int wi) {
     Worker& w = *workers_[static_cast<size_t>(wi)];
-    try {
-      for (size_t t = next.fetch_add(1); t < tasks; t = next.fetch_add(1)) {
-        const size_t i = t % policies, s = (t / policies) % s_count, k = t / (policies * s_count);
-        const uint64_t seed =
-            validation ? counter_bits(options_.seed, Stream::Training, kValidationDraws, static_cast<uint32_t>(k),
-                                      static_cast<uint32_t>(s))
-                       : counter_bits(options_.seed, Stream::Training, kDraws, low(update),
-                                      static_cast<uint32_t>(k * s_count + s));
-        if (w.trace_line != k || w.trace_seed != seed) {  // the same draws for every policy of (k, s)
-          disturbances_[k]->sample(seed, w.trace);
-          w.trace_line = k;
-          w.trace_seed = seed;
-        }
-        Simulation& sim = *w.sims[k];
-        if (i < models.size()) {
-          PolicyController c(models[i], "drl");
-          run(sim, w.trace, c);
-        } else {
-          ModelPredictive c(mo);
-          run(sim, w.trace, c);
-        }
-        cost[t] = measure(*schedules_[k], sim.records())[measure_index("total_cost")];
-      }
-    } catch (...) {
-      errors[static_cast<size_t>(wi)] = std::current_exception();
-      next.store(tasks);
+    const size_t i = t % policies, s = (t / policies) % s_count, k = t / (policies * s_count);
+    const uint64_t seed =
+        validation ? counter_bits(options_.seed, Stream::Training, kValidationDraws, static_cast<uint32_t>(k),
+                                  static_cast<uint32_t>(s))
+                   : counter_bits(options_.seed, Stream::Training, kDraws, low(update),
+                                  static_cast<uint32_t>(k * s_count + s));
+    if (w.trace_line != k || w.trace_seed != seed) {  // the same draws for every policy of (k, s)
+      disturbances_[k]->sample(seed, w.trace);
+      w.trace_line = k;
+      w.trace_seed = seed;
     }
-  };
-  std::vector<std::thread> pool;
-  for (int wi = 1; wi < threads; ++wi) pool.emplace_back(work, wi);
-  work(0);
-  for (auto& t : pool) t.join();
-  for (auto& e : errors)
-    if (e) std::rethrow_exception(e);
+    Simulation& sim = *w.sims[k];
+    if (i < models.size()) {
+      PolicyController c(models[i], "drl");
+      run(sim, w.trace, c);
+    } else {
+      ModelPredictive c(mo);
+      run(sim, w.trace, c);
+    }
+    cost[t] = measure(*schedules_[k], sim.records())[measure_index("total_cost")];
+  });
   return cost;
 }
 

@@ -9,14 +9,11 @@
 #include "common/strict_json.hpp"
 
 #include <algorithm>
-#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
-#include <exception>
 #include <numbers>
 #include <stdexcept>
-#include <thread>
 #include <tuple>
 #include <utility>
 
@@ -25,6 +22,7 @@
 #include "debunch/eval/measures.hpp"
 #include "debunch/control/mpc.hpp"
 #include "debunch/common/parallel.hpp"
+#include "debunch/common/parallel_for.hpp"
 #include "debunch/learn/policy_controller.hpp"
 #include "debunch/common/random.hpp"
 #include "debunch/sim/simulation.hpp"
@@ -578,26 +576,10 @@ void Trainer::train(const ProgressCallback& progress, int64_t until) {
     // Results go to fixed slots, so the batch does not depend on who ran what.
     const auto [mine_begin, mine_end] = parallel::share(static_cast<size_t>(batch_episodes));
     const int first = static_cast<int>(mine_begin), mine = static_cast<int>(mine_end - mine_begin);
-    std::atomic<int> next{0};
-    const int threads = std::max(1, std::min<int>(options_.workers, mine));
-    std::vector<std::exception_ptr> errors(static_cast<size_t>(threads));
-    auto collect = [&](int w) {
-      try {
-        for (int i = next.fetch_add(1); i < mine; i = next.fetch_add(1)) {
-          run_episode(*workers_[static_cast<size_t>(w)], episode_ + 1 + first + i,
-                      results[static_cast<size_t>(first) + static_cast<size_t>(i)]);
-        }
-      } catch (...) {
-        errors[static_cast<size_t>(w)] = std::current_exception();
-        next.store(mine);
-      }
-    };
-    std::vector<std::thread> pool;
-    for (int w = 1; w < threads; ++w) pool.emplace_back(collect, w);
-    collect(0);
-    for (auto& t : pool) t.join();
-    for (auto& e : errors)
-      if (e) std::rethrow_exception(e);
+    parallel_for(static_cast<size_t>(mine), options_.workers, [&](size_t i, int w) {
+      run_episode(*workers_[static_cast<size_t>(w)], episode_ + 1 + first + static_cast<int64_t>(i),
+                  results[static_cast<size_t>(first) + i]);
+    });
     if (parallel::size() > 1) share_episodes(results);
 
     // The global batch, in episode order.

@@ -56,11 +56,11 @@ TEST(Cli, ReplayedTraceGivesTheSameRunAsItsSeed) {
 
 TEST(Cli, EvaluationIsTheSameForAnyThreadCount) {
   const auto dir = temp_dir("threads");
-  const std::string common = "evaluate --seeds 6 --controllers none,schedule,headway ";
+  const std::string common = "evaluate --seeds 8 --controllers none,schedule,headway ";
   ASSERT_EQ(run_cli(common + "--threads 1 --out " + (dir / "one").string()).status, 0);
   ASSERT_EQ(run_cli(common + "--threads 2 --out " + (dir / "two").string()).status, 0);
-  EXPECT_EQ(read_file(dir / "one" / "evaluation_seeds.csv"),
-            read_file(dir / "two" / "evaluation_seeds.csv"));
+  for (const char* file : {"evaluation_seeds.csv", "evaluation.csv", "evaluation.md"})
+    EXPECT_EQ(read_file(dir / "one" / file), read_file(dir / "two" / file)) << file;
   const std::string csv = read_file(dir / "one" / "evaluation.csv");
   EXPECT_EQ(csv.substr(0, csv.find('\n')), "controller,measure,mean,ci_low,ci_high");
   EXPECT_EQ(std::count(csv.begin(), csv.end(), '\n'), 1 + 3 * 14);
