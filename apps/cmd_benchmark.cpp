@@ -81,14 +81,7 @@ void register_benchmark(CLI::App& app) {
                   "Downstream buses k in the weighted headway deviation (Eq. 9-10); a drl model uses its own")
       ->capture_default_str()
       ->check(CLI::Range(1, 1000));
-  cmd->add_option("--gain", c.gain, "Gain g of the headway controller")->capture_default_str();
-  cmd->add_option("--backward-gain", c.backward_gain, "Gain of the backward controller")->capture_default_str();
-  cmd->add_option("--two-way-gain", c.two_way_gain, "Gain of the two-way controller")->capture_default_str();
-  cmd->add_option("--horizon", c.horizon, "Stops n in the horizon of the mpc controller")
-      ->capture_default_str()
-      ->check(CLI::Range(1, 100));
-  cmd->add_option("--model", c.models,
-                  "Model file of a learned controller: FILE, or NAME=FILE per controller (repeatable)");
+  add_controller_options(*cmd, c.controller);
   add_max_visits_option(*cmd, c.max_visits);
 
   cmd->callback([a] {

@@ -34,30 +34,12 @@ void add_common(CLI::App* cmd, Common& c) {
                   "model uses its own")
       ->capture_default_str()
       ->check(CLI::Range(1, 1000));
-  cmd->add_option("--gain", c.gain, "Gain g of the headway controller")->capture_default_str();
-  cmd->add_option("--backward-gain", c.backward_gain, "Gain of the backward controller")
-      ->capture_default_str();
-  cmd->add_option("--two-way-gain", c.two_way_gain, "Gain of the two-way controller")
-      ->capture_default_str();
-  cmd->add_option("--horizon", c.horizon, "Stops n in the horizon of the mpc controller")
-      ->capture_default_str()
-      ->check(CLI::Range(1, 100));
-  cmd->add_option("--model", c.models,
-                  "Model file of a learned controller: FILE, or NAME=FILE per controller "
-                  "(repeatable)");
+  add_controller_options(*cmd, c.controller);
 }
 
 Scenario load_scenario(const Common& c) { return debunch::load_scenario(c.scenario, ScenarioLimits{c.max_visits}); }
 
-ControllerOptions controller_options(const Common& c) {
-  ControllerOptions o;
-  o.headway_gain = c.gain;
-  o.backward_gain = c.backward_gain;
-  o.two_way_gain = c.two_way_gain;
-  o.mpc_horizon = c.horizon;
-  add_model_files(o, c.models);
-  return o;
-}
+ControllerOptions controller_options(const Common& c) { return c.controller; }
 
 std::string controller_list() {
   std::string names;
@@ -71,14 +53,6 @@ std::vector<std::string> split(const std::string& s) {
   for (std::string& item : split_list(s))
     if (!item.empty()) out.push_back(std::move(item));
   return out;
-}
-
-void add_model_files(ControllerOptions& o, const std::vector<std::string>& models) {
-  for (const auto& m : models) {
-    const auto eq = m.find('=');
-    if (eq == std::string::npos) o.models[""] = m;
-    else o.models[m.substr(0, eq)] = m.substr(eq + 1);
-  }
 }
 
 void add_max_visits_option(CLI::App& cmd, long long& max_visits) {

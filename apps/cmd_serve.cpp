@@ -17,22 +17,19 @@ namespace debunch::cli {
 namespace {
 struct ControllerArgs {
   std::string controller = "none";
-  std::vector<std::string> models;
+  ControllerOptions options;  // --gain, --backward-gain, --two-way-gain, --horizon, --model
   int downstream = 5;
-  int horizon = 5;
 };
 
-void add_controller_options(CLI::App* cmd, ControllerArgs& c) {
+// --controller, the controller flags every command shares, --downstream.
+void add_serve_controller_options(CLI::App* cmd, ControllerArgs& c) {
   std::string names;
   for (const auto& n : controller_names()) names += (names.empty() ? "" : ", ") + n;
   cmd->add_option("--controller,-c", c.controller, "Controller: " + names)->capture_default_str();
-  cmd->add_option("--model", c.models, "Model file of a learned controller: FILE, or NAME=FILE");
+  add_controller_options(*cmd, c.options);
   cmd->add_option("--downstream,-k", c.downstream, "Downstream buses k (Eq. 9-10); a drl model uses its own")
       ->capture_default_str()
       ->check(CLI::Range(1, 1000));
-  cmd->add_option("--horizon", c.horizon, "Stops n in the horizon of the mpc controller")
-      ->capture_default_str()
-      ->check(CLI::Range(1, 100));
 }
 
 // --clock-origin HH:MM or HH:MM:SS (hours 0 ... 47) in seconds after midnight.
@@ -46,12 +43,6 @@ int parse_clock_origin(const std::string& t) {
   return h * 3600 + m * 60 + s;
 }
 
-ControllerOptions controller_options(const ControllerArgs& c) {
-  ControllerOptions o;
-  o.mpc_horizon = c.horizon;
-  add_model_files(o, c.models);
-  return o;
-}
 }  // namespace
 
 void register_serve(CLI::App& app) {
@@ -69,7 +60,7 @@ void register_serve(CLI::App& app) {
       "hold, signal and cruise decision (or POST /v1/lines/LINE/gtfs-rt with a GTFS-realtime FeedMessage); "
       "state in a SQLite database; dashboard at /");
   cmd->add_option("--line", *lines, "NAME=SCENARIO (built-in name or TOML file); repeatable")->required();
-  add_controller_options(cmd, *c);
+  add_serve_controller_options(cmd, *c);
   cmd->add_option("--db", *db, "SQLite database of the lines' events (created; a restart resumes from it)")
       ->required();
   cmd->add_option("--token-file", *token_file, "File holding the bearer token that writes need")->required();
@@ -102,7 +93,7 @@ void register_serve(CLI::App& app) {
       config.lines.push_back({l.substr(0, eq), l.substr(eq + 1)});
     }
     config.controller = c->controller;
-    config.controller_options = controller_options(*c);
+    config.controller_options = c->options;
     config.downstream = c->downstream;
     config.db = *db;
     config.token = read_token_file(*token_file);
@@ -140,7 +131,7 @@ void register_replay(CLI::App& app) {
   cmd->add_option("--url", o->url, "The service")->capture_default_str();
   cmd->add_option("--line", o->lines, "Line NAME; repeatable: line l replays seed + l")->required();
   cmd->add_option("--scenario", o->scenario, "The lines' scenario (as given to serve)")->capture_default_str();
-  add_controller_options(cmd, *c);
+  add_serve_controller_options(cmd, *c);
   cmd->add_option("--seed", o->seed, "Random seed of the day")->capture_default_str();
   cmd->add_option("--rate", o->rate, "Requests per second over all connections (0: as fast as answered)")
       ->capture_default_str();
@@ -155,7 +146,7 @@ void register_replay(CLI::App& app) {
   cmd->callback([=] {
     ReplayOptions opts = *o;
     opts.controller = c->controller;
-    opts.controller_options = controller_options(*c);
+    opts.controller_options = c->options;
     opts.downstream = c->downstream;
     opts.token = read_token_file(*token_file);
     const ReplayReport r = replay(opts);

@@ -185,11 +185,12 @@ SumoEvaluation run_sumo_evaluation(const Common& c, const std::vector<std::strin
                       shell_quote(names[job.controller]) + " --seed " + std::to_string(seeds[job.seed]) + " --out " +
                       shell_quote(job.out.string()) + " --net " + shell_quote(net_dir.string()) + " --step " +
                       format_double(flags.step) + " --downstream " + std::to_string(c.downstream) + " --gain " +
-                      format_double(c.gain) + " --backward-gain " + format_double(c.backward_gain) +
-                      " --two-way-gain " + format_double(c.two_way_gain) + " --horizon " + std::to_string(c.horizon) +
+                      format_double(c.controller.headway_gain) + " --backward-gain " +
+                      format_double(c.controller.backward_gain) + " --two-way-gain " +
+                      format_double(c.controller.two_way_gain) + " --horizon " + std::to_string(c.controller.mpc_horizon) +
                       " --max-visits " + std::to_string(c.max_visits);
     if (is_learned(names[job.controller]))  // a model given to any other controller is refused
-      for (const std::string& m : c.models) cmd += " --model " + shell_quote(m);
+      for (const std::string& m : c.controller.model_args) cmd += " --model " + shell_quote(m);
     return cmd + " > " + shell_quote((job.out.string() + ".log")) + " 2>&1";
   };
   const int workers = std::max(1, std::min<int>(threads > 0 ? threads : static_cast<int>(std::thread::hardware_concurrency()),

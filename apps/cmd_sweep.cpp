@@ -110,8 +110,9 @@ void register_sweep(CLI::App& app) {
     o.threads = *threads;
     o.out = c->out;
     o.resume = *resume;
-    o.settings = fmt::format("gains {} {} {}; horizon {}; models {}", c->gain, c->backward_gain, c->two_way_gain,
-                             c->horizon, fmt::join(c->models, " "));
+    o.settings = fmt::format("gains {} {} {}; horizon {}; models {}", c->controller.headway_gain,
+                             c->controller.backward_gain, c->controller.two_way_gain, c->controller.mpc_horizon,
+                             fmt::join(c->controller.model_args, " "));
     auto display = std::make_shared<SweepDisplay>();
     o.progress = [display](const SweepProgress& p) { (*display)(p); };
     fmt::print("sweep of {}: {} points x {} controllers x {} seeds on {} process{}\n", c->scenario,

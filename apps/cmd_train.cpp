@@ -207,6 +207,10 @@ void run_es(debunch::EsTrainer& es, const TrainArgs& a, bool set_every, const fs
 
 void run_train(const TrainArgs& a, const CLI::App& cmd) {
   auto given = [&](const char* flag) { return cmd.get_option(flag)->count() > 0; };
+  if (given("--horizon")) {
+    if (given("--ppo-horizon")) throw debunch::Error("give --ppo-horizon or --horizon (its old name), not both");
+    std::fprintf(stderr, "debunch train: --horizon is deprecated; it is now --ppo-horizon (the PPO horizon T)\n");
+  }
   ProgressReporter report(a.quiet);
   std::unique_ptr<debunch::Trainer> trainer;
   std::unique_ptr<debunch::EsTrainer> es;  // --algorithm es
@@ -293,7 +297,7 @@ void run_train(const TrainArgs& a, const CLI::App& cmd) {
     if (given("--validate-seeds")) o.validate_seeds = a.validate_seeds;
     debunch::PpoConfig& p = o.ppo;
     if (given("--gamma")) p.gamma = a.gamma;
-    if (given("--horizon")) p.horizon = a.horizon;
+    if (given("--ppo-horizon") || given("--horizon")) p.horizon = a.horizon;
     if (given("--gae")) p.use_gae = a.gae;
     if (given("--gae-lambda")) p.gae_lambda = a.gae_lambda;
     if (given("--normalize-advantages")) p.normalize_advantages = a.normalize;
@@ -483,10 +487,9 @@ void register_train(CLI::App& app) {
       ->capture_default_str()
       ->check(CLI::Range(0.0, 1e6));
   cmd->add_option("--es-hinge-margin", a.es_hinge_margin,
-                  "ES hinge score: margin m, so a line is penalized from r = 1 - m on")
+                  "ES hinge score: margin m in [0, 1), so a line is penalized from r = 1 - m on")
       ->group(kRunSettings)
-      ->capture_default_str()
-      ->check(CLI::Range(0.0, 0.5));
+      ->capture_default_str();  // the range is the library's (EsSettings), checked before anything runs
   cmd->add_option("--seed", a.seed, "Run seed: initialization, episodes' draws and action noise")
       ->group(kRunSettings)
       ->capture_default_str()
@@ -504,7 +507,10 @@ void register_train(CLI::App& app) {
 
   const auto* ppo = kPpoSettings;
   cmd->add_option("--gamma", a.gamma, "Discount gamma (Eq. 25)")->group(ppo)->check(CLI::Range(0.0, 1.0));
-  cmd->add_option("--horizon", a.horizon, "T of the bootstrapped returns (Eq. 25), without GAE")
+  cmd->add_option("--ppo-horizon", a.horizon, "T of the bootstrapped returns (Eq. 25), without GAE")
+      ->group(ppo)
+      ->check(CLI::PositiveNumber);
+  cmd->add_option("--horizon", a.horizon, "Deprecated name of --ppo-horizon (prints a note)")
       ->group(ppo)
       ->check(CLI::PositiveNumber);
   cmd->add_flag("--gae,!--no-gae", a.gae, "GAE(lambda) advantages instead of Eq. 24-25")->group(ppo);

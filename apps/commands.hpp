@@ -13,6 +13,7 @@
 #include "debunch/eval/evaluation.hpp"
 #include "debunch/scenario/scenario.hpp"
 #include "debunch/sumo/network.hpp"
+#include "options.hpp"
 
 namespace debunch::cli {
 
@@ -22,11 +23,7 @@ struct Common {
   uint64_t seed = 0;
   std::string out;
   int downstream = 5;
-  double gain = 0.5;
-  double backward_gain = 0.5;
-  double two_way_gain = 1.0;
-  int horizon = 5;
-  std::vector<std::string> models;
+  ControllerOptions controller;  // --gain, --backward-gain, --two-way-gain, --horizon, --model
   long long max_visits = kMaxVisits;
 };
 void add_common(CLI::App* cmd, Common& c);
@@ -111,9 +108,6 @@ std::string reproduce_sumo(const ReproduceSumoOptions& options);
 // Whether this build has the SUMO backend; require_sumo() throws the install hint if not.
 bool have_sumo();
 void require_sumo();
-
-// --model values (FILE, or NAME=FILE per learned controller) into o.models.
-void add_model_files(ControllerOptions& o, const std::vector<std::string>& models);
 
 // Adds --max-visits N: the scenario's visit limit (ScenarioLimits), stored in `max_visits`.
 void add_max_visits_option(CLI::App& cmd, long long& max_visits);

@@ -150,7 +150,7 @@ std::string reproduce_sumo(const ReproduceSumoOptions& o) {
   for (const std::string& sc : o.scenarios) {
     Common c;
     c.scenario = sc;
-    c.models = {"drl=" + o.model.string()};
+    c.controller.add_model("drl=" + o.model.string());
     const Scenario scenario = load_scenario(c);
     const Schedule schedule(scenario);
     const fs::path dir = o.out / "sumo" / scenario.name;

@@ -1,6 +1,7 @@
 #include "debunch/control/controllers.hpp"
 
 #include <algorithm>
+#include <string>
 
 #include "debunch/control/baselines.hpp"
 #include "debunch/common/error.hpp"
@@ -25,6 +26,24 @@ std::string joined(const std::vector<std::string>& names) {
   return s;
 }
 }  // namespace
+
+void ControllerOptions::add_model(const std::string& value) {
+  model_args.push_back(value);
+  const auto eq = value.find('=');
+  if (eq == std::string::npos) models[""] = value;
+  else models[value.substr(0, eq)] = value.substr(eq + 1);
+}
+
+std::string ControllerOptions::horizon_problem(int n) {
+  if (n >= kMinHorizon && n <= kMaxHorizon) return "";
+  return "mpc_horizon must be in [" + std::to_string(kMinHorizon) + ", " + std::to_string(kMaxHorizon) +
+         "] stops, got " + std::to_string(n);
+}
+
+void ControllerOptions::validate() const {
+  const std::string problem = horizon_problem(mpc_horizon);
+  if (!problem.empty()) throw Error("--horizon: " + problem);
+}
 
 void check_model_files(const std::vector<std::string>& names, const ControllerOptions& options) {
   const bool any_learned = std::any_of(names.begin(), names.end(), is_learned);
@@ -59,6 +78,7 @@ NamedController make_controller(const std::string& name, const ControllerOptions
     return {name, [g] { return std::make_unique<TwoWayCruise>(g); }};
   }
   if (name == "mpc") {
+    options.validate();
     MpcOptions o;
     o.horizon = options.mpc_horizon;
     return {name, [o] { return std::make_unique<ModelPredictive>(o); }};

@@ -18,6 +18,7 @@ namespace debunch {
 namespace {
 
 using ::testing::HasSubstr;
+using ::testing::Not;
 using testing::run_cli;
 using testing::temp_dir;
 
@@ -64,6 +65,32 @@ TEST(Cli, EvaluationIsTheSameForAnyThreadCount) {
   const std::string csv = read_file(dir / "one" / "evaluation.csv");
   EXPECT_EQ(csv.substr(0, csv.find('\n')), "controller,measure,mean,ci_low,ci_high");
   EXPECT_EQ(std::count(csv.begin(), csv.end(), '\n'), 1 + 3 * 14);
+}
+
+TEST(Cli, ControllerFlagsAreTheSameEverywhere) {
+  for (const char* command : {"simulate", "evaluate", "bound", "sweep", "benchmark", "serve", "replay"}) {
+    const auto r = run_cli(std::string(command) + " --help");
+    const bool http = std::string(command) == "serve" || std::string(command) == "replay";
+    if (http && r.status != 0) continue;  // a build without the HTTP stack has no serve, replay
+    ASSERT_EQ(r.status, 0) << command;
+    for (const char* flag : {"--gain FLOAT=0.5", "--backward-gain FLOAT=0.5", "--two-way-gain FLOAT=1",
+                             "--horizon INT:INT in [1 - 100]=5", "--model TEXT ..."})
+      EXPECT_THAT(r.output, HasSubstr(flag)) << command;
+  }
+}
+
+TEST(Cli, TrainHorizonIsThePpoHorizonUnderItsOldName) {
+  const auto dir = temp_dir("ppo-horizon");
+  auto r = run_cli("train --horizon 8 --ppo-horizon 8 --out " + (dir / "x").string());
+  EXPECT_NE(r.status, 0);
+  EXPECT_THAT(r.output, HasSubstr("not both"));
+  r = run_cli("train --horizon 8 --resume " + (dir / "none").string());
+  EXPECT_NE(r.status, 0);
+  EXPECT_THAT(r.output, HasSubstr("--horizon is deprecated; it is now --ppo-horizon"));
+  EXPECT_THAT(r.output, HasSubstr("--horizon cannot be combined with --resume"));
+  r = run_cli("train --ppo-horizon 8 --resume " + (dir / "none").string());
+  EXPECT_THAT(r.output, HasSubstr("--ppo-horizon cannot be combined with --resume"));
+  EXPECT_THAT(r.output, Not(HasSubstr("deprecated")));
 }
 
 TEST(Cli, UnknownNamesListTheValidOnesAndWriteNothing) {

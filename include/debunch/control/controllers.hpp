@@ -9,13 +9,29 @@
 
 namespace debunch {
 
+// The settings of the named controllers, with the defaults, ranges and checks of their
+// command-line flags (apps/options.hpp binds each field to its flag once, for every command
+// that runs controllers; the help shows the defaults below).
 struct ControllerOptions {
-  double headway_gain = 0.5;  // g of `headway` (Daganzo 2009)
-  double backward_gain = 0.5;  // g of `backward` (Bartholdi & Eisenstein 2012)
-  double two_way_gain = 1.0;   // g of `two-way` (Daganzo & Pilachowski 2011)
-  int mpc_horizon = 5;         // n stops of `mpc`
-  // Model files of learned controllers: by controller name, "" for any learned one.
+  double headway_gain = 0.5;   // --gain: g of `headway` (Daganzo 2009); any real number
+  double backward_gain = 0.5;  // --backward-gain: g of `backward` (Bartholdi & Eisenstein 2012); any real number
+  double two_way_gain = 1.0;   // --two-way-gain: g of `two-way` (Daganzo & Pilachowski 2011); any real number
+  int mpc_horizon = 5;         // --horizon: n stops of `mpc`, in [kMinHorizon, kMaxHorizon]
+  // --model: model files of learned controllers, by controller name, "" for any learned one.
   std::map<std::string, std::string> models;
+  // The --model values as given, in order (FILE or NAME=FILE): what `models` was made of,
+  // for commands that pass them on.
+  std::vector<std::string> model_args;
+
+  static constexpr int kMinHorizon = 1, kMaxHorizon = 100;
+
+  // Adds one --model value: FILE (any learned controller) or NAME=FILE; a later value for
+  // the same name replaces an earlier one.
+  void add_model(const std::string& value);
+  // What is wrong with mpc_horizon = n, naming the field and its flag; "" if nothing.
+  static std::string horizon_problem(int n);
+  // Throws debunch::Error naming the field and its flag when a field is out of its range.
+  void validate() const;
 };
 
 // Every name, in the order of SPEC 3. make_controller also takes "drl-robust", the model
