@@ -364,7 +364,7 @@ TEST(EsCli, TrainResumeAndBadInput) {
         std::string("--algorithm es --residual --es-forces wheel"), std::string("--resume ") + (dir / "b").string() +
         " --es-sigma 0.2", std::string("--resume ") + (dir / "b").string() + " --episodes 9",
         std::string("--algorithm es --residual --es-hinge-weight 3"),
-        std::string("--algorithm es --residual --es-objective hinge --es-hinge-margin 0.7")}) {
+        std::string("--algorithm es --residual --es-objective hinge --es-hinge-margin 1")}) {  // [0, 1)
     const auto b = run_cli("train " + bad + " -q --out " + (dir / "bad").string());
     EXPECT_EQ(b.status, 2) << bad << ": " << b.output;
     EXPECT_NE(b.output.find("debunch:"), std::string::npos) << b.output;
