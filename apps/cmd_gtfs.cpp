@@ -1,4 +1,4 @@
-// `debunch import-gtfs` (SPEC 10), `debunch import-avl` and `debunch plot-line`.
+// `debunch import-gtfs` (model.md §10), `debunch import-avl` and `debunch plot-line`.
 #include <unistd.h>
 
 #include <nlohmann/json.hpp>
@@ -19,7 +19,8 @@ namespace debunch::cli {
 namespace {
 
 struct GtfsArgs {
-  std::string feed, route, direction, date, from, to, out, boardings, speed_band = "0.97,1.035", name;
+  std::string feed, route, direction, date, from, to, out, boardings, speed_band = "0.97,1.035", name,
+      timepoints = "joints";
   bool list = false;
   double demand_rate = 0.01, volume_cost = 1.0, signals_per_km = 1.0, radius = 150.0, joint_time = 0.0, alight_share = 0.2;
   int signals = -1;
@@ -55,6 +56,7 @@ void run_import(const GtfsArgs& a) {
     throw Error("--speed-band: expected MIN,MAX ratios such as 0.97,1.035, got \"" + a.speed_band + "\"");
   }
   o.same_place_radius = a.radius;
+  o.timepoints = gtfs::parse_timepoint_mode(a.timepoints, "--timepoints");
   o.name = a.name;
   const gtfs::ImportResult r = gtfs::import_route(a.feed, o);
   write_file_atomic(a.out, r.toml);
@@ -127,7 +129,7 @@ struct AvlArgs {
 void register_gtfs(CLI::App& app) {
   auto a = std::make_shared<GtfsArgs>();
   CLI::App* cmd = app.add_subcommand(
-      "import-gtfs", "Turn one route of a GTFS feed (.zip or folder) into a scenario file (SPEC 10)");
+      "import-gtfs", "Turn one route of a GTFS feed (.zip or folder) into a scenario file (model.md §10)");
   cmd->add_option("feed", a->feed, "GTFS feed: a .zip file or a folder of .txt files")->required();
   cmd->add_flag("--list", a->list, "List the routes with their trips per weekday, and stop");
   cmd->add_option("--route", a->route, "route_id, or route_short_name when no route_id matches");
@@ -139,11 +141,17 @@ void register_gtfs(CLI::App& app) {
   cmd->add_option("--out", a->out, "Scenario file to write (TOML)");
   cmd->add_option("--name", a->name, "Scenario name (default gtfs-ROUTE)");
   cmd->add_option("--joint-time", a->joint_time,
-                  "Seconds between the directions where no trip has a matching block trip");
+                  "Seconds: the gap between the directions where no trip has a matching block trip; the "
+                  "deadhead of a gap joint; a merged joint's layover where no trip has a matching trip");
+  cmd->add_option("--timepoints", a->timepoints,
+                  "joints: the later direction's first station is a timepoint holding the layover; feed: also "
+                  "the stations with stop_times.timepoint = 1 and slack; none: no timepoint (model.md §10)")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"joints", "feed", "none"}));
   cmd->add_option("--demand-rate", a->demand_rate, "beta_j at every station (default 0.01)")->capture_default_str();
   cmd->add_option("--boardings", a->boardings,
                   "CSV stop_id,boardings_per_hour: written as passenger mode's [passengers].arrival_rate "
-                  "lambda_j (SPEC 9), board_time 2 s");
+                  "lambda_j (model.md §9), board_time 2 s");
   cmd->add_option("--alight-share", a->alight_share,
                   "With --boardings: [passengers].alight_share a_j at every station (GTFS has no "
                   "alightings; 0.2 gives a mean ride of about five stops)")

@@ -1,4 +1,4 @@
-// `debunch simulate` and `debunch evaluate` (SPEC 6).
+// `debunch simulate` and `debunch evaluate` (model.md §6).
 #include <fmt/format.h>
 
 #include <filesystem>
@@ -34,30 +34,12 @@ void add_common(CLI::App* cmd, Common& c) {
                   "model uses its own")
       ->capture_default_str()
       ->check(CLI::Range(1, 1000));
-  cmd->add_option("--gain", c.gain, "Gain g of the headway controller")->capture_default_str();
-  cmd->add_option("--backward-gain", c.backward_gain, "Gain of the backward controller")
-      ->capture_default_str();
-  cmd->add_option("--two-way-gain", c.two_way_gain, "Gain of the two-way controller")
-      ->capture_default_str();
-  cmd->add_option("--horizon", c.horizon, "Stops n in the horizon of the mpc controller")
-      ->capture_default_str()
-      ->check(CLI::Range(1, 100));
-  cmd->add_option("--model", c.models,
-                  "Model file of a learned controller: FILE, or NAME=FILE per controller "
-                  "(repeatable)");
+  add_controller_options(*cmd, c.controller);
 }
 
 Scenario load_scenario(const Common& c) { return debunch::load_scenario(c.scenario, ScenarioLimits{c.max_visits}); }
 
-ControllerOptions controller_options(const Common& c) {
-  ControllerOptions o;
-  o.headway_gain = c.gain;
-  o.backward_gain = c.backward_gain;
-  o.two_way_gain = c.two_way_gain;
-  o.mpc_horizon = c.horizon;
-  add_model_files(o, c.models);
-  return o;
-}
+ControllerOptions controller_options(const Common& c) { return c.controller; }
 
 std::string controller_list() {
   std::string names;
@@ -71,14 +53,6 @@ std::vector<std::string> split(const std::string& s) {
   for (std::string& item : split_list(s))
     if (!item.empty()) out.push_back(std::move(item));
   return out;
-}
-
-void add_model_files(ControllerOptions& o, const std::vector<std::string>& models) {
-  for (const auto& m : models) {
-    const auto eq = m.find('=');
-    if (eq == std::string::npos) o.models[""] = m;
-    else o.models[m.substr(0, eq)] = m.substr(eq + 1);
-  }
 }
 
 void add_max_visits_option(CLI::App& cmd, long long& max_visits) {
@@ -111,7 +85,7 @@ void register_simulate(CLI::App& app) {
     const NamedController named = make_controller(*controller, controller_options(*c));
     Trace trace = trace_file->empty() ? DisturbanceModel(schedule).sample(c->seed)
                                       : load_trace(*trace_file, scenario);
-    trace.rider_seed = c->seed;  // SPEC 9: the rider streams follow --seed, replayed or not
+    trace.rider_seed = c->seed;  // model.md §9: the rider streams follow --seed, replayed or not
     auto ctl = named.make();
     SimulationOptions base;
     base.downstream = c->downstream;
@@ -122,7 +96,7 @@ void register_simulate(CLI::App& app) {
     RunInfo info{scenario.name, scenario_hash(scenario), named.name, c->seed, opts.downstream};
     info.passengers = scenario.passengers.has_value();
     if (!trace_file->empty() && scenario.delay.correlation != 0) {
-      info.correlation_not_applied = scenario.delay.correlation;  // SPEC 2.3: the trace's own delays
+      info.correlation_not_applied = scenario.delay.correlation;  // model.md §2.3: the trace's own delays
       fmt::print("note: the trace carries its own delays; [disturbance.delay].correlation = {} is not applied\n",
                  format_double(scenario.delay.correlation));
     }
@@ -160,7 +134,7 @@ void register_evaluate(CLI::App& app) {
                                          "SUMO processes at a time")
       ->capture_default_str();
   cmd->add_option("--backend", *backend,
-                  "abstract: the corridor of SPEC 2; sumo: every run in SUMO, as separate processes "
+                  "abstract: the corridor of model.md §2; sumo: every run in SUMO, as separate processes "
                   "(docs/sumo.md; network in OUT/sumo)")
       ->capture_default_str()
       ->check(CLI::IsMember({"abstract", "sumo"}));
@@ -216,7 +190,7 @@ void register_bound(CLI::App& app) {
     std::vector<NamedController> controllers;
     for (const auto& name : split(*list)) controllers.push_back(make_controller(name, options));
     const std::vector<BoundRow> rows = bound_table(schedule, trace, controllers, base);
-    fmt::print("{}, seed {}, k = {}: total cost (SPEC 2.6)\n", scenario.name, c->seed,
+    fmt::print("{}, seed {}, k = {}: total cost (model.md §2.6)\n", scenario.name, c->seed,
                c->downstream);
     for (const BoundRow& r : rows) {
       fmt::print("  {:<14} {:>12.1f}{}\n", r.controller, r.total_cost,

@@ -1,4 +1,4 @@
-// `debunch sumo` and `debunch evaluate --backend sumo` (issue 16, docs/sumo.md): the
+// `debunch sumo` and `debunch evaluate --backend sumo` (docs/sumo.md): the
 // controllers in SUMO. Built without SUMO, the command says how to install it.
 #include <fmt/format.h>
 
@@ -23,6 +23,7 @@
 #include "debunch/common/error.hpp"
 #include "debunch/eval/evaluation.hpp"
 #include "debunch/common/io.hpp"
+#include "debunch/common/parallel_for.hpp"
 #include "debunch/eval/output.hpp"
 #ifdef DEBUNCH_HAVE_SUMO
 #include "debunch/sumo/sumo_corridor.hpp"
@@ -167,7 +168,7 @@ void register_sumo(CLI::App& app) {
     const sumo::SumoMeasures sm = corridor.finish();
     const Measures m = measure(schedule, corridor.records());
     RunInfo info{scenario.name, scenario_hash(scenario), named.name, c->seed, opts.downstream};
-    info.passengers = scenario.passengers.has_value();  // SPEC 9's measures, as simulate writes them
+    info.passengers = scenario.passengers.has_value();  // model.md §9's measures, as simulate writes them
     auto summary = nlohmann::ordered_json::parse(summary_json(info, m));
     summary["backend"] = "sumo";
     summary["sumo_step"] = flags->step;
@@ -232,34 +233,30 @@ SumoEvaluation run_sumo_evaluation(const Common& c, const std::vector<std::strin
     std::vector<std::string> a = {"sumo", "--scenario", c.scenario, "--controller", names[job.controller],
                                   "--seed", std::to_string(seeds[job.seed]), "--out", job.out.string(),
                                   "--net", net_dir.string(), "--step", format_double(flags.step),
-                                  "--downstream", std::to_string(c.downstream), "--gain", format_double(c.gain),
-                                  "--backward-gain", format_double(c.backward_gain),
-                                  "--two-way-gain", format_double(c.two_way_gain),
-                                  "--horizon", std::to_string(c.horizon), "--max-visits", std::to_string(c.max_visits),
+                                  "--downstream", std::to_string(c.downstream),
+                                  "--gain", format_double(c.controller.headway_gain),
+                                  "--backward-gain", format_double(c.controller.backward_gain),
+                                  "--two-way-gain", format_double(c.controller.two_way_gain),
+                                  "--horizon", std::to_string(c.controller.mpc_horizon),
+                                  "--max-visits", std::to_string(c.max_visits),
                                   "--time-to-teleport", format_double(flags.time_to_teleport)};
     if (is_learned(names[job.controller]))  // a model given to any other controller is refused
-      for (const std::string& m : c.models) a.insert(a.end(), {"--model", m});
+      for (const std::string& m : c.controller.model_args) a.insert(a.end(), {"--model", m});
     return a;
   };
   const int workers = std::max(1, std::min<int>(threads > 0 ? threads : static_cast<int>(std::thread::hardware_concurrency()),
                                                 static_cast<int>(jobs.size())));
-  std::atomic<size_t> next{0};
   std::mutex failed_mutex;
   std::string failed;
   int failed_rc = 0;
-  std::vector<std::thread> pool;
-  for (int w = 0; w < workers; ++w)
-    pool.emplace_back([&] {
-      for (size_t k = next++; k < jobs.size(); k = next++) {
-        fs::create_directories(jobs[k].out.parent_path());
-        const int rc = run_child(self, arguments(jobs[k]), jobs[k].out.string() + ".log");
-        if (rc != 0) {
-          const std::lock_guard<std::mutex> lock(failed_mutex);
-          if (failed.empty()) failed = jobs[k].out.string() + ".log", failed_rc = rc;
-        }
-      }
-    });
-  for (auto& t : pool) t.join();
+  parallel_for(jobs.size(), workers, [&](size_t k, int) {
+    fs::create_directories(jobs[k].out.parent_path());
+    const int rc = run_child(self, arguments(jobs[k]), jobs[k].out.string() + ".log");
+    if (rc != 0) {
+      const std::lock_guard<std::mutex> lock(failed_mutex);
+      if (failed.empty()) failed = jobs[k].out.string() + ".log", failed_rc = rc;
+    }
+  });
   if (!failed.empty()) {
     // Exit 3 of a run (a missed stop, a jam: RunFailed) is this command's too, with its message.
     std::string last;
@@ -282,7 +279,7 @@ SumoEvaluation run_sumo_evaluation(const Common& c, const std::vector<std::strin
   ev.seeds = seeds;
   ev.measures.assign(names.size(), std::vector<Measures>(seeds.size()));
   ev.noise_floor = noise_floor(schedule);
-  ev.measure_count = measure_count(scenario);  // SPEC 7's, and SPEC 9's in passenger mode
+  ev.measure_count = measure_count(scenario);  // model.md §7's, and model.md §9's in passenger mode
   std::string extra = "controller,seed,mean_cross_street_delay,mean_along_delay,teleports\n";
   for (const Job& job : jobs) {
     const fs::path file = job.out / "summary.json";

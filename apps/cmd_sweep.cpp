@@ -90,14 +90,14 @@ void register_sweep(CLI::App& app) {
   cmd->add_flag("--resume", *resume,
                 "Continue the sweep in --out: keep its finished points (the command must be the same); "
                 "starts afresh when none is finished");
-  cmd->add_option("--measure", *measure, "Measure the figures show (SPEC 7 names)")->capture_default_str();
+  cmd->add_option("--measure", *measure, "Measure the figures show (model.md §7 names)")->capture_default_str();
   cmd->add_flag("--no-figures", *no_figures, "Write the CSV files only");
   cmd->add_option("--python", *python, "Python with matplotlib for the figures (default /usr/bin/python3)");
   cmd->callback([=] {
     std::vector<SweepAxis> axes;
     for (const auto& s : *sets) axes.push_back(parse_sweep_axis(s));
     if (std::find(kMeasureNames.begin(), kMeasureNames.end(), *measure) == kMeasureNames.end())
-      throw Error("--measure " + *measure + ": not a measure (SPEC 7), e.g. rms_headway_deviation");
+      throw Error("--measure " + *measure + ": not a measure (model.md §7), e.g. rms_headway_deviation");
     const SweepPlan plan = plan_sweep(c->scenario, axes, ScenarioLimits{c->max_visits});
     const ControllerOptions options = controller_options(*c);
     std::vector<NamedController> controllers;
@@ -110,8 +110,9 @@ void register_sweep(CLI::App& app) {
     o.threads = *threads;
     o.out = c->out;
     o.resume = *resume;
-    o.settings = fmt::format("gains {} {} {}; horizon {}; models {}", c->gain, c->backward_gain, c->two_way_gain,
-                             c->horizon, fmt::join(c->models, " "));
+    o.settings = fmt::format("gains {} {} {}; horizon {}; models {}", c->controller.headway_gain,
+                             c->controller.backward_gain, c->controller.two_way_gain, c->controller.mpc_horizon,
+                             fmt::join(c->controller.model_args, " "));
     auto display = std::make_shared<SweepDisplay>();
     o.progress = [display](const SweepProgress& p) { (*display)(p); };
     fmt::print("sweep of {}: {} points x {} controllers x {} seeds on {} process{}\n", c->scenario,

@@ -1,4 +1,4 @@
-// `debunch train` (SPEC 4, 6): DPPO training of the multi-strategy controller, writing
+// `debunch train` (model.md §4, §6): DPPO training of the multi-strategy controller, writing
 // DIR/model.json, DIR/rewards.csv and DIR/checkpoint.json; --resume DIR continues a run.
 #include <CLI/CLI.hpp>
 #include <fmt/format.h>
@@ -42,12 +42,12 @@ struct TrainArgs {
   std::string resume;
   std::string hidden = "64,64";
   bool quiet = false;
-  // PPO overrides on top of the preset (SPEC 4: each a flag).
+  // PPO overrides on top of the preset (model.md §4: each a flag).
   double gamma = 0, gae_lambda = 0, clip = 0, actor_lr = 0, critic_lr = 0, lr = 0, entropy = 0,
          max_grad_norm = 0, reward_scale = 0, initial_log_std = 0;
   int horizon = 0, epochs = 0, minibatch = 0, episodes_per_update = 0;
   bool gae = true, normalize = true, anneal = false;
-  // Issue 13: observation, reward, scenarios, cloning, residual, validation.
+  // Beyond the paper: observation, reward, scenarios, cloning, residual, validation.
   std::string observation = "paper", reward = "exp", scenarios;
   int64_t clone = 0;
   int clone_epochs = 20, validate_every = 0, validate_seeds = 4, mpc_horizon = 5;
@@ -207,6 +207,10 @@ void run_es(debunch::EsTrainer& es, const TrainArgs& a, bool set_every, const fs
 
 void run_train(const TrainArgs& a, const CLI::App& cmd) {
   auto given = [&](const char* flag) { return cmd.get_option(flag)->count() > 0; };
+  if (given("--horizon")) {
+    if (given("--ppo-horizon")) throw debunch::Error("give --ppo-horizon or --horizon (its old name), not both");
+    std::fprintf(stderr, "debunch train: --horizon is deprecated; it is now --ppo-horizon (the PPO horizon T)\n");
+  }
   ProgressReporter report(a.quiet);
   std::unique_ptr<debunch::Trainer> trainer;
   std::unique_ptr<debunch::EsTrainer> es;  // --algorithm es
@@ -293,7 +297,7 @@ void run_train(const TrainArgs& a, const CLI::App& cmd) {
     if (given("--validate-seeds")) o.validate_seeds = a.validate_seeds;
     debunch::PpoConfig& p = o.ppo;
     if (given("--gamma")) p.gamma = a.gamma;
-    if (given("--horizon")) p.horizon = a.horizon;
+    if (given("--ppo-horizon") || given("--horizon")) p.horizon = a.horizon;
     if (given("--gae")) p.use_gae = a.gae;
     if (given("--gae-lambda")) p.gae_lambda = a.gae_lambda;
     if (given("--normalize-advantages")) p.normalize_advantages = a.normalize;
@@ -363,7 +367,7 @@ void register_train(CLI::App& app) {
   auto args = std::make_shared<TrainArgs>();
   CLI::App* cmd = app.add_subcommand(
       "train",
-      "Train the multi-strategy controller with synchronous DPPO (SPEC 4) and write DIR/model.json, "
+      "Train the multi-strategy controller with synchronous DPPO (model.md §4) and write DIR/model.json, "
       "DIR/rewards.csv (episode,mean_reward,min_reward,max_reward) and DIR/checkpoint.json");
   TrainArgs& a = *args;
   cmd->add_option("--scenario", a.scenario, "Training scenario: built-in name or TOML file")->capture_default_str();
@@ -384,7 +388,7 @@ void register_train(CLI::App& app) {
       ->capture_default_str();
   cmd->add_option("--preset", a.preset,
                   "Training recipe: default (PPO tuned: GAE 0.95, normalized advantages, lr 3e-4), paper "
-                  "(Section 3.3: T = 256 returns, lr 1e-5) or robust (issue 13, the recipe of drl-robust: ES on a "
+                  "(Section 3.3: T = 256 returns, lr 1e-5) or robust (the recipe of drl-robust: ES on a "
                   "volume-gated linear residual on mpc, extended observation, hinge score, many lines; it "
                   "replaces the --es-... defaults shown with 129 updates, 16 pairs, sigma 0.01, lr 0.001, objective "
                   "and validation hinge, margin 0.002; with --algorithm ppo the PPO residual recipe; "
@@ -437,7 +441,7 @@ void register_train(CLI::App& app) {
       ->group(kRunSettings)
       ->check(CLI::Range(1, 1000));
   cmd->add_option("--algorithm", a.algorithm,
-                  "ppo (DPPO, SPEC 4) or es (antithetic evolution strategies with common random numbers on a "
+                  "ppo (DPPO, model.md §4) or es (antithetic evolution strategies with common random numbers on a "
                   "residual policy; docs/learning.md); default ppo, es with --preset robust")
       ->group(kRunSettings)
       ->capture_default_str()
@@ -483,10 +487,9 @@ void register_train(CLI::App& app) {
       ->capture_default_str()
       ->check(CLI::Range(0.0, 1e6));
   cmd->add_option("--es-hinge-margin", a.es_hinge_margin,
-                  "ES hinge score: margin m, so a line is penalized from r = 1 - m on")
+                  "ES hinge score: margin m in [0, 1), so a line is penalized from r = 1 - m on")
       ->group(kRunSettings)
-      ->capture_default_str()
-      ->check(CLI::Range(0.0, 0.5));
+      ->capture_default_str();  // the range is the library's (EsSettings), checked before anything runs
   cmd->add_option("--seed", a.seed, "Run seed: initialization, episodes' draws and action noise")
       ->group(kRunSettings)
       ->capture_default_str()
@@ -504,7 +507,10 @@ void register_train(CLI::App& app) {
 
   const auto* ppo = kPpoSettings;
   cmd->add_option("--gamma", a.gamma, "Discount gamma (Eq. 25)")->group(ppo)->check(CLI::Range(0.0, 1.0));
-  cmd->add_option("--horizon", a.horizon, "T of the bootstrapped returns (Eq. 25), without GAE")
+  cmd->add_option("--ppo-horizon", a.horizon, "T of the bootstrapped returns (Eq. 25), without GAE")
+      ->group(ppo)
+      ->check(CLI::PositiveNumber);
+  cmd->add_option("--horizon", a.horizon, "Deprecated name of --ppo-horizon (prints a note)")
       ->group(ppo)
       ->check(CLI::PositiveNumber);
   cmd->add_flag("--gae,!--no-gae", a.gae, "GAE(lambda) advantages instead of Eq. 24-25")->group(ppo);

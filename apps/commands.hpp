@@ -13,6 +13,7 @@
 #include "debunch/eval/evaluation.hpp"
 #include "debunch/scenario/scenario.hpp"
 #include "debunch/sumo/network.hpp"
+#include "options.hpp"
 
 namespace debunch::cli {
 
@@ -22,11 +23,7 @@ struct Common {
   uint64_t seed = 0;
   std::string out;
   int downstream = 5;
-  double gain = 0.5;
-  double backward_gain = 0.5;
-  double two_way_gain = 1.0;
-  int horizon = 5;
-  std::vector<std::string> models;
+  ControllerOptions controller;  // --gain, --backward-gain, --two-way-gain, --horizon, --model
   long long max_visits = kMaxVisits;
 };
 void add_common(CLI::App* cmd, Common& c);
@@ -42,7 +39,7 @@ void register_simulate(CLI::App& app);
 void register_evaluate(CLI::App& app);
 void register_bound(CLI::App& app);
 void register_gtfs(CLI::App& app);  // import-gtfs, import-avl, plot-line
-void register_scenario(CLI::App& app);  // scenario random (issue 13)
+void register_scenario(CLI::App& app);  // scenario random
 
 // A script of figures/ (e.g. "plot.py"): `given` if not empty, else where an install puts
 // it (EXE/../share/debunch/figures/), else beside the sources this was built from, else
@@ -62,7 +59,7 @@ inline CLI::Validator non_negative_seed() {
       "");
 }
 void register_sweep(CLI::App& app);
-void register_benchmark(CLI::App& app);  // cmd_benchmark.cpp (issue 13)
+void register_benchmark(CLI::App& app);  // cmd_benchmark.cpp
 
 // `debunch serve` and `debunch replay` (cmd_serve.cpp; built when cpp-httplib and SQLite
 // are found, DEBUNCH_HAVE_SERVE).
@@ -112,9 +109,6 @@ std::string reproduce_sumo(const ReproduceSumoOptions& options);
 // Whether this build has the SUMO backend; require_sumo() throws the install hint if not.
 bool have_sumo();
 void require_sumo();
-
-// --model values (FILE, or NAME=FILE per learned controller) into o.models.
-void add_model_files(ControllerOptions& o, const std::vector<std::string>& models);
 
 // Adds --max-visits N: the scenario's visit limit (ScenarioLimits), stored in `max_visits`.
 void add_max_visits_option(CLI::App& cmd, long long& max_visits);

@@ -1,4 +1,4 @@
-// Synchronous DPPO (paper Section 3.3; SPEC 4), see trainer.hpp.
+// Synchronous DPPO (paper Section 3.3; model.md §4), see trainer.hpp.
 #include "debunch/learn/trainer.hpp"
 
 #include <type_traits>
@@ -9,14 +9,11 @@
 #include "common/strict_json.hpp"
 
 #include <algorithm>
-#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
-#include <exception>
 #include <numbers>
 #include <stdexcept>
-#include <thread>
 #include <tuple>
 #include <utility>
 
@@ -25,6 +22,7 @@
 #include "debunch/eval/measures.hpp"
 #include "debunch/control/mpc.hpp"
 #include "debunch/common/parallel.hpp"
+#include "debunch/common/parallel_for.hpp"
 #include "debunch/learn/policy_controller.hpp"
 #include "debunch/common/random.hpp"
 #include "debunch/sim/simulation.hpp"
@@ -39,7 +37,7 @@ constexpr int kCheckpointVersion = 1;
 // Sub-streams of Stream::Training (the `bus` slot of counter_bits names the purpose).
 enum TrainingStream : uint32_t {
   kDisturbance = 0, kActionNoise = 1, kInitialization = 2, kUpdate = 3,
-  kClone = 4, kCloneShuffle = 5, kValidation = 6  // issue 13
+  kClone = 4, kCloneShuffle = 5, kValidation = 6  // beyond the paper
 };
 
 std::vector<double> to_vector(const Eigen::VectorXd& v) { return {v.data(), v.data() + v.size()}; }
@@ -67,7 +65,7 @@ void check_options(const TrainOptions& o) {
   check_residual_gate_threshold(o.learning.residual_gate_threshold);
 }
 
-// Issue 13's settings, written only when not the paper's (checkpoint and model files of
+// The settings beyond the paper, written only when not the paper's (checkpoint and model files of
 // paper and default runs stay byte for byte as before).
 Json learning_json(const TrainOptions& o) {
   Json j;
@@ -256,7 +254,7 @@ Trainer::Trainer(std::vector<Scenario> scenarios, TrainOptions options) : option
   policy_.initialize(init);
   critic_.initialize_orthogonal(init, std::numbers::sqrt2, 1.0);
   if (options_.learning.residual) {
-    // The correction starts at exactly 0: the untrained residual policy is mpc (issue 13).
+    // The correction starts at exactly 0: the untrained residual policy is mpc.
     const int last = policy_.actor().layers() - 1;
     policy_.actor().weight(last).setZero();
     policy_.actor().bias(last).setZero();
@@ -320,7 +318,7 @@ Trainer::Trainer(std::vector<Scenario> scenarios, std::string_view checkpoint_js
     rd.fail("checkpoint reward log has " + std::to_string(rewards_.size()) + " episodes, its counter says " +
             std::to_string(episode_));
   }
-  if (j.contains("validation")) {  // issue 13: the validation log and the best policy so far
+  if (j.contains("validation")) {  // the validation log and the best policy so far
     const Json& v = rd.at(j, "validation");
     for (const auto& row : rd.at(v, "log")) {
       if (!row.is_array() || row.size() != 2 || !row[0].is_number_integer() || !row[1].is_number())
@@ -406,7 +404,7 @@ void Trainer::run_episode(Worker& w, int64_t episode, EpisodeResult& out) const 
   out.reward = {episode, r.rewards.mean(), r.rewards.minCoeff(), r.rewards.maxCoeff()};
 }
 
-// Behaviour cloning (issue 13): `clone_episodes` runs of mpc on the training scenarios
+// Behaviour cloning: `clone_episodes` runs of mpc on the training scenarios
 // (draws from their own stream), then `clone_epochs` passes of minibatch Adam on the
 // actor's mean against the pre-squash x that maps to mpc's forces,
 // x* = atanh(clamp(2 (u - lo) / (hi - lo) - 1, -0.97, 0.97)), squared error over the
@@ -578,26 +576,10 @@ void Trainer::train(const ProgressCallback& progress, int64_t until) {
     // Results go to fixed slots, so the batch does not depend on who ran what.
     const auto [mine_begin, mine_end] = parallel::share(static_cast<size_t>(batch_episodes));
     const int first = static_cast<int>(mine_begin), mine = static_cast<int>(mine_end - mine_begin);
-    std::atomic<int> next{0};
-    const int threads = std::max(1, std::min<int>(options_.workers, mine));
-    std::vector<std::exception_ptr> errors(static_cast<size_t>(threads));
-    auto collect = [&](int w) {
-      try {
-        for (int i = next.fetch_add(1); i < mine; i = next.fetch_add(1)) {
-          run_episode(*workers_[static_cast<size_t>(w)], episode_ + 1 + first + i,
-                      results[static_cast<size_t>(first) + static_cast<size_t>(i)]);
-        }
-      } catch (...) {
-        errors[static_cast<size_t>(w)] = std::current_exception();
-        next.store(mine);
-      }
-    };
-    std::vector<std::thread> pool;
-    for (int w = 1; w < threads; ++w) pool.emplace_back(collect, w);
-    collect(0);
-    for (auto& t : pool) t.join();
-    for (auto& e : errors)
-      if (e) std::rethrow_exception(e);
+    parallel_for(static_cast<size_t>(mine), options_.workers, [&](size_t i, int w) {
+      run_episode(*workers_[static_cast<size_t>(w)], episode_ + 1 + first + static_cast<int64_t>(i),
+                  results[static_cast<size_t>(first) + i]);
+    });
     if (parallel::size() > 1) share_episodes(results);
 
     // The global batch, in episode order.
@@ -728,7 +710,7 @@ std::string Trainer::checkpoint_json() const {
   Json rewards = Json::array();
   for (const EpisodeReward& r : rewards_) rewards.push_back({r.episode, r.mean_reward, r.min_reward, r.max_reward});
   j["rewards"] = rewards;
-  if (best_) {  // issue 13, only with validation on
+  if (best_) {  // only with validation on
     Json log = Json::array();
     for (const ValidationRow& v : validations_) log.push_back({v.episode, v.score});
     j["validation"] = {{"log", log}, {"best_score", best_score_}, {"best", Json::parse(format_model(*best_))},

@@ -103,48 +103,6 @@ TEST(SumoLines, MissedStopEndsTheRunNamingBusVisitStopAndCause) {
   corridor.finish();
 }
 
-// Disabled for now: on this line the calibration's own runs (no teleports) jam first (the
-// full-stop pass-by of the test below), so the command exits 3 from the calibration, with
-// its message, before the run with teleports starts.
-TEST(SumoLines, DISABLED_MissedStopInTheCliExits3AndWritesTheVisitsMade) {
-  const fs::path file = write_scenario("jam-cli", kJam);
-  const fs::path out = file.parent_path() / "out";
-  const auto r = run_cli("sumo --scenario " + file.string() + " -c none --seed 1 --out " + out.string() +
-                         " --calibration-rounds 1 --calibration-seeds 1 --time-to-teleport 30");
-  EXPECT_EQ(r.status, 3) << r.output;
-  EXPECT_NE(r.output.find("debunch: SUMO: bus "), std::string::npos) << r.output;
-  EXPECT_NE(r.output.find(" missed stop"), std::string::npos) << r.output;
-  ASSERT_TRUE(fs::exists(out / "visits.csv")) << r.output;
-  std::ifstream in(out / "visits.csv");
-  int rows = -1;
-  for (std::string line; std::getline(in, line);) ++rows;
-  EXPECT_GT(rows, 16);       // at least every dispatch
-  EXPECT_LT(rows, 16 * 7);   // not every visit
-  EXPECT_FALSE(fs::exists(out / "summary.json"));
-}
-
-// No teleports (the default): the buses that do not fit the terminal stop should queue
-// behind it and make every stop. Not yet: SUMO lets a bus that finds the terminal stop full
-// drive past it without stopping (it circles on and the run ends as jammed), so this test
-// is disabled until that is fixed (docs/sumo.md, "Known limits").
-TEST(SumoLines, DISABLED_FleetLargerThanTheStopQueuesAndMakesEveryStop) {
-  const fs::path file = write_scenario("queue", kJam);
-  const Schedule schedule(load_scenario(file.string()));
-  const Network net = plan_network(schedule.scenario());
-  const fs::path dir = file.parent_path() / "net";
-  const NetworkFiles files = write_network(schedule, net, dir);
-  SumoRunOptions run;
-  run.seed = 1;
-  run.work = dir / "run";
-  SumoCorridor corridor(schedule, net, files, {}, run);
-  const Trace trace = DisturbanceModel(schedule).sample(1);  // the corridor keeps a pointer
-  corridor.reset(trace);
-  Nothing ctl;
-  drive(corridor, ctl);
-  for (int v : corridor.last_visits()) EXPECT_EQ(v, schedule.visits_per_bus() - 1);
-  EXPECT_EQ(corridor.finish().teleports, 0);
-}
-
 // model.md §2.4: no bus leaves a timepoint before its scheduled departure, in SUMO too.
 TEST(SumoLines, NoBusLeavesATimepointBeforeItsScheduledDeparture) {
   const fs::path file = write_scenario("timepoint", kTimepoint);
