@@ -52,6 +52,7 @@ nav:
       - Generated lines: scenario-random.md
   - Reference:
       - The model: model.md
+      - The RMS e, d frontier: frontier.md
       - Commands: reference/commands.md
       - Scenario files: reference/scenario-files.md
       - Python API: reference/python-api.md
