@@ -21,6 +21,7 @@
 #include "debunch/scenario/scenario_io.hpp"
 #include "debunch/sim/live_corridor.hpp"
 #include "debunch/sim/simulation.hpp"
+#include "support/random_policy.hpp"
 #include "support/test_scenarios.hpp"
 
 namespace debunch {
@@ -160,23 +161,14 @@ TEST(ArrivalRules, TheClairvoyantBoundModelsTimepointsAsTheSimulatorDoes) {
 
 // --- The worlds held to one another -----------------------------------------------------
 
-std::unique_ptr<Controller> learned(const StrategyMask& mask, int k, const std::string& name) {
-  PolicyModel m;
-  m.policy = GaussianPolicy({8, 8}, {}, mask);
-  Rng rng(11);
-  m.policy.initialize(rng);
-  m.critic = Mlp(kStateSize, {8, 8}, 1);
-  m.critic.initialize_orthogonal(rng, 1.0, 1.0);
-  m.downstream = k;
-  return std::make_unique<PolicyController>(std::move(m), name);
-}
+using testing::random_policy;
 
 // Every controller: the learned ones with a small random policy of their mask.
 std::unique_ptr<Controller> any_controller(const std::string& name) {
-  if (name == "drl") return learned({}, 3, name);
-  if (name == "holding-only") return learned({true, false, false}, 2, name);
-  if (name == "cruise-only") return learned({false, false, true}, 4, name);
-  if (name == "signal-only") return learned({false, true, false}, 5, name);
+  if (name == "drl") return random_policy({}, 3, name);
+  if (name == "holding-only") return random_policy({true, false, false}, 2, name);
+  if (name == "cruise-only") return random_policy({false, false, true}, 4, name);
+  if (name == "signal-only") return random_policy({false, true, false}, 5, name);
   return make_controller(name, {}).make();
 }
 

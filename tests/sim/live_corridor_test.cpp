@@ -14,6 +14,7 @@
 #include "debunch/model/disturbance.hpp"
 #include "debunch/learn/policy_controller.hpp"
 #include "debunch/common/random.hpp"
+#include "support/random_policy.hpp"
 #include "support/test_scenarios.hpp"
 
 namespace debunch {
@@ -36,20 +37,11 @@ std::vector<Visit> event_order(const std::vector<VisitRecord>& records, int buse
   return out;
 }
 
-std::unique_ptr<Controller> learned(const StrategyMask& mask, int k, const std::string& name) {
-  PolicyModel m;
-  m.policy = GaussianPolicy({8, 8}, {}, mask);
-  Rng rng(11);
-  m.policy.initialize(rng);
-  m.critic = Mlp(kStateSize, {8, 8}, 1);
-  m.critic.initialize_orthogonal(rng, 1.0, 1.0);
-  m.downstream = k;
-  return std::make_unique<PolicyController>(std::move(m), name);
-}
+using testing::random_policy;
 
 std::unique_ptr<Controller> controller(const std::string& name) {
-  if (name == "drl") return learned({}, 3, name);
-  if (name == "holding-only") return learned({true, false, false}, 2, name);
+  if (name == "drl") return random_policy({}, 3, name);
+  if (name == "holding-only") return random_policy({true, false, false}, 2, name);
   return make_controller(name, {}).make();
 }
 
